@@ -1,0 +1,1 @@
+//! marq flight stack (filled in by the autopilot-core issue).

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The whole test suite from a fresh clone: formatting, lints, Rust unit and end-to-end tests, and the
+# Python (pymavlink) tests in a venv built from pinned packages. Usage: bash scripts/test.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets --release -- -D warnings
+echo "== cargo test (release: the tests fly the physics and PPO for real)"
+cargo test --workspace --release
+
+if [ -f gcs-scripts/requirements.txt ] && [ -d tests/python ]; then
+  echo "== python venv (pinned) and pytest"
+  [ -x .venv/bin/python ] || python3 -m venv .venv
+  .venv/bin/pip install --quiet --disable-pip-version-check -r gcs-scripts/requirements.txt -r tests/python/requirements.txt
+  cargo build --release --bins
+  .venv/bin/python -m pytest -q tests/python
+fi

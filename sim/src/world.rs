@@ -1,0 +1,86 @@
+//! One simulated world: a quadrotor's state, its parameters, the wind, and the fixed-step clock.
+//! The `sim` process and the in-process training environment both advance time through `World::step`.
+
+use crate::params::Params;
+use crate::physics::{self, State};
+use crate::wind::Wind;
+use nalgebra::Vector3;
+
+/// A quadrotor in a windy world, advanced at the physics rate.
+#[derive(Clone, Debug)]
+pub struct World {
+    pub params: Params,
+    pub state: State,
+    pub wind: Wind,
+    /// Index of the current RL step, for step-indexed wind schedules (the paper's training cycle).
+    /// The caller advances it; the physics never reads it.
+    pub rl_step: u64,
+    steps: u64,
+}
+
+impl World {
+    /// A drone at rest at `start`, the clock at zero.
+    pub fn new(params: Params, start: Vector3<f64>, wind: Wind) -> Self {
+        World {
+            params,
+            state: State::at_rest(start),
+            wind,
+            rl_step: 0,
+            steps: 0,
+        }
+    }
+
+    /// Simulation time [s]; counted in whole steps so it never drifts.
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.params.dt()
+    }
+
+    /// Physics steps taken since the start.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The wind force acting now [N, world frame].
+    pub fn wind_force(&self) -> Vector3<f64> {
+        self.wind.force(self.time(), self.rl_step)
+    }
+
+    /// One physics step with the rotors commanded to `rpm`.
+    pub fn step(&mut self, rpm: &[f64; 4]) {
+        let f = self.wind_force();
+        let dt = self.params.dt();
+        physics::step(&self.params, &mut self.state, rpm, &f, dt);
+        self.steps += 1;
+    }
+
+    /// Back to rest at `start` with the clock at zero (the wind schedule and RL-step index are kept, as
+    /// the paper's code kept cycling its wind across episodes).
+    pub fn reset(&mut self, start: Vector3<f64>) {
+        self.state = State::at_rest(start);
+        self.steps = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wind_in_the_world_pushes_the_drone() {
+        let p = Params::cf2x_ideal();
+        let h = p.hover_rpm();
+        let mut w = World::new(
+            p,
+            Vector3::new(0.0, 0.0, 1.0),
+            Wind::Constant(Vector3::x() * 0.027),
+        );
+        for _ in 0..240 {
+            w.step(&[h; 4]);
+        }
+        assert!((w.time() - 1.0).abs() < 1e-12);
+        assert!(
+            (w.state.vel.x - 1.0).abs() < 1e-9,
+            "a = F/m = 1 m/s² for 1 s"
+        );
+    }
+}
