@@ -211,11 +211,12 @@ mod tests {
             ([up, up, h, h], (-1.0, 0.0)), // right up → roll left
         ];
         for (rpm, (sx, sy)) in cases {
+            let (sx, sy): (f64, f64) = (sx, sy);
             let mut s = hover_state(1.0);
             run(&p, &mut s, rpm, Vector3::zeros(), 0.05);
             let w = s.body_rates;
-            assert_eq!(w.x.signum() * (sx as f64).abs(), sx, "{rpm:?} gave {w:?}");
-            assert_eq!(w.y.signum() * (sy as f64).abs(), sy, "{rpm:?} gave {w:?}");
+            assert_eq!(w.x.signum() * sx.abs(), sx, "{rpm:?} gave {w:?}");
+            assert_eq!(w.y.signum() * sy.abs(), sy, "{rpm:?} gave {w:?}");
             if sx == 0.0 {
                 assert!(w.x.abs() < 1e-9);
             } else {
@@ -261,6 +262,7 @@ mod tests {
         assert!(s.att.angle() > 0.0);
     }
 
+    #[test]
     fn resting_on_the_floor_with_motors_off_stays_at_rest() {
         let p = Params::cf2x();
         let mut s = State::at_rest(Vector3::zeros());

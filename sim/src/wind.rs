@@ -85,9 +85,11 @@ impl FromStr for WindSpec {
         };
         let magnitude: f64 = match mag.trim().parse() {
             Ok(m) => m,
-            Err(_) => return err(format!(
+            Err(_) => {
+                return err(format!(
                 "wind magnitude `{mag}` is not a number: write MAG,AXES in newtons, e.g. 0.075,xyz"
-            )),
+            ))
+            }
         };
         if !magnitude.is_finite() {
             return err(format!(
