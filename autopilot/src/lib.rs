@@ -1,1 +1,16 @@
-//! marq flight stack (filled in by the autopilot-core issue).
+//! marq's flight stack as a library with no I/O: configuration, the DSL cascaded PID, the closed-loop
+//! action executor, the paper's observation and rewards. The `autopilot` binary flies it over MAVLink;
+//! the training environment runs the very same code in-process.
+
+pub mod config;
+pub mod executor;
+pub mod observe;
+pub mod pid;
+pub mod plant;
+pub mod reward;
+
+pub use config::Config;
+pub use executor::{Action, Executor, Mode, Outcome};
+pub use observe::{Layout, Observer};
+pub use pid::{Pid, Target};
+pub use plant::{Estimate, Plant, PlantError};

@@ -25,3 +25,328 @@ pub trait Env: Send {
     /// Apply one action (already clipped to [-1, 1] by the caller).
     fn step(&mut self, action: &[f32]) -> Step;
 }
+
+use crate::sim_plant::SimPlant;
+use autopilot::config::Config;
+use autopilot::{reward, Action, Executor, Layout, Mode, Observer, Outcome, Pid, Plant};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use sim::{Params, Wind, World};
+use std::str::FromStr;
+
+/// The paper's agents (section "Single-objective Reinforcement Learning").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Agent {
+    /// Kinematic state, R_nav, no wind in training.
+    Baseline,
+    /// Kinematic state, R_nav, training wind.
+    Dist,
+    /// Extended state, R_nav + 0.5·R_err, training wind (the proposed model-assisted agent).
+    DistErr,
+    /// Extended state, R_nav − 0.5·‖a‖², training wind (the LQR-like ablation).
+    DistErrU,
+    /// dist-err's setting with an LSTM policy.
+    Lstm,
+}
+
+impl Agent {
+    pub const ALL: [Agent; 5] = [
+        Agent::Baseline,
+        Agent::Dist,
+        Agent::DistErr,
+        Agent::DistErrU,
+        Agent::Lstm,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Agent::Baseline => "baseline",
+            Agent::Dist => "dist",
+            Agent::DistErr => "dist-err",
+            Agent::DistErrU => "dist-err-u",
+            Agent::Lstm => "lstm",
+        }
+    }
+
+    pub fn layout(self) -> Layout {
+        match self {
+            Agent::Baseline | Agent::Dist => Layout::Kinematic,
+            Agent::DistErr | Agent::DistErrU | Agent::Lstm => Layout::Extended,
+        }
+    }
+
+    /// Reward weights (nav, err, action-L2) of eq. utility_fun and the ablation.
+    pub fn weights(self) -> RewardWeights {
+        match self {
+            Agent::Baseline | Agent::Dist => RewardWeights::NAV,
+            Agent::DistErr | Agent::Lstm => RewardWeights {
+                nav: 1.0,
+                err: 0.5,
+                action: 0.0,
+            },
+            Agent::DistErrU => RewardWeights {
+                nav: 1.0,
+                err: 0.0,
+                action: 0.5,
+            },
+        }
+    }
+
+    /// The wind the agent trains under.
+    pub fn training_wind(self) -> Wind {
+        match self {
+            Agent::Baseline => Wind::Calm,
+            _ => Wind::paper_training(),
+        }
+    }
+
+    pub fn recurrent(self) -> bool {
+        self == Agent::Lstm
+    }
+}
+
+impl FromStr for Agent {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Agent::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown agent `{s}`: choose one of baseline, dist, dist-err, dist-err-u, lstm"
+                )
+            })
+    }
+}
+
+/// r = nav·R_nav + err·R_err + action·(−‖a‖²).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RewardWeights {
+    pub nav: f64,
+    pub err: f64,
+    pub action: f64,
+}
+
+impl RewardWeights {
+    /// R_nav only: the training reward of baseline and dist, and the evaluation reward of all.
+    pub const NAV: RewardWeights = RewardWeights {
+        nav: 1.0,
+        err: 0.0,
+        action: 0.0,
+    };
+}
+
+/// How an episode is set up.
+#[derive(Clone, Debug)]
+pub struct EnvConfig {
+    pub layout: Layout,
+    pub weights: RewardWeights,
+    pub wind: Wind,
+    pub start: Vector3<f64>,
+    pub goal: Vector3<f64>,
+    /// RL steps per episode (the paper's code: 102).
+    pub episode_steps: u32,
+    pub autopilot: Config,
+    pub mode: Mode,
+    pub physics: Params,
+}
+
+impl EnvConfig {
+    /// The paper's training setting for `agent`: start (0,0,0) on the floor, goal (0,0,1), 102 steps.
+    pub fn training(agent: Agent) -> Self {
+        EnvConfig {
+            layout: agent.layout(),
+            weights: agent.weights(),
+            wind: agent.training_wind(),
+            start: Vector3::zeros(),
+            goal: Vector3::new(0.0, 0.0, 1.0),
+            episode_steps: 102,
+            autopilot: Config::default(),
+            mode: Mode::ClosedLoop,
+            physics: Params::cf2x(),
+        }
+    }
+
+    /// The paper's evaluation: start (2,0,0), a constant wind, R_nav as the reward.
+    pub fn evaluation(agent: Agent, wind: Vector3<f64>) -> Self {
+        EnvConfig {
+            wind: Wind::Constant(wind),
+            start: Vector3::new(2.0, 0.0, 0.0),
+            weights: RewardWeights::NAV,
+            ..Self::training(agent)
+        }
+    }
+}
+
+/// What one RL step did, beyond what PPO needs: the executed action in full.
+#[derive(Clone, Debug)]
+pub struct StepInfo {
+    pub action: Action,
+    pub outcome: Outcome,
+    /// The leaky action-error state after the step.
+    pub error_state: Vector3<f64>,
+}
+
+/// The paper's navigation task: the `sim` world, flown one closed-loop action per step by the
+/// autopilot's PID and executor, observed through the autopilot's observer.
+#[derive(Clone, Debug)]
+pub struct QuadEnv {
+    pub cfg: EnvConfig,
+    plant: SimPlant,
+    pid: Pid,
+    executor: Executor,
+    observer: Observer,
+    t: u32,
+}
+
+impl QuadEnv {
+    pub fn new(cfg: EnvConfig) -> Self {
+        let ap = &cfg.autopilot;
+        let world = World::new(cfg.physics.clone(), cfg.start, cfg.wind.clone());
+        let plant = SimPlant::new(world, ap.executor.control_hz);
+        let pid = Pid::new(
+            ap.vehicle.clone(),
+            ap.pid.clone(),
+            1.0 / ap.executor.control_hz,
+        );
+        let executor = Executor::new(ap.executor.clone(), cfg.mode);
+        let observer = Observer::new(cfg.layout, cfg.goal);
+        QuadEnv {
+            cfg,
+            plant,
+            pid,
+            executor,
+            observer,
+            t: 0,
+        }
+    }
+
+    pub fn world(&self) -> &World {
+        &self.plant.world
+    }
+
+    pub fn observer_mut(&mut self) -> &mut Observer {
+        &mut self.observer
+    }
+
+    /// One RL step with everything that happened.
+    pub fn step_full(&mut self, a: &[f32]) -> (Step, StepInfo) {
+        let raw = std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0) as f64);
+        let action = Action::from_raw(&raw, &self.cfg.autopilot.executor);
+        let outcome = self
+            .executor
+            .execute(&mut self.plant, &mut self.pid, &action)
+            .expect("the in-process plant cannot fail");
+        self.observer
+            .record_action(&outcome.start, &action.delta, &outcome.end);
+        self.plant.world.rl_step += 1;
+        self.t += 1;
+
+        let nav = reward::nav(&outcome.end, &self.cfg.goal);
+        let err = reward::err(&self.observer.error());
+        let act = reward::action_l2(&action.scaled());
+        let w = self.cfg.weights;
+        let r = w.nav * nav + w.err * err + w.action * act;
+        let obs = self.observer.observe(&self.plant.estimate());
+        let step = Step {
+            obs,
+            reward: r as f32,
+            objectives: [nav as f32, err as f32],
+            terminated: false,
+            truncated: self.t >= self.cfg.episode_steps,
+        };
+        let info = StepInfo {
+            action,
+            outcome,
+            error_state: self.observer.error(),
+        };
+        (step, info)
+    }
+}
+
+impl Env for QuadEnv {
+    fn obs_dim(&self) -> usize {
+        self.cfg.layout.dim()
+    }
+
+    fn act_dim(&self) -> usize {
+        4
+    }
+
+    fn reset(&mut self) -> Vec<f32> {
+        self.plant.world.reset(self.cfg.start);
+        self.pid.reset();
+        self.observer.reset();
+        self.t = 0;
+        self.observer.observe(&self.plant.estimate())
+    }
+
+    fn step(&mut self, action: &[f32]) -> Step {
+        self.step_full(action).0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn episodes_last_102_steps_and_report_both_objectives() {
+        let mut env = QuadEnv::new(EnvConfig::training(Agent::DistErr));
+        let obs = env.reset();
+        assert_eq!(obs.len(), 15);
+        assert_eq!(&obs[0..3], &[0.0, 0.0, 0.0]);
+        let mut last = None;
+        let mut pos: Vector3<f64> = Vector3::zeros();
+        for t in 0..102 {
+            // A proportional planner: step toward the goal, at most 5 cm per axis, speed 0.
+            let a = (Vector3::new(0.0, 0.0, 1.0) - pos)
+                .map(|d: f64| (d / 0.05).clamp(-1.0, 1.0) as f32);
+            let (s, info) = env.step_full(&[a.x, a.y, a.z, -1.0]);
+            pos = info.outcome.end;
+            assert_eq!(s.truncated, t == 101);
+            let nav = -(info.outcome.end - Vector3::new(0.0, 0.0, 1.0)).norm_squared();
+            let err = -info.error_state.norm_squared();
+            assert!((s.objectives[0] as f64 - nav).abs() < 1e-6);
+            assert!((s.objectives[1] as f64 - err).abs() < 1e-6);
+            assert!((s.reward as f64 - (nav + 0.5 * err)).abs() < 1e-6);
+            last = Some(info);
+        }
+        // Stepping toward the goal it gets there and stays, training wind and all.
+        let end = last.unwrap().outcome.end;
+        assert!((end - Vector3::new(0.0, 0.0, 1.0)).norm() < 0.1, "{end:?}");
+        assert_eq!(env.world().rl_step, 102);
+        // Reset goes back to the floor but keeps the wind schedule's step counter (as the paper's code).
+        let obs = env.reset();
+        assert_eq!(&obs[0..3], &[0.0, 0.0, 0.0]);
+        assert_eq!(env.world().rl_step, 102);
+    }
+
+    #[test]
+    fn agents_parse_and_carry_their_settings() {
+        assert_eq!("dist-err-u".parse::<Agent>(), Ok(Agent::DistErrU));
+        assert!("ppo"
+            .parse::<Agent>()
+            .unwrap_err()
+            .contains("baseline, dist"));
+        assert_eq!(Agent::Baseline.training_wind(), Wind::Calm);
+        assert_eq!(Agent::Dist.layout().dim(), 12);
+        assert_eq!(Agent::DistErrU.weights().action, 0.5);
+        let e = EnvConfig::evaluation(Agent::DistErr, Vector3::new(0.1, 0.0, 0.0));
+        assert_eq!(e.start, Vector3::new(2.0, 0.0, 0.0));
+        assert_eq!(e.weights, RewardWeights::NAV);
+    }
+
+    #[test]
+    fn same_actions_same_episode() {
+        let run = || {
+            let mut env = QuadEnv::new(EnvConfig::training(Agent::Dist));
+            env.reset();
+            (0..30)
+                .map(|i| env.step(&[(i as f32 * 0.37).sin(), 0.2, 0.9, 0.1]).obs)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(run(), run());
+    }
+}

@@ -2,3 +2,5 @@
 //! Hamilton–Jacobi reachability, and the report.
 
 pub mod env;
+pub mod sim_plant;
+pub mod throughput;

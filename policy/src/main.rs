@@ -16,8 +16,15 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Print what is available so far.
-    Status,
+    /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each).
+    Bench {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// RL actions per measurement.
+        #[arg(long, default_value_t = 20_000)]
+        actions: u64,
+    },
 }
 
 fn main() -> ExitCode {
@@ -26,8 +33,22 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
-        Command::Status => {
-            println!("policy: subcommands land with their issues (train, eval, random-walk, reach, pareto, bench, report)");
+        Command::Bench { json, actions } => {
+            let t = policy::throughput::measure(actions);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&t).expect("plain numbers serialise")
+                );
+            } else {
+                println!("physics            {:>12.0} steps/s", t.physics_steps_per_s);
+                println!("actions (2 s)      {:>12.0} /s", t.actions_per_s_full);
+                println!(
+                    "actions (1 cm exit){:>12.0} /s ({:.1} control steps each)",
+                    t.actions_per_s_early_exit, t.early_exit_mean_control_steps
+                );
+                println!("env steps          {:>12.0} /s", t.env_steps_per_s);
+            }
             ExitCode::SUCCESS
         }
     }

@@ -1,0 +1,148 @@
+//! What the autopilot knows of its vehicle and how it flies: the airframe constants, the DSL PID gains
+//! and limits, and the action executor's settings. Loaded from JSON (`--config`), CF2X defaults
+//! otherwise. The autopilot never reads the simulator's constants: like a real autopilot, it carries
+//! its own description of the vehicle.
+
+use serde::{Deserialize, Serialize};
+
+/// Airframe and motor constants (Crazyflie 2.x defaults, as gym-pybullet-drones' `cf2x.urdf`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Vehicle {
+    pub mass: f64,
+    pub g: f64,
+    /// Thrust coefficient [N/RPM²].
+    pub kf: f64,
+    /// RPM = pwm2rpm_scale·PWM + pwm2rpm_const.
+    pub pwm2rpm_scale: f64,
+    pub pwm2rpm_const: f64,
+    pub min_pwm: f64,
+    pub max_pwm: f64,
+}
+
+impl Default for Vehicle {
+    fn default() -> Self {
+        Vehicle {
+            mass: 0.027,
+            g: 9.8,
+            kf: 3.16e-10,
+            pwm2rpm_scale: 0.2685,
+            pwm2rpm_const: 4070.3,
+            min_pwm: 20000.0,
+            max_pwm: 65535.0,
+        }
+    }
+}
+
+/// Gains and limits of the DSL cascaded PID (reference/physics.md §3.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PidGains {
+    /// Position loop: output is a force [N].
+    pub p_for: [f64; 3],
+    pub i_for: [f64; 3],
+    /// Applied to the velocity error.
+    pub d_for: [f64; 3],
+    /// Attitude loop: output in PWM units.
+    pub p_tor: [f64; 3],
+    pub i_tor: [f64; 3],
+    /// Applied to the body-rate error.
+    pub d_tor: [f64; 3],
+    /// Position integral clip per axis [m·s] (x, y, z).
+    pub i_pos_clip: [f64; 3],
+    /// Attitude integral clip per axis (roll, pitch, yaw).
+    pub i_att_clip: [f64; 3],
+    /// Torque clip [PWM units].
+    pub torque_clip: f64,
+}
+
+impl Default for PidGains {
+    fn default() -> Self {
+        PidGains {
+            p_for: [0.4, 0.4, 1.25],
+            i_for: [0.05, 0.05, 0.05],
+            d_for: [0.2, 0.2, 0.5],
+            p_tor: [70000.0, 70000.0, 60000.0],
+            i_tor: [0.0, 0.0, 500.0],
+            d_tor: [20000.0, 20000.0, 12000.0],
+            // The reference clips each axis to ±2, then z again to ±0.15. That caps the z integral's
+            // force at 0.05·0.15 = 7.5 mN, below the 50 mN winds of training, so a z wind left a
+            // steady-state error; z gets the same ±2 as x and y (docs/paper-map.md).
+            i_pos_clip: [2.0, 2.0, 2.0],
+            i_att_clip: [1.0, 1.0, 1500.0],
+            torque_clip: 3200.0,
+        }
+    }
+}
+
+/// How one high-level action [Δx, Δy, Δz, v_target] becomes a PID target and how long it runs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExecutorConfig {
+    /// Control (PID) rate [Hz].
+    pub control_hz: f64,
+    /// Δ = delta_m·a[0:3] [m] (eq. a_limits: at most 0.05 m per axis).
+    pub delta_m: f64,
+    /// Target speed = speed_scale·(a[3] + speed_offset) [m/s] (the paper's code: 0.25·(a[3]+1)).
+    pub speed_scale: f64,
+    pub speed_offset: f64,
+    /// Per-axis speed limit v_max of eq. v_target [m/s].
+    pub v_max: f64,
+    /// Axes with |Δ_i| at or below this get no target speed (the paper's code: 1 mm).
+    pub speed_deadband_m: f64,
+    /// Longest time one action runs closed-loop [s] (the paper's code: 2 s).
+    pub max_duration_s: f64,
+    /// Early exit once within this distance of the action's target [m]; `None` runs the full duration
+    /// as the paper's code did.
+    pub arrival_tolerance_m: Option<f64>,
+    /// Open-loop variant only: control periods one PID evaluation is held for (gym-pybullet-drones: 1,
+    /// i.e. 5 physics steps at 240/48 Hz).
+    pub open_loop_hold: u32,
+}
+
+impl Default for ExecutorConfig {
+    fn default() -> Self {
+        ExecutorConfig {
+            control_hz: 48.0,
+            delta_m: 0.05,
+            speed_scale: 0.25,
+            speed_offset: 1.0,
+            v_max: 0.5,
+            speed_deadband_m: 1e-3,
+            max_duration_s: 2.0,
+            arrival_tolerance_m: None,
+            open_loop_hold: 1,
+        }
+    }
+}
+
+/// Everything the flight stack is configured with.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    pub vehicle: Vehicle,
+    pub pid: PidGains,
+    pub executor: ExecutorConfig,
+}
+
+impl Config {
+    /// Parse a JSON configuration; missing fields take the CF2X defaults, unknown fields are refused
+    /// so a typo does not silently fly the default.
+    pub fn from_json(text: &str) -> Result<Config, String> {
+        serde_json::from_str(text).map_err(|e| format!("bad autopilot config: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partial_json_keeps_defaults_and_typos_are_refused() {
+        let c = Config::from_json(r#"{"executor": {"arrival_tolerance_m": 0.01}}"#).unwrap();
+        assert_eq!(c.executor.arrival_tolerance_m, Some(0.01));
+        assert_eq!(c.pid, PidGains::default());
+        let e = Config::from_json(r#"{"executor": {"v_maxx": 1}}"#).unwrap_err();
+        assert!(e.contains("v_maxx"), "{e}");
+    }
+}

@@ -1,0 +1,212 @@
+//! The policy's input: the paper's kinematic state (eq. obs_space), the extended state with the leaky
+//! cumulative action errors (eqs. new_state, err_states), and optionally the SER preference weight.
+//! One layout shared by the training environment and the flight planner.
+//!
+//! Layout (f32): `[x, y, z, roll, pitch, yaw, vx, vy, vz, wx, wy, wz]` (12, kinematic), then
+//! `[ex, ey, ez]` (15, extended), then `[w]` (16, with preference). Positions are goal-relative:
+//! p − goal + (0, 0, 1), so the trained goal (0, 0, 1) sees exactly the paper's absolute positions and
+//! any other goal looks like it. The values are clipped as the paper's code clipped them
+//! (reference/rl.md §3.1): x, y to ±6 m, z to [0, 2] m, roll and pitch to ±π, vx, vy to ±3 m/s,
+//! vz to ±1 m/s.
+
+use crate::plant::Estimate;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// The goal the policy was trained to reach, in its own frame.
+pub const TRAINED_GOAL: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
+
+/// Which observation a policy takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Layout {
+    /// 12-d kinematic state (baseline, dist, lstm).
+    Kinematic,
+    /// 15-d: kinematic + action errors (dist-err, dist-err-u).
+    Extended,
+    /// 16-d: extended + the preference weight (multi-objective).
+    Preference,
+}
+
+impl Layout {
+    pub fn dim(self) -> usize {
+        match self {
+            Layout::Kinematic => 12,
+            Layout::Extended => 15,
+            Layout::Preference => 16,
+        }
+    }
+
+    /// Names of the entries, for model cards and CSV headers.
+    pub fn names(self) -> Vec<&'static str> {
+        let all = [
+            "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz", "ex", "ey",
+            "ez", "w",
+        ];
+        all[..self.dim()].to_vec()
+    }
+}
+
+/// Builds observations and keeps the action-error state across an episode.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Observer {
+    pub layout: Layout,
+    /// α of eq. err_states: e ← e_raw + α·e′ (the paper's code form, α = 0.5).
+    pub alpha: f64,
+    /// Where the vehicle should go, in the world frame.
+    pub goal: Vector3<f64>,
+    /// SER preference weight w ∈ [0, 1] (only read by the preference layout).
+    pub preference: f64,
+    error: Vector3<f64>,
+}
+
+impl Observer {
+    pub fn new(layout: Layout, goal: Vector3<f64>) -> Self {
+        Observer {
+            layout,
+            alpha: 0.5,
+            goal,
+            preference: 0.5,
+            error: Vector3::zeros(),
+        }
+    }
+
+    /// Start of an episode: the error state is zero. (The paper's code recomputed it at reset against
+    /// zeroed memories, so its first observation carried e = p₀; that artefact is not reproduced.)
+    pub fn reset(&mut self) {
+        self.error = Vector3::zeros();
+    }
+
+    /// The leaky cumulative action error (x_e, y_e, z_e).
+    pub fn error(&self) -> Vector3<f64> {
+        self.error
+    }
+
+    /// Goal-relative position in the policy's frame, p − goal + (0, 0, 1), clipped.
+    pub fn policy_position(&self, pos: &Vector3<f64>) -> Vector3<f64> {
+        clip_position(&(pos - self.goal + TRAINED_GOAL))
+    }
+
+    /// After an action moved the vehicle from `start` to `end` while aiming at `start + delta`:
+    /// e ← (p_{t+1} − (p_t + Δ)) + α·e, on the clipped positions the policy sees.
+    pub fn record_action(
+        &mut self,
+        start: &Vector3<f64>,
+        delta: &Vector3<f64>,
+        end: &Vector3<f64>,
+    ) {
+        let raw = self.policy_position(end) - (self.policy_position(start) + delta);
+        self.error = raw + self.alpha * self.error;
+    }
+
+    /// The observation vector for the current estimate.
+    pub fn observe(&self, est: &Estimate) -> Vec<f32> {
+        let mut obs = Vec::with_capacity(self.layout.dim());
+        self.observe_into(est, &mut obs);
+        obs
+    }
+
+    /// Like `observe`, into a reused buffer.
+    pub fn observe_into(&self, est: &Estimate, obs: &mut Vec<f32>) {
+        obs.clear();
+        let p = self.policy_position(&est.pos);
+        let rpy = est.rpy();
+        let pi = std::f64::consts::PI;
+        let v = est.vel;
+        let w = est.omega_world();
+        let kin = [
+            p.x,
+            p.y,
+            p.z,
+            rpy.x.clamp(-pi, pi),
+            rpy.y.clamp(-pi, pi),
+            rpy.z,
+            v.x.clamp(-3.0, 3.0),
+            v.y.clamp(-3.0, 3.0),
+            v.z.clamp(-1.0, 1.0),
+            w.x,
+            w.y,
+            w.z,
+        ];
+        obs.extend(kin.iter().map(|&x| x as f32));
+        if self.layout != Layout::Kinematic {
+            obs.extend(self.error.iter().map(|&x| x as f32));
+        }
+        if self.layout == Layout::Preference {
+            obs.push(self.preference as f32);
+        }
+    }
+}
+
+fn clip_position(p: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        p.x.clamp(-6.0, 6.0),
+        p.y.clamp(-6.0, 6.0),
+        p.z.clamp(0.0, 2.0),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    fn est(pos: Vector3<f64>) -> Estimate {
+        Estimate {
+            pos,
+            att: UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3),
+            vel: Vector3::new(0.5, -4.0, 2.0),
+            body_rates: Vector3::new(0.0, 0.0, 1.0),
+            time: 0.0,
+        }
+    }
+
+    #[test]
+    fn layouts_have_the_paper_dimensions_and_order() {
+        let goal = TRAINED_GOAL;
+        let mut o = Observer::new(Layout::Preference, goal);
+        o.preference = 0.25;
+        let obs = o.observe(&est(Vector3::new(2.0, 0.0, 0.5)));
+        assert_eq!(obs.len(), 16);
+        assert_eq!(&obs[0..3], &[2.0, 0.0, 0.5]);
+        assert!((obs[3] - 0.1).abs() < 1e-6 && (obs[4] + 0.2).abs() < 1e-6);
+        assert!((obs[5] - 0.3).abs() < 1e-6);
+        // vy clipped to −3, vz to +1.
+        assert_eq!(&obs[6..9], &[0.5, -3.0, 1.0]);
+        assert_eq!(&obs[12..15], &[0.0, 0.0, 0.0]);
+        assert_eq!(obs[15], 0.25);
+        assert_eq!(
+            Observer::new(Layout::Kinematic, goal)
+                .observe(&est(goal))
+                .len(),
+            12
+        );
+        assert_eq!(Layout::Extended.names().last(), Some(&"ez"));
+    }
+
+    #[test]
+    fn positions_are_goal_relative_in_the_trained_frame() {
+        let o = Observer::new(Layout::Kinematic, Vector3::new(5.0, -3.0, 2.0));
+        let obs = o.observe(&est(Vector3::new(5.0, -3.0, 1.5)));
+        assert_eq!(&obs[0..3], &[0.0, 0.0, 0.5]);
+        // Far away: clipped to what the paper's code saw.
+        let obs = o.observe(&est(Vector3::new(-20.0, -3.0, 9.0)));
+        assert_eq!(&obs[0..3], &[-6.0, 0.0, 2.0]);
+    }
+
+    #[test]
+    fn error_state_is_leaky_with_alpha_one_half() {
+        let mut o = Observer::new(Layout::Extended, TRAINED_GOAL);
+        let p0 = Vector3::new(0.0, 0.0, 0.0);
+        let d = Vector3::new(0.05, 0.0, 0.05);
+        // Fell 1 cm short on x, 2 cm on z.
+        let p1 = Vector3::new(0.04, 0.0, 0.03);
+        o.record_action(&p0, &d, &p1);
+        assert!((o.error() - Vector3::new(-0.01, 0.0, -0.02)).norm() < 1e-12);
+        // A perfect step halves it.
+        o.record_action(&p1, &d, &(p1 + d));
+        assert!((o.error() - Vector3::new(-0.005, 0.0, -0.01)).norm() < 1e-12);
+        o.reset();
+        assert_eq!(o.error(), Vector3::zeros());
+    }
+}
