@@ -104,7 +104,8 @@ pub fn wrench(p: &Params, s: &State, rpm: &[f64; 4], f_ext: &Vector3<f64>) -> Wr
 ///
 /// Semi-implicit Euler as gym-pybullet-drones' DYN model after its fixes: velocities first, then the
 /// position with the new velocity and the attitude by the exact quaternion exponential of the new body
-/// rate. A floor at z = 0: a body that would sink below it comes to rest on it, level, keeping its yaw.
+/// rate. A floor at z = 0: a body that would sink below it comes to rest on it, level, keeping its yaw,
+/// and does not slide.
 pub fn step(p: &Params, s: &mut State, rpm_cmd: &[f64; 4], f_ext: &Vector3<f64>, dt: f64) {
     let rpm = match p.motor_tau {
         None => *rpm_cmd,
@@ -118,6 +119,7 @@ pub fn step(p: &Params, s: &mut State, rpm_cmd: &[f64; 4], f_ext: &Vector3<f64>,
     let omega = s.body_rates;
     let omega_dot = (w.torque - omega.cross(&j.component_mul(&omega))).component_div(&j);
 
+    let before = s.pos;
     s.vel += dt * w.force / p.mass;
     s.body_rates += dt * omega_dot;
     s.pos += dt * s.vel;
@@ -126,7 +128,8 @@ pub fn step(p: &Params, s: &mut State, rpm_cmd: &[f64; 4], f_ext: &Vector3<f64>,
     s.rpm = rpm;
 
     if s.pos.z < 0.0 {
-        s.pos.z = 0.0;
+        // Resting on the floor: friction holds it in place (μ·m·g ≈ 0.13 N beats any wind we fly in).
+        s.pos = Vector3::new(before.x, before.y, 0.0);
         s.vel = Vector3::zeros();
         s.body_rates = Vector3::zeros();
         let (_, _, yaw) = s.att.euler_angles();
@@ -272,6 +275,14 @@ mod tests {
         // Below hover thrust on the floor, even with ground effect, it does not lift or sink.
         run(&p, &mut s, [0.7 * p.hover_rpm(); 4], Vector3::zeros(), 5.0);
         assert_eq!(s.pos, Vector3::zeros());
+    }
+
+    #[test]
+    fn sideways_wind_does_not_slide_a_drone_resting_on_the_floor() {
+        let p = Params::cf2x();
+        let mut s = State::at_rest(Vector3::new(2.0, 0.0, 0.0));
+        run(&p, &mut s, [0.0; 4], Vector3::new(0.1, -0.05, 0.0), 3.0);
+        assert_eq!(s.pos, Vector3::new(2.0, 0.0, 0.0));
     }
 
     #[test]
