@@ -24,6 +24,15 @@ fn err<E: std::fmt::Display>(path: &Path) -> impl Fn(E) -> PlotError + '_ {
 
 static FONT: Once = Once::new();
 
+/// Make sure the figure's directory exists.
+fn ensure_dir(path: &Path) -> Result<(), PlotError> {
+    match path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => std::fs::create_dir_all(d)
+            .map_err(|e| PlotError(format!("cannot create {}: {e}", d.display()))),
+        None => Ok(()),
+    }
+}
+
 fn register_font() {
     FONT.call_once(|| {
         // The font is compiled in; registration only fails on a corrupt font, which the tests catch.
@@ -140,6 +149,7 @@ pub fn chart_in(
     range: Option<((f64, f64), (f64, f64))>,
 ) -> Result<(), PlotError> {
     register_font();
+    ensure_dir(path)?;
     let e = err(path);
     let ((x0, x1), (y0, y1)) = range.unwrap_or_else(|| bounds(series));
     let root = BitMapBackend::new(path, (800, 560)).into_drawing_area();
@@ -249,6 +259,7 @@ pub fn masks(
     layers: &[(&str, &[bool])],
 ) -> Result<(), PlotError> {
     register_font();
+    ensure_dir(path)?;
     let e = err(path);
     let ((x0, x1), (y0, y1)) = extent;
     let (nx, ny) = shape;
@@ -346,7 +357,7 @@ mod tests {
     #[test]
     fn unwritable_path_is_an_error_not_a_panic() {
         let l = Labels::default();
-        let e = chart(Path::new("/nonexistent-dir/x.png"), &l, &[]).unwrap_err();
-        assert!(e.0.contains("/nonexistent-dir/x.png"));
+        let e = chart(Path::new("/proc/marq-no-such/x.png"), &l, &[]).unwrap_err();
+        assert!(e.0.contains("/proc/marq-no-such"), "{e}");
     }
 }

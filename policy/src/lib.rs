@@ -2,5 +2,8 @@
 //! Hamilton–Jacobi reachability, and the report.
 
 pub mod env;
+pub mod experiments;
+pub mod figures;
+pub mod output;
 pub mod sim_plant;
 pub mod throughput;

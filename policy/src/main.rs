@@ -1,6 +1,8 @@
 //! The `policy` command: training, the paper's experiments, reachability and the report.
 
 use clap::{Parser, Subcommand};
+use policy::experiments::random_walk;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -16,6 +18,20 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The random-walk experiment: error statistics of the PID executing uniform random actions.
+    RandomWalk {
+        /// Actions to execute.
+        #[arg(long, default_value_t = 5000)]
+        steps: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Directory for data (data/) and figures (figures/).
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each).
     Bench {
         /// Print one JSON object.
@@ -33,6 +49,12 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
+        Command::RandomWalk {
+            steps,
+            seed,
+            out,
+            json,
+        } => report_result(random_walk(steps, seed, &out, json)),
         Command::Bench { json, actions } => {
             let t = policy::throughput::measure(actions);
             if json {
@@ -76,4 +98,78 @@ fn cli_error(e: clap::Error) -> ExitCode {
     let first = rendered.lines().next().unwrap_or("error: bad arguments");
     eprintln!("{first} (see `policy --help`)");
     ExitCode::from(2)
+}
+
+fn report_result(r: Result<(), String>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn random_walk(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), String> {
+    if steps < 2 {
+        return Err("--steps must be at least 2 to estimate a covariance".into());
+    }
+    let r = random_walk::run(&random_walk::Config {
+        steps,
+        seed,
+        ..Default::default()
+    });
+    let data = out.join("data");
+    policy::output::write_json(&data.join("random-walk.json"), &r)?;
+    policy::output::write_csv(
+        &data.join("random-walk-errors.csv"),
+        &["step", "x_e", "y_e", "z_e", "magnitude_error"],
+        r.errors
+            .iter()
+            .zip(&r.magnitude_errors)
+            .enumerate()
+            .map(|(i, (e, m))| {
+                vec![
+                    i.to_string(),
+                    e.x.to_string(),
+                    e.y.to_string(),
+                    e.z.to_string(),
+                    m.to_string(),
+                ]
+            }),
+    )?;
+    policy::figures::random_walk(&r, &out.join("figures"))?;
+    if json {
+        println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+    } else {
+        let c = &r.stats.cov;
+        println!("random walk: {} actions, seed {}", r.steps, r.seed);
+        println!(
+            "mean e      [{:+.5} {:+.5} {:+.5}] m",
+            r.stats.mean[0], r.stats.mean[1], r.stats.mean[2]
+        );
+        for (i, row) in c.iter().enumerate() {
+            println!(
+                "cov {}      [{:.6} {:.6} {:.6}]",
+                ["x", "y", "z"][i],
+                row[0],
+                row[1],
+                row[2]
+            );
+        }
+        println!(
+            "E|e| (MC from N(mu, Sigma)) {:.5} m   (paper: 0.08168)",
+            r.expected_norm_mc
+        );
+        println!("mean |e| (empirical)        {:.5} m", r.mean_norm_empirical);
+        println!(
+            "mean |a|-|executed|         {:.5} m; max |e| {:.4} m",
+            r.mean_magnitude_error, r.max_norm
+        );
+        println!(
+            "wrote {}/data/random-walk.json, random-walk-errors.csv, figures/r_walk_*.png",
+            out.display()
+        );
+    }
+    Ok(())
 }

@@ -141,6 +141,13 @@ pub enum Wind {
         vectors: Vec<Vector3<f64>>,
         every: u64,
     },
+    /// Every `every` RL steps a vector drawn at random (seeded) from `vectors`: the training
+    /// disturbances in random order, as the paper's random-walk experiment applies them.
+    Shuffle {
+        seed: u64,
+        vectors: Vec<Vector3<f64>>,
+        every: u64,
+    },
     /// A new random force every `period` seconds, uniform in ±`max` on each enabled axis; with `duty` < 1
     /// the force is on only for the first `duty` fraction of each period (pulses).
     Random {
@@ -170,6 +177,18 @@ impl Wind {
         }
     }
 
+    /// The training disturbances in a seeded random order, changing every 20 RL steps.
+    pub fn paper_training_shuffled(seed: u64) -> Wind {
+        let Wind::Cycle { vectors, every } = Wind::paper_training() else {
+            unreachable!("paper_training is a cycle")
+        };
+        Wind::Shuffle {
+            seed,
+            vectors,
+            every,
+        }
+    }
+
     /// Random steps like the training ones: a new force every `period` s along any axis, up to the
     /// paper's per-axis training magnitudes (0.05 N on x and z, 0.05 on y).
     pub fn random_steps(seed: u64, period: f64) -> Wind {
@@ -192,6 +211,17 @@ impl Wind {
                 }
                 let k = (rl_step / (*every).max(1)) as usize % vectors.len();
                 vectors[k]
+            }
+            Wind::Shuffle {
+                seed,
+                vectors,
+                every,
+            } => {
+                if vectors.is_empty() {
+                    return Vector3::zeros();
+                }
+                let k = splitmix64(seed ^ splitmix64(rl_step / (*every).max(1)));
+                vectors[(k % vectors.len() as u64) as usize]
             }
             Wind::Random {
                 seed,
@@ -310,6 +340,21 @@ mod tests {
         for v in vectors {
             assert!(v.amax() <= 0.05);
         }
+    }
+
+    #[test]
+    fn shuffled_training_wind_draws_every_vector_and_holds_for_20_steps() {
+        let w = Wind::paper_training_shuffled(3);
+        let Wind::Shuffle { vectors, .. } = &w else {
+            unreachable!()
+        };
+        let mut seen = vec![false; vectors.len()];
+        for block in 0..200u64 {
+            let f = w.force(0.0, block * 20);
+            assert_eq!(f, w.force(0.0, block * 20 + 19));
+            seen[vectors.iter().position(|v| *v == f).unwrap()] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
     }
 
     #[test]

@@ -1,0 +1,5 @@
+//! The paper's experiments: the random walk, the evaluation grid and its metrics, error statistics.
+
+pub mod metrics;
+pub mod random_walk;
+pub mod stats;
