@@ -5,5 +5,7 @@ pub mod env;
 pub mod experiments;
 pub mod figures;
 pub mod output;
+pub mod paper;
+pub mod report;
 pub mod sim_plant;
 pub mod throughput;
