@@ -33,6 +33,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use sim::{Params, Wind, World};
 use std::str::FromStr;
+use std::sync::Arc;
 
 /// The paper's agents (section "Single-objective Reinforcement Learning").
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -150,6 +151,16 @@ pub struct EnvConfig {
     pub autopilot: Config,
     pub mode: Mode,
     pub physics: Params,
+    /// What the action error is measured against: `None` = the paper's p_t + Δ; a learned model of
+    /// the ideal dynamics otherwise (section "Connection to Model-based RL").
+    pub ideal: Option<Arc<dyn IdealModel>>,
+}
+
+/// A model of where an action should take the vehicle under ideal conditions (the mean of eq.
+/// state_trans), learned where no closed form exists.
+pub trait IdealModel: Send + Sync + std::fmt::Debug {
+    /// Predicted displacement p_{t+1} − p_t for the 12-d kinematic observation and the raw action.
+    fn displacement(&self, kinematic_obs: &[f32], action: &[f32; 4]) -> Vector3<f64>;
 }
 
 impl EnvConfig {
@@ -165,6 +176,7 @@ impl EnvConfig {
             autopilot: Config::default(),
             mode: Mode::ClosedLoop,
             physics: Params::cf2x(),
+            ideal: None,
         }
     }
 
@@ -232,14 +244,23 @@ impl QuadEnv {
 
     /// One RL step with everything that happened.
     pub fn step_full(&mut self, a: &[f32]) -> (Step, StepInfo) {
-        let raw = std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0) as f64);
+        let raw_f32: [f32; 4] = std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0));
+        let raw = raw_f32.map(f64::from);
         let action = Action::from_raw(&raw, &self.cfg.autopilot.executor);
+        let expected = match &self.cfg.ideal {
+            None => action.delta,
+            Some(model) => {
+                let kin =
+                    Observer::new(Layout::Kinematic, self.cfg.goal).observe(&self.plant.estimate());
+                model.displacement(&kin, &raw_f32.map(|x| x.clamp(-1.0, 1.0)))
+            }
+        };
         let outcome = self
             .executor
             .execute(&mut self.plant, &mut self.pid, &action)
             .expect("the in-process plant cannot fail");
         self.observer
-            .record_action(&outcome.start, &action.delta, &outcome.end);
+            .record_action(&outcome.start, &expected, &outcome.end);
         self.plant.world.rl_step += 1;
         self.t += 1;
 
@@ -336,6 +357,39 @@ mod tests {
         let e = EnvConfig::evaluation(Agent::DistErr, Vector3::new(0.1, 0.0, 0.0));
         assert_eq!(e.start, Vector3::new(2.0, 0.0, 0.0));
         assert_eq!(e.weights, RewardWeights::NAV);
+    }
+
+    #[derive(Debug)]
+    struct Fixed(Vector3<f64>);
+    impl IdealModel for Fixed {
+        fn displacement(&self, kin: &[f32], action: &[f32; 4]) -> Vector3<f64> {
+            assert_eq!(kin.len(), 12);
+            assert!(action.iter().all(|a| a.abs() <= 1.0));
+            self.0
+        }
+    }
+
+    #[test]
+    fn the_error_state_uses_the_ideal_model_when_asked() {
+        let run = |ideal: Option<Arc<dyn IdealModel>>| {
+            let mut cfg = EnvConfig::training(Agent::DistErr);
+            cfg.wind = Wind::Calm;
+            cfg.ideal = ideal;
+            let mut env = QuadEnv::new(cfg);
+            env.reset();
+            let (_, info) = env.step_full(&[0.0, 0.0, 1.0, -1.0]);
+            (info.outcome.end, info.error_state)
+        };
+        let (end, e_paper) = run(None);
+        // Against p_t + Δ = (0, 0, 0.05).
+        assert!((e_paper - (end - Vector3::new(0.0, 0.0, 0.05))).norm() < 1e-6);
+        // Against a model that predicts 3 cm up.
+        let (end2, e_model) = run(Some(Arc::new(Fixed(Vector3::new(0.0, 0.0, 0.03)))));
+        assert_eq!(
+            end, end2,
+            "the model changes the error state, not the flight"
+        );
+        assert!((e_model - (end - Vector3::new(0.0, 0.0, 0.03))).norm() < 1e-6);
     }
 
     #[test]
