@@ -629,6 +629,7 @@ mod tests {
                 errors,
                 magnitude_errors: vec![0.0; 3],
                 trajectory: vec![Vector3::zeros()],
+                samples: vec![],
             },
             agents: vec![
                 fake_agent("baseline", -5.0, 6.0, 3),

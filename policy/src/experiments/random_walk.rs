@@ -20,8 +20,11 @@ pub struct Config {
     /// Actions to execute.
     pub steps: usize,
     pub seed: u64,
-    /// The raw speed input a[3] (the paper's script: −1, i.e. no target velocity).
-    pub speed_raw: f64,
+    /// The raw speed input a[3] (the paper's script: −1, i.e. no target velocity); `None` draws it
+    /// uniformly like the other components.
+    pub speed_raw: Option<f64>,
+    /// The disturbance; `None` = the training winds in random order every 20 steps.
+    pub wind: Option<Wind>,
     /// Where the walk starts (in the air, so the floor does not clip the first moves).
     pub start: Vector3<f64>,
     /// The walk is pushed back toward `start` when it strays farther than this per axis [m].
@@ -35,7 +38,8 @@ impl Default for Config {
         Config {
             steps: 5000,
             seed: 0,
-            speed_raw: -1.0,
+            speed_raw: Some(-1.0),
+            wind: None,
             start: Vector3::new(0.0, 0.0, 1.0),
             leash_m: 0.8,
             mc_samples: 1_000_000,
@@ -67,21 +71,37 @@ pub struct Report {
     /// End position of each action.
     #[serde(skip)]
     pub trajectory: Vec<Vector3<f64>>,
+    /// (s_t as the 12-d kinematic observation, a_t raw, p_{t+1} − p_t): the dataset D of a dynamics
+    /// model.
+    #[serde(skip)]
+    pub samples: Vec<Sample>,
+}
+
+/// One transition of the walk.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    pub obs: Vec<f32>,
+    pub action: [f32; 4],
+    pub displacement: Vector3<f64>,
 }
 
 /// Run the walk.
 pub fn run(cfg: &Config) -> Report {
     let mut env_cfg = EnvConfig::training(Agent::Dist);
     env_cfg.layout = Layout::Kinematic;
-    env_cfg.wind = Wind::paper_training_shuffled(cfg.seed);
+    env_cfg.wind = cfg
+        .wind
+        .clone()
+        .unwrap_or_else(|| Wind::paper_training_shuffled(cfg.seed));
     env_cfg.start = cfg.start;
     env_cfg.episode_steps = u32::MAX;
     let mut env = QuadEnv::new(env_cfg);
-    crate::env::Env::reset(&mut env);
+    let mut obs = crate::env::Env::reset(&mut env);
     // Settle into a hover before the walk so the first errors are not the take-off transient.
     for _ in 0..2 {
-        env.step_full(&[0.0, 0.0, 0.0, -1.0]);
+        obs = env.step_full(&[0.0, 0.0, 0.0, -1.0]).0.obs;
     }
+    let mut samples = Vec::with_capacity(cfg.steps);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut errors = Vec::with_capacity(cfg.steps);
     let mut magnitude_errors = Vec::with_capacity(cfg.steps);
@@ -100,9 +120,16 @@ pub fn run(cfg: &Config) -> Report {
             }
             *ak = u as f32;
         }
-        a[3] = cfg.speed_raw as f32;
-        let (_, info) = env.step_full(&a);
+        a[3] = cfg
+            .speed_raw
+            .unwrap_or_else(|| rng.random_range(-1.0..=1.0)) as f32;
+        let (step, info) = env.step_full(&a);
         let o = &info.outcome;
+        samples.push(Sample {
+            obs: std::mem::replace(&mut obs, step.obs),
+            action: a,
+            displacement: o.executed(),
+        });
         errors.push(o.error());
         magnitude_errors.push(crate::experiments::metrics::intended_minus_executed(
             &info.action.delta,
@@ -127,6 +154,7 @@ pub fn run(cfg: &Config) -> Report {
         errors,
         magnitude_errors,
         trajectory,
+        samples,
     }
 }
 
@@ -145,6 +173,12 @@ mod tests {
         let b = run(&cfg);
         assert_eq!(a.errors, b.errors);
         assert_eq!(a.errors.len(), 300);
+        assert_eq!(a.samples.len(), 300);
+        assert_eq!(a.samples[0].obs.len(), 12);
+        // The dataset's displacement is the executed move: Δ + e.
+        let s = &a.samples[7];
+        let delta = Vector3::new(s.action[0] as f64, s.action[1] as f64, s.action[2] as f64) * 0.05;
+        assert!((s.displacement - (delta + a.errors[7])).norm() < 1e-5);
         // Closed-loop PID with speed 0: the moves land within centimetres, never metres.
         assert!(
             a.mean_norm_empirical > 0.0 && a.mean_norm_empirical < 0.05,
