@@ -1,0 +1,415 @@
+//! One-layer LSTM with PyTorch's parameterisation and gate order (i, f, g, o):
+//! `weight_ih [4H×in]`, `weight_hh [4H×H]`, `bias_ih [4H]`, `bias_hh [4H]`, stored in that order
+//! in one flat vector. Two uses: [`Lstm::step`] advances a batch of independent states by one time
+//! step (flight and rollouts); [`Lstm::forward_seq`] / [`Lstm::backward_seq`] run a padded,
+//! time-major batch of sequences and back-propagate through time, with episode-start masks that
+//! zero the state entering a step (and stop the gradient there).
+
+use super::ops::{self, sigmoid};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lstm {
+    input: usize,
+    hidden: usize,
+    params: Vec<f32>,
+}
+
+/// Scratch for [`Lstm::step`].
+#[derive(Clone, Debug, Default)]
+pub struct LstmStepWork {
+    gates: Vec<f32>,
+}
+
+/// Everything [`Lstm::forward_seq`] keeps for [`Lstm::backward_seq`]; grows once, then reused.
+#[derive(Clone, Debug, Default)]
+pub struct LstmSeqWork {
+    t_len: usize,
+    n: usize,
+    /// Gate activations i, f, g, o per step: `[T×N×4H]`.
+    gates: Vec<f32>,
+    /// State entering each step after masking: `[T×N×H]`.
+    h_prev: Vec<f32>,
+    c_prev: Vec<f32>,
+    /// tanh(c_t): `[T×N×H]`.
+    tanh_c: Vec<f32>,
+    /// Outputs h_t: `[T×N×H]`.
+    hs: Vec<f32>,
+    dgates: Vec<f32>,
+    dh: Vec<f32>,
+    dc: Vec<f32>,
+    h: Vec<f32>,
+    c: Vec<f32>,
+}
+
+fn grow(v: &mut Vec<f32>, n: usize) {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+}
+
+impl Lstm {
+    /// Zero-initialised LSTM (`input` → `hidden`).
+    pub fn new(input: usize, hidden: usize) -> Self {
+        Lstm {
+            input,
+            hidden,
+            params: vec![0.0; 4 * hidden * (input + hidden + 2)],
+        }
+    }
+    pub fn input_dim(&self) -> usize {
+        self.input
+    }
+    pub fn hidden_dim(&self) -> usize {
+        self.hidden
+    }
+    pub fn n_params(&self) -> usize {
+        self.params.len()
+    }
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+    pub fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+
+    fn offsets(&self) -> [usize; 4] {
+        let g = 4 * self.hidden;
+        let ih = 0;
+        let hh = ih + g * self.input;
+        let bih = hh + g * self.hidden;
+        [ih, hh, bih, bih + g]
+    }
+
+    /// (name, shape, range) of the four tensors, named as in PyTorch's `nn.LSTM` (layer 0).
+    pub fn tensor_layout(&self) -> Vec<(String, Vec<usize>, std::ops::Range<usize>)> {
+        let g = 4 * self.hidden;
+        let [ih, hh, bih, bhh] = self.offsets();
+        vec![
+            ("weight_ih".into(), vec![g, self.input], ih..hh),
+            ("weight_hh".into(), vec![g, self.hidden], hh..bih),
+            ("bias_ih".into(), vec![g], bih..bhh),
+            ("bias_hh".into(), vec![g], bhh..bhh + g),
+        ]
+    }
+
+    /// Pre-activations of one step for `n` rows: `gates = x·W_ihᵀ + h·W_hhᵀ + b_ih + b_hh`.
+    fn preact(&self, x: &[f32], h: &[f32], n: usize, gates: &mut [f32]) {
+        let g = 4 * self.hidden;
+        let [ih, hh, bih, bhh] = self.offsets();
+        for row in gates[..n * g].chunks_exact_mut(g) {
+            for ((o, a), b) in row
+                .iter_mut()
+                .zip(&self.params[bih..bhh])
+                .zip(&self.params[bhh..bhh + g])
+            {
+                *o = a + b;
+            }
+        }
+        ops::matmul_abt(x, &self.params[ih..hh], gates, n, self.input, g, true);
+        ops::matmul_abt(h, &self.params[hh..bih], gates, n, self.hidden, g, true);
+    }
+
+    /// Applies the gate nonlinearities in place and the cell update; returns nothing, writes
+    /// `c` (in: c_{t−1}, out: c_t), `h` (out: h_t) and, if given, tanh(c_t).
+    fn cell(
+        hidden: usize,
+        gates: &mut [f32],
+        c: &mut [f32],
+        h: &mut [f32],
+        mut tanh_c: Option<&mut [f32]>,
+        n: usize,
+    ) {
+        let g = 4 * hidden;
+        for r in 0..n {
+            let gr = &mut gates[r * g..(r + 1) * g];
+            let (gi, rest) = gr.split_at_mut(hidden);
+            let (gf, rest) = rest.split_at_mut(hidden);
+            let (gg, go) = rest.split_at_mut(hidden);
+            for j in 0..hidden {
+                let i = sigmoid(gi[j]);
+                let f = sigmoid(gf[j]);
+                let gv = ops::tanh(gg[j]);
+                let o = sigmoid(go[j]);
+                gi[j] = i;
+                gf[j] = f;
+                gg[j] = gv;
+                go[j] = o;
+                let cn = f * c[r * hidden + j] + i * gv;
+                let tc = ops::tanh(cn);
+                c[r * hidden + j] = cn;
+                h[r * hidden + j] = o * tc;
+                if let Some(t) = tanh_c.as_deref_mut() {
+                    t[r * hidden + j] = tc;
+                }
+            }
+        }
+    }
+
+    /// One time step for `n` independent rows: `x [n×in]`, state `h`, `c` `[n×H]` updated in place.
+    pub fn step(&self, x: &[f32], n: usize, h: &mut [f32], c: &mut [f32], ws: &mut LstmStepWork) {
+        grow(&mut ws.gates, n * 4 * self.hidden);
+        self.preact(x, h, n, &mut ws.gates);
+        Self::cell(self.hidden, &mut ws.gates, c, h, None, n);
+    }
+
+    /// Runs `n` sequences of `t_len` steps, time-major `xs [T×N×in]`, from initial states
+    /// `h0`, `c0` `[N×H]`. `starts[t·N + s]` zeroes the state entering step t of sequence s.
+    /// Returns the outputs `[T×N×H]` (kept in `ws` for the backward pass).
+    #[allow(clippy::too_many_arguments)]
+    pub fn forward_seq<'w>(
+        &self,
+        xs: &[f32],
+        t_len: usize,
+        n: usize,
+        h0: &[f32],
+        c0: &[f32],
+        starts: &[bool],
+        ws: &'w mut LstmSeqWork,
+    ) -> &'w [f32] {
+        let hd = self.hidden;
+        let g = 4 * hd;
+        ws.t_len = t_len;
+        ws.n = n;
+        for (v, len) in [
+            (&mut ws.gates, t_len * n * g),
+            (&mut ws.h_prev, t_len * n * hd),
+            (&mut ws.c_prev, t_len * n * hd),
+            (&mut ws.tanh_c, t_len * n * hd),
+            (&mut ws.hs, t_len * n * hd),
+            (&mut ws.dgates, t_len * n * g),
+            (&mut ws.h, n * hd),
+            (&mut ws.c, n * hd),
+            (&mut ws.dh, n * hd),
+            (&mut ws.dc, n * hd),
+        ] {
+            grow(v, len);
+        }
+        ws.h[..n * hd].copy_from_slice(&h0[..n * hd]);
+        ws.c[..n * hd].copy_from_slice(&c0[..n * hd]);
+        // The input projection of all steps at once is one well-shaped sgemm.
+        let [ih, _, bih, bhh] = self.offsets();
+        let rows = t_len * n;
+        let gates = &mut ws.gates[..rows * g];
+        for row in gates.chunks_exact_mut(g) {
+            for ((o, a), b) in row
+                .iter_mut()
+                .zip(&self.params[bih..bhh])
+                .zip(&self.params[bhh..bhh + g])
+            {
+                *o = a + b;
+            }
+        }
+        ops::matmul_abt(
+            xs,
+            &self.params[ih..ih + g * self.input],
+            gates,
+            rows,
+            self.input,
+            g,
+            true,
+        );
+        let w_hh = &self.params[ih + g * self.input..bih];
+        for t in 0..t_len {
+            for s in 0..n {
+                if starts[t * n + s] {
+                    ws.h[s * hd..(s + 1) * hd].fill(0.0);
+                    ws.c[s * hd..(s + 1) * hd].fill(0.0);
+                }
+            }
+            let sl = t * n * hd..(t + 1) * n * hd;
+            ws.h_prev[sl.clone()].copy_from_slice(&ws.h[..n * hd]);
+            ws.c_prev[sl.clone()].copy_from_slice(&ws.c[..n * hd]);
+            let gt = &mut ws.gates[t * n * g..(t + 1) * n * g];
+            ops::matmul_abt(&ws.h_prev[sl.clone()], w_hh, gt, n, hd, g, true);
+            Self::cell(
+                hd,
+                gt,
+                &mut ws.c[..n * hd],
+                &mut ws.h[..n * hd],
+                Some(&mut ws.tanh_c[sl.clone()]),
+                n,
+            );
+            ws.hs[sl].copy_from_slice(&ws.h[..n * hd]);
+        }
+        &ws.hs[..t_len * n * hd]
+    }
+
+    /// Back-propagation through time for the last [`Lstm::forward_seq`] on the same `xs`:
+    /// `dhs [T×N×H]` is ∂L/∂h_t (zero at padded steps). Adds ∂L/∂params into `grad`.
+    /// The gradient into the initial states is dropped (they are stored rollout states).
+    pub fn backward_seq(
+        &self,
+        xs: &[f32],
+        starts: &[bool],
+        ws: &mut LstmSeqWork,
+        dhs: &[f32],
+        grad: &mut [f32],
+    ) {
+        let hd = self.hidden;
+        let g = 4 * hd;
+        let (t_len, n) = (ws.t_len, ws.n);
+        let [ih, hh, bih, bhh] = self.offsets();
+        let w_hh = &self.params[hh..bih];
+        let LstmSeqWork {
+            gates,
+            h_prev,
+            c_prev,
+            tanh_c,
+            dgates,
+            dh,
+            dc,
+            ..
+        } = ws;
+        dh[..n * hd].fill(0.0);
+        dc[..n * hd].fill(0.0);
+        for t in (0..t_len).rev() {
+            for s in 0..n {
+                let row = t * n + s;
+                let gr = &gates[row * g..(row + 1) * g];
+                let dgr = &mut dgates[row * g..(row + 1) * g];
+                for j in 0..hd {
+                    let (i, f, gv, o) = (gr[j], gr[hd + j], gr[2 * hd + j], gr[3 * hd + j]);
+                    let k = row * hd + j;
+                    let dht = dhs[k] + dh[s * hd + j];
+                    let tc = tanh_c[k];
+                    let dct = dc[s * hd + j] + dht * o * (1.0 - tc * tc);
+                    dgr[j] = dct * gv * i * (1.0 - i);
+                    dgr[hd + j] = dct * c_prev[k] * f * (1.0 - f);
+                    dgr[2 * hd + j] = dct * i * (1.0 - gv * gv);
+                    dgr[3 * hd + j] = dht * tc * o * (1.0 - o);
+                    dc[s * hd + j] = dct * f;
+                }
+            }
+            let dgt = &dgates[t * n * g..(t + 1) * n * g];
+            ops::matmul_ab(dgt, w_hh, &mut dh[..n * hd], n, g, hd, false);
+            for s in 0..n {
+                if starts[t * n + s] {
+                    dh[s * hd..(s + 1) * hd].fill(0.0);
+                    dc[s * hd..(s + 1) * hd].fill(0.0);
+                }
+            }
+        }
+        let rows = t_len * n;
+        let dg = &dgates[..rows * g];
+        ops::matmul_atb(dg, xs, &mut grad[ih..hh], g, rows, self.input, true);
+        ops::matmul_atb(
+            dg,
+            &h_prev[..rows * hd],
+            &mut grad[hh..bih],
+            g,
+            rows,
+            hd,
+            true,
+        );
+        ops::add_col_sums(dg, &mut grad[bih..bhh], rows, g);
+        ops::add_col_sums(dg, &mut grad[bhh..bhh + g], rows, g);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn filled(input: usize, hidden: usize) -> Lstm {
+        let mut l = Lstm::new(input, hidden);
+        let mut s = 12345u32;
+        for p in l.params_mut() {
+            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+            *p = ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 1.2;
+        }
+        l
+    }
+
+    struct Case {
+        xs: Vec<f32>,
+        h0: Vec<f32>,
+        c0: Vec<f32>,
+        starts: Vec<bool>,
+        coef: Vec<f32>,
+        t: usize,
+        n: usize,
+    }
+
+    fn case(l: &Lstm, t: usize, n: usize) -> Case {
+        let hd = l.hidden_dim();
+        let f = |len: usize, k: f32| (0..len).map(|i| (i as f32 * k).sin()).collect::<Vec<_>>();
+        let mut starts = vec![false; t * n];
+        starts[2 * n] = true; // a mid-sequence episode start in sequence 0
+        if n > 1 {
+            starts[1] = true; // and one at step 0 of sequence 1
+        }
+        Case {
+            xs: f(t * n * l.input_dim(), 0.71),
+            h0: f(n * hd, 1.3),
+            c0: f(n * hd, 0.9),
+            starts,
+            coef: f(t * n * hd, 2.1),
+            t,
+            n,
+        }
+    }
+
+    fn loss(l: &Lstm, c: &Case) -> f64 {
+        let mut ws = LstmSeqWork::default();
+        let hs = l.forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, &mut ws);
+        hs.iter()
+            .zip(&c.coef)
+            .map(|(a, b)| *a as f64 * *b as f64)
+            .sum()
+    }
+
+    #[test]
+    fn bptt_gradients_match_central_differences() {
+        let mut l = filled(3, 5);
+        let c = case(&l, 5, 2);
+        let mut ws = LstmSeqWork::default();
+        l.forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, &mut ws);
+        let mut g = vec![0.0; l.n_params()];
+        l.backward_seq(&c.xs, &c.starts, &mut ws, &c.coef, &mut g);
+        let h = 1e-2f32;
+        for k in 0..l.n_params() {
+            let p0 = l.params[k];
+            l.params[k] = p0 + h;
+            let lp = loss(&l, &c);
+            l.params[k] = p0 - h;
+            let lm = loss(&l, &c);
+            l.params[k] = p0;
+            let fd = (lp - lm) / (2.0 * h as f64);
+            assert!(
+                (fd - g[k] as f64).abs() < 3e-3 + 1e-2 * fd.abs(),
+                "param {k}: fd {fd} vs {}",
+                g[k]
+            );
+        }
+    }
+
+    #[test]
+    fn sequence_forward_equals_stepping() {
+        let l = filled(4, 6);
+        let c = case(&l, 6, 3);
+        let mut ws = LstmSeqWork::default();
+        let hs = l
+            .forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, &mut ws)
+            .to_vec();
+        let (mut h, mut cc) = (c.h0.clone(), c.c0.clone());
+        let mut sw = LstmStepWork::default();
+        for t in 0..c.t {
+            for s in 0..c.n {
+                if c.starts[t * c.n + s] {
+                    h[s * 6..(s + 1) * 6].fill(0.0);
+                    cc[s * 6..(s + 1) * 6].fill(0.0);
+                }
+            }
+            l.step(
+                &c.xs[t * c.n * 4..(t + 1) * c.n * 4],
+                c.n,
+                &mut h,
+                &mut cc,
+                &mut sw,
+            );
+            for (a, b) in h.iter().zip(&hs[t * c.n * 6..(t + 1) * c.n * 6]) {
+                assert!((a - b).abs() < 1e-6);
+            }
+        }
+    }
+}

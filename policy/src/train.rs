@@ -1,0 +1,400 @@
+//! The training driver the `policy train` CLI calls: runs a [`Learner`] for a number of steps
+//! with a progress bar (timesteps/s, mean return), appends one row per iteration to
+//! `curve.csv`, writes checkpoints (`checkpoint.safetensors` + `checkpoint.json`: parameters,
+//! Adam moments, RNG position, counters) and finally the model directory (`card.json`,
+//! `model.safetensors`) that `autopilot::net::Policy` loads. With `resume` it continues from the
+//! checkpoint in the output directory. This is the I/O edge; the learners do none.
+//!
+//! Resuming restores the learner exactly, but the envs start fresh episodes (the `Env` trait
+//! has no state to save), so a resumed run is not bit-identical to an uninterrupted one.
+
+use crate::env::Env;
+use crate::learner::{IterStats, Learner, LearnerState};
+use crate::ppo::{Ppo, PpoConfig};
+use crate::recurrent_ppo::{RecurrentConfig, RecurrentPpo};
+use autopilot::net::{self, ModelCard, Policy, Tensors};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub const CURVE_FILE: &str = "curve.csv";
+pub const CHECKPOINT_TENSORS: &str = "checkpoint.safetensors";
+pub const CHECKPOINT_STATE: &str = "checkpoint.json";
+
+#[derive(Clone, Debug)]
+pub enum Algo {
+    Mlp(PpoConfig),
+    Lstm(RecurrentConfig),
+}
+
+#[derive(Clone, Debug)]
+pub struct TrainConfig {
+    pub algo: Algo,
+    /// Train until at least this many env steps (whole rollouts).
+    pub total_steps: u64,
+    /// The model directory (`models/NAME`): card, weights, curve, checkpoint.
+    pub out_dir: PathBuf,
+    /// Checkpoint every this many env steps (0: only at the end).
+    pub checkpoint_every: u64,
+    pub resume: bool,
+    pub progress: bool,
+    /// Agent-specific card fields (agent, obs_layout, action_scaling, reward, preference_input,
+    /// git_commit); the trainer overwrites the shape and run facts.
+    pub card: ModelCard,
+}
+
+#[derive(Clone, Debug)]
+pub struct TrainReport {
+    pub steps: u64,
+    pub wall_s: f64,
+    pub final_mean_return: Option<f64>,
+    pub model_dir: PathBuf,
+    pub last: IterStats,
+}
+
+#[derive(Debug)]
+pub enum TrainError {
+    Config(String),
+    Io(PathBuf, std::io::Error),
+    Net(net::NetError),
+    Resume(String),
+}
+
+impl std::fmt::Display for TrainError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TrainError::Config(m) => write!(f, "bad training config: {m}"),
+            TrainError::Io(p, e) => write!(f, "{}: {e}", p.display()),
+            TrainError::Net(e) => write!(f, "{e}"),
+            TrainError::Resume(m) => write!(f, "cannot resume: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for TrainError {}
+
+impl From<net::NetError> for TrainError {
+    fn from(e: net::NetError) -> Self {
+        TrainError::Net(e)
+    }
+}
+
+/// Trains on `envs` (build env `i` with `ppo::env_seed(seed, i)`) and writes the model dir.
+pub fn train<E: Env>(cfg: &TrainConfig, envs: Vec<E>) -> Result<TrainReport, TrainError> {
+    // Inside a rayon scope the driver runs on a pool thread, so the learners' `join`s are cheap.
+    rayon::scope(|_| match &cfg.algo {
+        Algo::Mlp(c) => run(cfg, Ppo::new(c.clone(), envs).map_err(TrainError::Config)?),
+        Algo::Lstm(c) => run(
+            cfg,
+            RecurrentPpo::new(c.clone(), envs).map_err(TrainError::Config)?,
+        ),
+    })
+}
+
+fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, TrainError> {
+    let dir = &cfg.out_dir;
+    std::fs::create_dir_all(dir).map_err(|e| TrainError::Io(dir.clone(), e))?;
+    let mut wall_before = 0.0;
+    if cfg.resume {
+        wall_before = load_checkpoint(dir, &mut learner)?;
+    }
+    let curve_path = dir.join(CURVE_FILE);
+    let mut curve = std::fs::OpenOptions::new()
+        .create(true)
+        .append(cfg.resume)
+        .write(true)
+        .truncate(!cfg.resume)
+        .open(&curve_path)
+        .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
+    if !cfg.resume || curve.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+        writeln!(curve, "timesteps,wall_s,mean_return,episodes,pg_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,std,fps")
+            .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
+    }
+
+    let bar = ProgressBar::with_draw_target(
+        Some(cfg.total_steps),
+        if cfg.progress {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        },
+    );
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  eta {eta}  {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_position(learner.timesteps());
+
+    let start = Instant::now();
+    let mut last_ckpt = learner.timesteps();
+    let mut last = IterStats::default();
+    while learner.timesteps() < cfg.total_steps {
+        let before = learner.timesteps();
+        last = learner.iterate();
+        let wall = wall_before + start.elapsed().as_secs_f64();
+        let fps = (last.timesteps - before) as f64 / (last.rollout_s + last.update_s).max(1e-9);
+        let ret = last
+            .mean_return
+            .map(|r| format!("{r:.4}"))
+            .unwrap_or_default();
+        writeln!(
+            curve,
+            "{},{wall:.3},{ret},{},{:.6},{:.6},{:.6},{:.6},{:.4},{:.4},{:.4},{fps:.1}",
+            last.timesteps,
+            last.episodes,
+            last.pg_loss,
+            last.value_loss,
+            last.entropy,
+            last.approx_kl,
+            last.clip_fraction,
+            last.explained_variance,
+            last.std
+        )
+        .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
+        bar.set_position(last.timesteps);
+        bar.set_message(format!(
+            "return {}",
+            if ret.is_empty() { "-".into() } else { ret }
+        ));
+        if cfg.checkpoint_every > 0 && last.timesteps - last_ckpt >= cfg.checkpoint_every {
+            save_checkpoint(dir, &learner, wall)?;
+            last_ckpt = last.timesteps;
+        }
+    }
+    bar.finish_and_clear();
+    let wall_s = wall_before + start.elapsed().as_secs_f64();
+    save_checkpoint(dir, &learner, wall_s)?;
+
+    let (shape, tensors) = learner.model();
+    let card = finish_card(&cfg.card, &shape, last.mean_return, wall_s);
+    net::save_model(dir, &card, &tensors)?;
+    Ok(TrainReport {
+        steps: learner.timesteps(),
+        wall_s,
+        final_mean_return: last.mean_return,
+        model_dir: dir.clone(),
+        last,
+    })
+}
+
+/// Agent fields from `template`, shape and run facts from the learner.
+fn finish_card(
+    template: &ModelCard,
+    shape: &ModelCard,
+    mean_return: Option<f64>,
+    wall_s: f64,
+) -> ModelCard {
+    let mut c = template.clone();
+    c.format_version = net::card::FORMAT_VERSION;
+    c.arch = shape.arch;
+    c.obs_dim = shape.obs_dim;
+    c.act_dim = shape.act_dim;
+    c.hidden = shape.hidden.clone();
+    c.lstm_hidden = shape.lstm_hidden;
+    c.n_objectives = shape.n_objectives;
+    c.seed = shape.seed;
+    c.n_envs = shape.n_envs;
+    c.steps = shape.steps;
+    c.train_wall_s = wall_s;
+    c.final_mean_return = mean_return;
+    c.created = utc_now();
+    if c.obs_layout.len() != c.obs_dim {
+        c.obs_layout.clear();
+    }
+    c
+}
+
+fn save_checkpoint<L: Learner>(dir: &Path, learner: &L, wall_s: f64) -> Result<(), TrainError> {
+    let (tensors, state) = learner.save_state();
+    tensors.save(&dir.join(CHECKPOINT_TENSORS))?;
+    let json = serde_json::json!({ "state": state, "wall_s": wall_s });
+    net::io::write_atomic(
+        &dir.join(CHECKPOINT_STATE),
+        serde_json::to_string_pretty(&json)
+            .unwrap_or_default()
+            .as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Restores the learner; returns the wall time already spent.
+fn load_checkpoint<L: Learner>(dir: &Path, learner: &mut L) -> Result<f64, TrainError> {
+    let p = dir.join(CHECKPOINT_STATE);
+    let text = std::fs::read_to_string(&p).map_err(|e| TrainError::Io(p.clone(), e))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| TrainError::Resume(format!("{}: {e}", p.display())))?;
+    let state: LearnerState = serde_json::from_value(v["state"].clone())
+        .map_err(|e| TrainError::Resume(format!("{}: {e}", p.display())))?;
+    let tensors = Tensors::load(&dir.join(CHECKPOINT_TENSORS))?;
+    learner
+        .load_state(&tensors, &state)
+        .map_err(TrainError::Resume)?;
+    Ok(v["wall_s"].as_f64().unwrap_or(0.0))
+}
+
+/// Runs `episodes` episodes with the deterministic policy; returns their scalar returns.
+pub fn evaluate<E: Env>(
+    policy: &mut Policy,
+    env: &mut E,
+    episodes: usize,
+    max_steps: usize,
+) -> Vec<f64> {
+    (0..episodes)
+        .map(|_| {
+            let mut obs = env.reset();
+            policy.reset();
+            let mut ret = 0.0;
+            for _ in 0..max_steps {
+                let s = env.step(&policy.act(&obs));
+                ret += s.reward as f64;
+                if s.terminated || s.truncated {
+                    break;
+                }
+                obs = s.obs;
+            }
+            ret
+        })
+        .collect()
+}
+
+/// RFC 3339 UTC timestamp from the system clock (civil-from-days, no date crate needed).
+pub fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + (m <= 2) as i64;
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ppo::env_seed;
+    use crate::test_envs::PointMass;
+    use autopilot::net::Arch;
+
+    fn cfg(dir: &Path, total: u64, resume: bool) -> TrainConfig {
+        let mut card = ModelCard::new("point-mass", Arch::Mlp, 1, 1, &[], None);
+        card.obs_layout = vec!["x".into()];
+        card.git_commit = "test".into();
+        TrainConfig {
+            algo: Algo::Mlp(PpoConfig {
+                seed: 5,
+                n_envs: 2,
+                n_steps: 256,
+                ..PpoConfig::default()
+            }),
+            total_steps: total,
+            out_dir: dir.to_path_buf(),
+            checkpoint_every: 1024,
+            resume,
+            progress: false,
+            card,
+        }
+    }
+
+    fn envs() -> Vec<PointMass> {
+        (0..2).map(|i| PointMass::new(env_seed(5, i))).collect()
+    }
+
+    #[test]
+    fn train_writes_model_curve_checkpoint_and_resumes() {
+        let dir = std::env::temp_dir().join(format!("marq-train-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let r = train(&cfg(&dir, 2048, false), envs()).unwrap();
+        assert_eq!(r.steps, 2048);
+        let mut p = Policy::load(&dir).unwrap();
+        let card = p.card().clone();
+        assert_eq!(
+            (
+                card.agent.as_str(),
+                card.arch,
+                card.obs_dim,
+                card.steps,
+                card.seed,
+                card.n_envs
+            ),
+            ("point-mass", Arch::Mlp, 1, 2048, 5, 2)
+        );
+        assert_eq!(card.hidden, vec![64, 64]);
+        assert_eq!(card.obs_layout, vec!["x".to_string()]);
+        assert!(card.final_mean_return.is_some() && card.created.ends_with('Z'));
+        // The checkpoint holds the same actor as the model file.
+        let ckpt = Tensors::load(&dir.join(CHECKPOINT_TENSORS)).unwrap();
+        let mut q = Policy::from_parts(card, &ckpt).unwrap();
+        for x in [-0.9f32, -0.1, 0.0, 0.3] {
+            assert_eq!(p.act(&[x]), q.act(&[x]));
+        }
+        let rows = |d: &Path| {
+            std::fs::read_to_string(d.join(CURVE_FILE))
+                .unwrap()
+                .lines()
+                .count()
+        };
+        assert_eq!(rows(&dir), 1 + 4);
+
+        let r = train(&cfg(&dir, 4096, true), envs()).unwrap();
+        assert_eq!(r.steps, 4096);
+        assert_eq!(rows(&dir), 1 + 8);
+        assert_eq!(Policy::load(&dir).unwrap().card().steps, 4096);
+
+        // A checkpoint of another run is refused.
+        let mut other = cfg(&dir, 8192, true);
+        other.algo = Algo::Mlp(PpoConfig {
+            seed: 6,
+            n_envs: 2,
+            n_steps: 256,
+            ..PpoConfig::default()
+        });
+        assert!(matches!(train(&other, envs()), Err(TrainError::Resume(_))));
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(matches!(
+            train(&cfg(&dir, 512, true), envs()),
+            Err(TrainError::Io(..))
+        ));
+    }
+
+    #[test]
+    fn saved_state_restores_exactly() {
+        let c = PpoConfig {
+            seed: 9,
+            n_envs: 2,
+            n_steps: 64,
+            ..PpoConfig::default()
+        };
+        let mut a = Ppo::new(c.clone(), envs()).unwrap();
+        a.iterate();
+        a.iterate();
+        let (t, s) = a.save_state();
+        let mut b = Ppo::new(c, envs()).unwrap();
+        b.load_state(&t, &s).unwrap();
+        let (t2, s2) = b.save_state();
+        assert_eq!(t, t2);
+        assert_eq!(s, s2);
+        assert_eq!(b.timesteps(), 256);
+    }
+
+    #[test]
+    fn utc_timestamp_is_well_formed() {
+        let s = utc_now();
+        assert_eq!(s.len(), 20);
+        assert!(s.starts_with("20") && s.as_bytes()[10] == b'T');
+    }
+}
