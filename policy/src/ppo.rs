@@ -226,7 +226,15 @@ impl MlpAgent {
                 g_log_std.fill(0.0);
                 let mean = actor.forward(&mb.obs, mb.len, actor_ws);
                 dmean.resize(mean.len(), 0.0);
-                let pg = policy_loss_grad(mean, log_std, mb, cfg, dmean, g_log_std);
+                let pg = policy_loss_grad(
+                    mean,
+                    log_std,
+                    mb,
+                    cfg.clip_range,
+                    cfg.ent_coef,
+                    dmean,
+                    g_log_std,
+                );
                 actor.backward(&mb.obs, actor_ws, dmean, g_actor, None);
                 pg
             },
@@ -255,7 +263,15 @@ impl MlpAgent {
             .to_vec();
         let mut dm = vec![0.0; mean.len()];
         let mut dl = vec![0.0; self.log_std.len()];
-        let pg = policy_loss_grad(&mean, &self.log_std, mb, cfg, &mut dm, &mut dl);
+        let pg = policy_loss_grad(
+            &mean,
+            &self.log_std,
+            mb,
+            cfg.clip_range,
+            cfg.ent_coef,
+            &mut dm,
+            &mut dl,
+        );
         let values = self
             .critic
             .forward(&mb.obs, mb.len, &mut self.critic_ws)
@@ -273,7 +289,15 @@ impl MlpAgent {
             .to_vec();
         let mut dm = vec![0.0; mean.len()];
         let mut gl = vec![0.0; self.log_std.len()];
-        policy_loss_grad(&mean, &self.log_std, mb, cfg, &mut dm, &mut gl);
+        policy_loss_grad(
+            &mean,
+            &self.log_std,
+            mb,
+            cfg.clip_range,
+            cfg.ent_coef,
+            &mut dm,
+            &mut gl,
+        );
         let mut ga = vec![0.0; self.actor.n_params()];
         self.actor
             .backward(&mb.obs, &mut self.actor_ws, &dm, &mut ga, None);
@@ -293,7 +317,6 @@ impl MlpAgent {
 // ---------------------------------------------------------------------------------------------
 // Vectorised environments: parallel steps, auto-reset, episode statistics.
 
-#[allow(dead_code)] // `done` is read by the recurrent learner
 pub(crate) struct Outcome {
     pub reward: f32,
     pub objectives: [f32; 2],
@@ -608,13 +631,14 @@ pub fn policy_loss_grad(
     mean: &[f32],
     log_std: &[f32],
     mb: &Minibatch,
-    cfg: &PpoConfig,
+    clip_range: f32,
+    ent_coef: f32,
     dmean: &mut [f32],
     dlog_std: &mut [f32],
 ) -> PgStats {
     let ad = log_std.len();
     let b = mb.len as f32;
-    let eps = cfg.clip_range;
+    let eps = clip_range;
     let inv_var: Vec<f32> = log_std.iter().map(|l| 1.0 / (l.exp() * l.exp())).collect();
     let mut st = PgStats::default();
     for i in 0..mb.len {
@@ -660,7 +684,7 @@ pub fn policy_loss_grad(
         .map(|&l| (0.5 + HALF_LN_2PI + l) as f64)
         .sum();
     for d in dlog_std.iter_mut() {
-        *d -= cfg.ent_coef;
+        *d -= ent_coef;
     }
     let n = mb.len as f64;
     st.loss /= n;

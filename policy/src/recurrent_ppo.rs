@@ -1,39 +1,952 @@
-//! Recurrent PPO (placeholder until the LSTM agent lands).
+//! Recurrent PPO — sb3-contrib's `RecurrentPPO("MlpLstmPolicy")`: separate actor and critic
+//! LSTMs (one layer, 256 units, PyTorch init), each followed by a [64, 64] tanh MLP head;
+//! n_steps 128, batch 128, otherwise PPO's defaults (`n_envs = 1` reproduces sb3-contrib).
+//!
+//! Rollout: the LSTM states are zeroed where an episode starts, and the state entering every step
+//! is stored. Update: each epoch rotates the env-major flattened buffer by a random split point and
+//! cuts it into contiguous minibatches; a minibatch splits into sequences at episode starts and
+//! env boundaries, each re-run from its stored (rollout-time) state, zero-padded to the longest,
+//! and the losses and the advantage normalisation use only the real steps. Actor and critic
+//! (separate networks) are run in parallel; the rest follows [`crate::ppo`].
 
+#![allow(clippy::needless_range_loop)] // index loops follow the equations
+
+use crate::adam::{clip_grad_norm, Adam};
 use crate::env::Env;
-use crate::learner::{IterStats, Learner, LearnerState};
-use autopilot::net::{ModelCard, Tensors};
+use crate::init;
+use crate::learner::{IterStats, Learner, LearnerState, RngState};
+use crate::ppo::{self, Buffer, Minibatch, MinibatchStats, PpoConfig, VecEnv};
+use autopilot::net::{
+    self, io, Arch, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, ModelCard, Tensors,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RecurrentConfig {
+    /// PPO settings; `hidden` are the head layers after the LSTM.
+    pub ppo: PpoConfig,
+    pub lstm_hidden: usize,
+}
+
+impl Default for RecurrentConfig {
+    fn default() -> Self {
+        RecurrentConfig {
+            ppo: PpoConfig {
+                n_steps: 128,
+                batch_size: 128,
+                ..PpoConfig::default()
+            },
+            lstm_hidden: 256,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// One branch (actor or critic): LSTM → tanh MLP head, with its training scratch.
+
+pub struct Branch {
+    pub lstm: Lstm,
+    pub head: Mlp,
+    seq_ws: LstmSeqWork,
+    head_ws: MlpWork,
+    /// LSTM outputs of the real (unpadded) steps, minibatch order.
+    h_real: Vec<f32>,
+    dh_real: Vec<f32>,
+    dhs: Vec<f32>,
+    dout: Vec<f32>,
+    pub g_lstm: Vec<f32>,
+    pub g_head: Vec<f32>,
+}
+
+impl Branch {
+    fn new(
+        obs_dim: usize,
+        lstm_hidden: usize,
+        hidden: &[usize],
+        out: usize,
+        out_gain: f32,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        let mut lstm = Lstm::new(obs_dim, lstm_hidden);
+        init::init_lstm(&mut lstm, rng);
+        let mut head = Mlp::new(&[&[lstm_hidden][..], hidden, &[out]].concat());
+        init::init_mlp(&mut head, std::f32::consts::SQRT_2, out_gain, rng);
+        Branch {
+            g_lstm: vec![0.0; lstm.n_params()],
+            g_head: vec![0.0; head.n_params()],
+            lstm,
+            head,
+            seq_ws: LstmSeqWork::default(),
+            head_ws: MlpWork::default(),
+            h_real: Vec::new(),
+            dh_real: Vec::new(),
+            dhs: Vec::new(),
+            dout: Vec::new(),
+        }
+    }
+
+    /// Runs the padded sequences from `h0`/`c0` and the head on the real steps; returns the head
+    /// output `[len×out]` in minibatch order.
+    fn forward(&mut self, seq: &Sequences, h0: &[f32], c0: &[f32]) -> &[f32] {
+        let hd = self.lstm.hidden_dim();
+        let hs = self.lstm.forward_seq(
+            &seq.xs,
+            seq.t_max,
+            seq.n_seq,
+            h0,
+            c0,
+            &seq.starts,
+            Some(&seq.active),
+            &mut self.seq_ws,
+        );
+        self.h_real.clear();
+        for &r in &seq.rows {
+            self.h_real.extend_from_slice(&hs[r * hd..(r + 1) * hd]);
+        }
+        self.head
+            .forward(&self.h_real, seq.rows.len(), &mut self.head_ws)
+    }
+
+    /// Back-propagates ∂L/∂output (in `self.dout`) into `g_head` and `g_lstm` (overwritten).
+    fn backward(&mut self, seq: &Sequences) {
+        let hd = self.lstm.hidden_dim();
+        let m = seq.rows.len();
+        self.g_lstm.fill(0.0);
+        self.g_head.fill(0.0);
+        self.dh_real.resize(m * hd, 0.0);
+        self.head.backward(
+            &self.h_real,
+            &mut self.head_ws,
+            &self.dout,
+            &mut self.g_head,
+            Some(&mut self.dh_real),
+        );
+        self.dhs.clear();
+        self.dhs.resize(seq.t_max * seq.n_seq * hd, 0.0);
+        for (k, &r) in seq.rows.iter().enumerate() {
+            self.dhs[r * hd..(r + 1) * hd].copy_from_slice(&self.dh_real[k * hd..(k + 1) * hd]);
+        }
+        self.lstm.backward_seq(
+            &seq.xs,
+            &seq.starts,
+            &mut self.seq_ws,
+            &self.dhs,
+            &mut self.g_lstm,
+        );
+    }
+}
+
+/// A minibatch as padded sequences, time-major.
 #[derive(Clone, Debug, Default)]
-pub struct RecurrentConfig {}
+pub struct Sequences {
+    pub t_max: usize,
+    pub n_seq: usize,
+    /// `[t_max×n_seq×obs_dim]`, zero at padded steps.
+    pub xs: Vec<f32>,
+    /// Episode start entering step t of sequence s (`[t_max×n_seq]`).
+    pub starts: Vec<bool>,
+    /// Stored initial states `[n_seq×H]` of actor and critic.
+    pub actor_h0: Vec<f32>,
+    pub actor_c0: Vec<f32>,
+    pub critic_h0: Vec<f32>,
+    pub critic_c0: Vec<f32>,
+    /// Position t·n_seq + s of each real sample, in minibatch order.
+    pub rows: Vec<usize>,
+    /// Sequences still running at step t (they are sorted longest first).
+    pub active: Vec<usize>,
+}
 
-enum Never {}
+// ---------------------------------------------------------------------------------------------
+// The agent: two branches, log-std, one Adam over all five parameter groups.
 
-pub struct RecurrentPpo<E> {
-    never: Never,
-    _e: std::marker::PhantomData<E>,
+pub struct LstmAgent {
+    pub actor: Branch,
+    pub critic: Branch,
+    pub log_std: Vec<f32>,
+    pub adam: Adam,
+    g_log_std: Vec<f32>,
+}
+
+pub const LSTM_GROUPS: [&str; 5] = [
+    net::ACTOR_LSTM,
+    net::ACTOR,
+    net::LOG_STD,
+    net::CRITIC_LSTM,
+    net::CRITIC,
+];
+
+impl LstmAgent {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        cfg: &RecurrentConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        let p = &cfg.ppo;
+        let actor = Branch::new(obs_dim, cfg.lstm_hidden, &p.hidden, act_dim, 0.01, rng);
+        let critic = Branch::new(
+            obs_dim,
+            cfg.lstm_hidden,
+            &p.hidden,
+            p.objectives.count(),
+            1.0,
+            rng,
+        );
+        let adam = Adam::new(
+            &[
+                actor.lstm.n_params(),
+                actor.head.n_params(),
+                act_dim,
+                critic.lstm.n_params(),
+                critic.head.n_params(),
+            ],
+            p.learning_rate,
+        );
+        LstmAgent {
+            actor,
+            critic,
+            log_std: vec![p.log_std_init; act_dim],
+            adam,
+            g_log_std: vec![0.0; act_dim],
+        }
+    }
+
+    pub fn tensors(&self) -> Tensors {
+        let mut t = Tensors::new();
+        io::put_lstm(&mut t, net::ACTOR_LSTM, &self.actor.lstm);
+        io::put_mlp(&mut t, net::ACTOR, &self.actor.head);
+        io::put_lstm(&mut t, net::CRITIC_LSTM, &self.critic.lstm);
+        io::put_mlp(&mut t, net::CRITIC, &self.critic.head);
+        t.insert(net::LOG_STD, vec![self.log_std.len()], self.log_std.clone());
+        t
+    }
+
+    fn load_tensors(&mut self, t: &Tensors) -> Result<(), String> {
+        let e = |e: net::NetError| e.to_string();
+        let (od, hd) = (self.actor.lstm.input_dim(), self.actor.lstm.hidden_dim());
+        self.actor.lstm = io::get_lstm(t, net::ACTOR_LSTM, od, hd).map_err(e)?;
+        self.actor.head = io::get_mlp(t, net::ACTOR, self.actor.head.sizes()).map_err(e)?;
+        self.critic.lstm = io::get_lstm(t, net::CRITIC_LSTM, od, hd).map_err(e)?;
+        self.critic.head = io::get_mlp(t, net::CRITIC, self.critic.head.sizes()).map_err(e)?;
+        self.log_std = t
+            .expect(net::LOG_STD, &[self.log_std.len()])
+            .map_err(e)?
+            .to_vec();
+        Ok(())
+    }
+
+    /// Gradients of the PPO loss of one minibatch into the branches' and `g_log_std` buffers.
+    fn compute_gradients(
+        &mut self,
+        seq: &Sequences,
+        mb: &Minibatch,
+        p: &PpoConfig,
+    ) -> MinibatchStats {
+        let LstmAgent {
+            actor,
+            critic,
+            log_std,
+            g_log_std,
+            ..
+        } = self;
+        let (pg, value_loss) = rayon::join(
+            || {
+                let mean = actor.forward(seq, &seq.actor_h0, &seq.actor_c0).to_vec();
+                actor.dout.resize(mean.len(), 0.0);
+                g_log_std.fill(0.0);
+                let pg = ppo::policy_loss_grad(
+                    &mean,
+                    log_std,
+                    mb,
+                    p.clip_range,
+                    p.ent_coef,
+                    &mut actor.dout,
+                    g_log_std,
+                );
+                actor.backward(seq);
+                pg
+            },
+            || {
+                let values = critic.forward(seq, &seq.critic_h0, &seq.critic_c0).to_vec();
+                critic.dout.resize(values.len(), 0.0);
+                let vl = ppo::value_loss_grad(&values, &mb.returns, p.vf_coef, &mut critic.dout);
+                critic.backward(seq);
+                vl
+            },
+        );
+        MinibatchStats { pg, value_loss }
+    }
+
+    pub fn update_minibatch(
+        &mut self,
+        seq: &Sequences,
+        mb: &Minibatch,
+        p: &PpoConfig,
+    ) -> MinibatchStats {
+        let st = self.compute_gradients(seq, mb, p);
+        let LstmAgent {
+            actor,
+            critic,
+            log_std,
+            adam,
+            g_log_std,
+        } = self;
+        clip_grad_norm(
+            &mut [
+                &mut actor.g_lstm,
+                &mut actor.g_head,
+                g_log_std,
+                &mut critic.g_lstm,
+                &mut critic.g_head,
+            ],
+            p.max_grad_norm,
+        );
+        adam.step(
+            &mut [
+                actor.lstm.params_mut(),
+                actor.head.params_mut(),
+                log_std,
+                critic.lstm.params_mut(),
+                critic.head.params_mut(),
+            ],
+            &[
+                &actor.g_lstm,
+                &actor.g_head,
+                g_log_std,
+                &critic.g_lstm,
+                &critic.g_head,
+            ],
+        );
+        st
+    }
+
+    /// Total loss at the current parameters (gradient checks).
+    pub fn loss(&mut self, seq: &Sequences, mb: &Minibatch, p: &PpoConfig) -> f64 {
+        let st = self.compute_gradients(seq, mb, p);
+        st.pg.loss - p.ent_coef as f64 * st.pg.entropy + p.vf_coef as f64 * st.value_loss
+    }
+
+    /// Gradients per group, in [`LSTM_GROUPS`] order (gradient checks).
+    pub fn gradients(&mut self, seq: &Sequences, mb: &Minibatch, p: &PpoConfig) -> [Vec<f32>; 5] {
+        self.compute_gradients(seq, mb, p);
+        [
+            self.actor.g_lstm.clone(),
+            self.actor.g_head.clone(),
+            self.g_log_std.clone(),
+            self.critic.g_lstm.clone(),
+            self.critic.g_head.clone(),
+        ]
+    }
+
+    pub fn params_mut(&mut self, group: usize) -> &mut [f32] {
+        match group {
+            0 => self.actor.lstm.params_mut(),
+            1 => self.actor.head.params_mut(),
+            2 => &mut self.log_std,
+            3 => self.critic.lstm.params_mut(),
+            _ => self.critic.head.params_mut(),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Rollout-time inference for all envs at once.
+
+/// Recurrent state of every env, `[n_envs×H]` each.
+#[derive(Clone)]
+struct States {
+    ah: Vec<f32>,
+    ac: Vec<f32>,
+    ch: Vec<f32>,
+    cc: Vec<f32>,
+}
+
+#[derive(Default)]
+struct StepWork {
+    lstm: LstmStepWork,
+    mlp: MlpWork,
+}
+
+impl Branch {
+    /// One step of `n` envs; advances `h`, `c` and returns the head output.
+    fn step<'w>(
+        &self,
+        obs: &[f32],
+        n: usize,
+        h: &mut [f32],
+        c: &mut [f32],
+        ws: &'w mut StepWork,
+    ) -> &'w [f32] {
+        self.lstm.step(obs, n, h, c, &mut ws.lstm);
+        self.head.forward(h, n, &mut ws.mlp)
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The learner.
+
+pub struct RecurrentPpo<E: Env> {
+    pub cfg: RecurrentConfig,
+    pub agent: LstmAgent,
+    rng: ChaCha8Rng,
+    venv: VecEnv<E>,
+    buf: Buffer,
+    states: States,
+    /// State entering each step, `[n_steps×n_envs×H]` per tensor.
+    stored: States,
+    seq: Sequences,
+    mb: Minibatch,
+    timesteps: u64,
+    iterations: u64,
 }
 
 impl<E: Env> RecurrentPpo<E> {
-    pub fn new(_cfg: RecurrentConfig, _envs: Vec<E>) -> Result<Self, String> {
-        Err("recurrent PPO is not implemented yet".into())
+    pub fn new(cfg: RecurrentConfig, envs: Vec<E>) -> Result<Self, String> {
+        let p = &cfg.ppo;
+        if envs.len() != p.n_envs {
+            return Err(format!(
+                "{} envs given, config says n_envs = {}",
+                envs.len(),
+                p.n_envs
+            ));
+        }
+        if p.batch_size == 0 || p.n_steps == 0 || p.n_epochs == 0 || cfg.lstm_hidden == 0 {
+            return Err("n_steps, batch_size, n_epochs and lstm_hidden must be positive".into());
+        }
+        let venv = VecEnv::new(envs)?;
+        if let ppo::Objectives::Vector {
+            pref_obs_index: Some(i),
+            ..
+        } = p.objectives
+        {
+            if i >= venv.obs_dim {
+                return Err(format!(
+                    "pref_obs_index {i} is outside the {}-d observation",
+                    venv.obs_dim
+                ));
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
+        let agent = LstmAgent::new(venv.obs_dim, venv.act_dim, &cfg, &mut rng);
+        let buf = Buffer::new(
+            p.n_steps,
+            p.n_envs,
+            venv.obs_dim,
+            venv.act_dim,
+            p.objectives.count(),
+        );
+        let z = |k: usize| vec![0.0; k * p.n_envs * cfg.lstm_hidden];
+        let states = States {
+            ah: z(1),
+            ac: z(1),
+            ch: z(1),
+            cc: z(1),
+        };
+        let stored = States {
+            ah: z(p.n_steps),
+            ac: z(p.n_steps),
+            ch: z(p.n_steps),
+            cc: z(p.n_steps),
+        };
+        Ok(RecurrentPpo {
+            cfg,
+            agent,
+            rng,
+            venv,
+            buf,
+            states,
+            stored,
+            seq: Sequences::default(),
+            mb: Minibatch::default(),
+            timesteps: 0,
+            iterations: 0,
+        })
+    }
+
+    fn collect_rollout(&mut self) {
+        let p = &self.cfg.ppo;
+        let (n, od, ad, k, hd) = (
+            p.n_envs,
+            self.venv.obs_dim,
+            self.venv.act_dim,
+            self.buf.n_obj,
+            self.cfg.lstm_hidden,
+        );
+        let mut actions = vec![0.0; n * ad];
+        let mut logp = vec![0.0; n];
+        let mut ws = StepWork::default();
+        for t in 0..p.n_steps {
+            let rows = t * n..(t + 1) * n;
+            // A new episode starts from the zero state.
+            for (e, &start) in self.venv.episode_start.iter().enumerate() {
+                if start {
+                    for v in [
+                        &mut self.states.ah,
+                        &mut self.states.ac,
+                        &mut self.states.ch,
+                        &mut self.states.cc,
+                    ] {
+                        v[e * hd..(e + 1) * hd].fill(0.0);
+                    }
+                }
+            }
+            let sr = rows.start * hd..rows.end * hd;
+            self.stored.ah[sr.clone()].copy_from_slice(&self.states.ah);
+            self.stored.ac[sr.clone()].copy_from_slice(&self.states.ac);
+            self.stored.ch[sr.clone()].copy_from_slice(&self.states.ch);
+            self.stored.cc[sr].copy_from_slice(&self.states.cc);
+            self.buf.obs[rows.start * od..rows.end * od].copy_from_slice(&self.venv.obs);
+            self.buf.episode_start[rows.clone()].copy_from_slice(&self.venv.episode_start);
+            for (e, o) in self.venv.obs.chunks_exact(od).enumerate() {
+                self.buf.weights[rows.start + e] = p.objectives.weights(o);
+            }
+
+            let values = self.agent.critic.step(
+                &self.venv.obs,
+                n,
+                &mut self.states.ch,
+                &mut self.states.cc,
+                &mut ws,
+            );
+            self.buf.values[rows.start * k..rows.end * k].copy_from_slice(values);
+            let mean = self.agent.actor.step(
+                &self.venv.obs,
+                n,
+                &mut self.states.ah,
+                &mut self.states.ac,
+                &mut ws,
+            );
+            ppo::sample_actions(
+                mean,
+                &self.agent.log_std,
+                &mut self.rng,
+                &mut actions,
+                &mut logp,
+            );
+            self.buf.actions[rows.start * ad..rows.end * ad].copy_from_slice(&actions);
+            self.buf.logp[rows.clone()].copy_from_slice(&logp);
+
+            let outcomes = self.venv.step(&actions);
+            for (e, out) in outcomes.iter().enumerate() {
+                let r = &mut self.buf.rewards[(rows.start + e) * k..(rows.start + e + 1) * k];
+                p.objectives.rewards(out.reward, out.objectives, r);
+                if let (Some(final_obs), true) = (&out.timeout_obs, p.bootstrap_timeouts) {
+                    // V(s_T) continues the critic's state of this episode.
+                    let (mut h, mut c) = (
+                        self.states.ch[e * hd..(e + 1) * hd].to_vec(),
+                        self.states.cc[e * hd..(e + 1) * hd].to_vec(),
+                    );
+                    let v = self
+                        .agent
+                        .critic
+                        .step(final_obs, 1, &mut h, &mut c, &mut ws);
+                    r.iter_mut().zip(v).for_each(|(r, v)| *r += p.gamma * v);
+                }
+                debug_assert_eq!(out.done, self.venv.episode_start[e]);
+            }
+        }
+        // Values after the rollout, without advancing the carried state.
+        let mut s = self.states.clone();
+        for (e, &start) in self.venv.episode_start.iter().enumerate() {
+            if start {
+                s.ch[e * hd..(e + 1) * hd].fill(0.0);
+                s.cc[e * hd..(e + 1) * hd].fill(0.0);
+            }
+        }
+        let last_values = self
+            .agent
+            .critic
+            .step(&self.venv.obs, n, &mut s.ch, &mut s.cc, &mut ws)
+            .to_vec();
+        self.buf.compute_gae(
+            &last_values,
+            &self.venv.episode_start,
+            p.gamma,
+            p.gae_lambda,
+        );
+        self.timesteps += (n * p.n_steps) as u64;
+    }
+
+    /// Builds padded sequences and per-sample data for the samples `ids` (env-major flat
+    /// indices, consecutive except at the buffer's wrap-around).
+    fn gather(&mut self, ids: &[usize]) {
+        let p = &self.cfg.ppo;
+        let (n, t_len, od, ad, k, hd) = (
+            p.n_envs,
+            p.n_steps,
+            self.venv.obs_dim,
+            self.venv.act_dim,
+            self.buf.n_obj,
+            self.cfg.lstm_hidden,
+        );
+        let pos = |id: usize| (id % t_len) * n + id / t_len;
+        // Sequence boundaries: chunk start, episode start, env change.
+        let mut seqs: Vec<(usize, usize)> = Vec::new(); // (first index into ids, length)
+        for (j, &id) in ids.iter().enumerate() {
+            let new = j == 0
+                || self.buf.episode_start[pos(id)]
+                || id % t_len == 0
+                || id != ids[j - 1] + 1;
+            if new {
+                seqs.push((j, 1));
+            } else {
+                seqs.last_mut().unwrap().1 += 1;
+            }
+        }
+        // Longest first, so the sequences still running at any step are a prefix (packing).
+        seqs.sort_by_key(|&(first, len)| (std::cmp::Reverse(len), first));
+        let (n_seq, t_max) = (seqs.len(), seqs.first().map_or(0, |s| s.1));
+        let sq = &mut self.seq;
+        sq.t_max = t_max;
+        sq.n_seq = n_seq;
+        sq.xs.clear();
+        sq.xs.resize(t_max * n_seq * od, 0.0);
+        sq.starts.clear();
+        sq.starts.resize(t_max * n_seq, false);
+        sq.rows.clear();
+        sq.rows.resize(ids.len(), 0);
+        sq.active.clear();
+        sq.active
+            .extend((0..t_max).map(|t| seqs.iter().take_while(|s| s.1 > t).count()));
+        for v in [
+            &mut sq.actor_h0,
+            &mut sq.actor_c0,
+            &mut sq.critic_h0,
+            &mut sq.critic_c0,
+        ] {
+            v.clear();
+        }
+        for (s, &(first, len)) in seqs.iter().enumerate() {
+            let p0 = pos(ids[first]);
+            sq.actor_h0
+                .extend_from_slice(&self.stored.ah[p0 * hd..(p0 + 1) * hd]);
+            sq.actor_c0
+                .extend_from_slice(&self.stored.ac[p0 * hd..(p0 + 1) * hd]);
+            sq.critic_h0
+                .extend_from_slice(&self.stored.ch[p0 * hd..(p0 + 1) * hd]);
+            sq.critic_c0
+                .extend_from_slice(&self.stored.cc[p0 * hd..(p0 + 1) * hd]);
+            sq.starts[s] = self.buf.episode_start[p0];
+            for t in 0..len {
+                let pp = pos(ids[first + t]);
+                let r = t * n_seq + s;
+                sq.xs[r * od..(r + 1) * od].copy_from_slice(&self.buf.obs[pp * od..(pp + 1) * od]);
+                sq.rows[first + t] = r;
+            }
+        }
+        let mb = &mut self.mb;
+        mb.len = ids.len();
+        for v in [
+            &mut mb.obs,
+            &mut mb.actions,
+            &mut mb.logp_old,
+            &mut mb.advantages,
+            &mut mb.returns,
+        ] {
+            v.clear();
+        }
+        for &id in ids {
+            let pp = pos(id);
+            mb.actions
+                .extend_from_slice(&self.buf.actions[pp * ad..(pp + 1) * ad]);
+            mb.logp_old.push(self.buf.logp[pp]);
+            mb.advantages.push(self.buf.combined_adv[pp]);
+            mb.returns
+                .extend_from_slice(&self.buf.returns[pp * k..(pp + 1) * k]);
+        }
+        if p.normalize_advantage {
+            ppo::normalize(&mut mb.advantages);
+        }
+    }
+
+    fn update(&mut self) -> IterStats {
+        let p = self.cfg.ppo.clone();
+        let total = p.n_envs * p.n_steps;
+        let mut st = IterStats::default();
+        let mut count = 0.0;
+        for _ in 0..p.n_epochs {
+            let split = self.rng.random_range(0..total);
+            let ids: Vec<usize> = (split..total).chain(0..split).collect();
+            for chunk in ids.chunks(p.batch_size) {
+                self.gather(chunk);
+                let m = self.agent.update_minibatch(&self.seq, &self.mb, &p);
+                st.pg_loss += m.pg.loss;
+                st.value_loss += m.value_loss;
+                st.entropy += m.pg.entropy;
+                st.approx_kl += m.pg.approx_kl;
+                st.clip_fraction += m.pg.clip_fraction;
+                count += 1.0;
+            }
+        }
+        for v in [
+            &mut st.pg_loss,
+            &mut st.value_loss,
+            &mut st.entropy,
+            &mut st.approx_kl,
+            &mut st.clip_fraction,
+        ] {
+            *v /= count;
+        }
+        st.explained_variance = self.buf.explained_variance();
+        st
+    }
+
+    /// The minibatch of `ids` as the learner would see it (tests, benchmarks).
+    pub fn sample_minibatch(&mut self, ids: &[usize]) -> (Sequences, Minibatch) {
+        self.gather(ids);
+        (self.seq.clone(), self.mb.clone())
+    }
+
+    /// Collects one rollout without updating (tests, benchmarks).
+    pub fn collect_only(&mut self) {
+        self.collect_rollout();
     }
 }
 
 impl<E: Env> Learner for RecurrentPpo<E> {
     fn iterate(&mut self) -> IterStats {
-        match self.never {}
+        let t0 = Instant::now();
+        self.collect_rollout();
+        let t1 = Instant::now();
+        let mut st = self.update();
+        self.iterations += 1;
+        st.rollout_s = (t1 - t0).as_secs_f64();
+        st.update_s = t1.elapsed().as_secs_f64();
+        st.timesteps = self.timesteps;
+        st.iteration = self.iterations;
+        st.mean_return = self.venv.mean_return();
+        st.episodes = self.venv.episodes;
+        st.std = self
+            .agent
+            .log_std
+            .iter()
+            .map(|l| l.exp() as f64)
+            .sum::<f64>()
+            / self.agent.log_std.len() as f64;
+        st
     }
+
     fn timesteps(&self) -> u64 {
-        match self.never {}
+        self.timesteps
     }
+
     fn model(&self) -> (ModelCard, Tensors) {
-        match self.never {}
+        let mut card = ModelCard::new(
+            "",
+            Arch::Lstm,
+            self.venv.obs_dim,
+            self.venv.act_dim,
+            &self.cfg.ppo.hidden,
+            Some(self.cfg.lstm_hidden),
+        );
+        card.n_objectives = self.buf.n_obj;
+        card.seed = self.cfg.ppo.seed;
+        card.n_envs = self.cfg.ppo.n_envs;
+        card.steps = self.timesteps;
+        (card, self.agent.tensors())
     }
+
     fn save_state(&self) -> (Tensors, LearnerState) {
-        match self.never {}
+        let mut t = self.agent.tensors();
+        ppo::save_adam(&mut t, &self.agent.adam, &LSTM_GROUPS);
+        let state = LearnerState {
+            algo: "recurrent_ppo".into(),
+            seed: self.cfg.ppo.seed,
+            n_envs: self.cfg.ppo.n_envs,
+            timesteps: self.timesteps,
+            iterations: self.iterations,
+            adam_t: self.agent.adam.t,
+            rng: RngState::of(&self.rng),
+            episodes: self.venv.episodes,
+            recent_returns: self.venv.recent.iter().copied().collect(),
+        };
+        (t, state)
     }
-    fn load_state(&mut self, _: &Tensors, _: &LearnerState) -> Result<(), String> {
-        match self.never {}
+
+    fn load_state(&mut self, t: &Tensors, s: &LearnerState) -> Result<(), String> {
+        let p = &self.cfg.ppo;
+        if s.algo != "recurrent_ppo" || s.seed != p.seed || s.n_envs != p.n_envs {
+            return Err(format!(
+                "checkpoint is {} seed {} n_envs {}, this run is recurrent_ppo seed {} n_envs {}",
+                s.algo, s.seed, s.n_envs, p.seed, p.n_envs
+            ));
+        }
+        self.agent.load_tensors(t)?;
+        ppo::load_adam(t, &mut self.agent.adam, &LSTM_GROUPS, s.adam_t)?;
+        self.rng = s.rng.restore()?;
+        self.timesteps = s.timesteps;
+        self.iterations = s.iterations;
+        self.venv.episodes = s.episodes;
+        self.venv.recent = s.recent_returns.iter().copied().collect();
+        self.venv.restart();
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_envs::Cue;
+    use crate::train::evaluate;
+    use autopilot::net::Policy;
+
+    fn cue_envs(seed: u64, n: usize, len: usize) -> Vec<Cue> {
+        (0..n)
+            .map(|i| Cue::new(ppo::env_seed(seed, i), len))
+            .collect()
+    }
+
+    fn tiny() -> RecurrentConfig {
+        RecurrentConfig {
+            ppo: PpoConfig {
+                seed: 4,
+                n_envs: 2,
+                n_steps: 8,
+                batch_size: 12,
+                hidden: vec![3],
+                ent_coef: 0.01,
+                log_std_init: -0.5,
+                ..PpoConfig::default()
+            },
+            lstm_hidden: 4,
+        }
+    }
+
+    #[test]
+    fn rerunning_stored_sequences_reproduces_rollout_log_probs() {
+        let cfg = RecurrentConfig {
+            ppo: PpoConfig {
+                n_steps: 16,
+                ..tiny().ppo
+            },
+            ..tiny()
+        };
+        let mut r = RecurrentPpo::new(cfg, cue_envs(1, 2, 3)).unwrap();
+        r.collect_only();
+        // A rotated chunk that crosses an env boundary and several episode starts.
+        let ids: Vec<usize> = (11..32).chain(0..5).collect();
+        let (seq, mb) = r.sample_minibatch(&ids);
+        assert!(seq.n_seq >= 8, "{} sequences", seq.n_seq);
+        assert_eq!(seq.rows.len(), ids.len());
+        let mean = r
+            .agent
+            .actor
+            .forward(&seq, &seq.actor_h0, &seq.actor_c0)
+            .to_vec();
+        for (i, lp_old) in mb.logp_old.iter().enumerate() {
+            let lp = ppo::log_prob(&mean[i..i + 1], &r.agent.log_std, &mb.actions[i..i + 1]);
+            assert!((lp - lp_old).abs() < 1e-5, "sample {i}: {lp} vs {lp_old}");
+        }
+    }
+
+    #[test]
+    fn recurrent_loss_gradient_matches_central_differences() {
+        let cfg = tiny();
+        let mut r = RecurrentPpo::new(cfg.clone(), cue_envs(2, 2, 5)).unwrap();
+        r.collect_only();
+        let ids: Vec<usize> = (5..16).chain(0..1).collect();
+        let (seq, mut mb) = r.sample_minibatch(&ids);
+        // Ratios clearly inside and clearly outside the clip range.
+        for (i, lp) in mb.logp_old.iter_mut().enumerate() {
+            *lp += [0.05, -0.05, 0.4, -0.4][i % 4];
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for p in r.agent.params_mut(1) {
+            *p += 0.3 * init::normal(&mut rng);
+        }
+        let agent = &mut r.agent;
+        let grads = agent.gradients(&seq, &mb, &cfg.ppo);
+        let h = 5e-3f32;
+        for (g, grad) in grads.iter().enumerate() {
+            for k in 0..grad.len() {
+                agent.params_mut(g)[k] += h;
+                let lp = agent.loss(&seq, &mb, &cfg.ppo);
+                agent.params_mut(g)[k] -= 2.0 * h;
+                let lm = agent.loss(&seq, &mb, &cfg.ppo);
+                agent.params_mut(g)[k] += h;
+                let fd = (lp - lm) / (2.0 * h as f64);
+                let an = grad[k] as f64;
+                assert!(
+                    (fd - an).abs() < 1e-3 + 2e-2 * fd.abs(),
+                    "{} param {k}: fd {fd} vs analytic {an}",
+                    LSTM_GROUPS[g]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lstm_solves_the_memory_task_an_mlp_cannot() {
+        let len = 6;
+        let cfg = RecurrentConfig {
+            ppo: PpoConfig {
+                seed: 1,
+                n_envs: 8,
+                n_steps: 32,
+                batch_size: 64,
+                learning_rate: 1e-3,
+                hidden: vec![32],
+                ..PpoConfig::default()
+            },
+            lstm_hidden: 32,
+        };
+        let eval = |card: ModelCard, t: Tensors| {
+            let mut p = Policy::from_parts(card, &t).unwrap();
+            evaluate(&mut p, &mut Cue::new(77, len), 100, len)
+                .iter()
+                .sum::<f64>()
+                / 100.0
+        };
+        let mut lstm = RecurrentPpo::new(cfg.clone(), cue_envs(1, 8, len)).unwrap();
+        let mut mlp = ppo::Ppo::new(cfg.ppo.clone(), cue_envs(1, 8, len)).unwrap();
+        for _ in 0..20 {
+            lstm.iterate();
+            mlp.iterate();
+        }
+        let (l, m) = (lstm.model(), mlp.model());
+        let (rl, rm) = (eval(l.0, l.1), eval(m.0, m.1));
+        // Memoryless optimum is −(len − 1) = −5; recalling the cue gives 0.
+        assert!(
+            rl > -0.5,
+            "LSTM return {rl} after {} steps",
+            lstm.timesteps()
+        );
+        assert!(rm < -4.0, "MLP return {rm}: it cannot see the cue");
+    }
+
+    fn weights_after(threads: usize, seed: u64) -> Tensors {
+        let cfg = RecurrentConfig {
+            ppo: PpoConfig {
+                seed,
+                n_envs: 3,
+                n_steps: 16,
+                batch_size: 20,
+                hidden: vec![8],
+                ..PpoConfig::default()
+            },
+            lstm_hidden: 12,
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut r = RecurrentPpo::new(cfg, cue_envs(seed, 3, 7)).unwrap();
+            r.iterate();
+            r.iterate();
+            r.agent.tensors()
+        })
+    }
+
+    #[test]
+    fn same_seed_gives_bit_identical_weights_for_any_thread_count() {
+        let a = weights_after(1, 3);
+        assert_eq!(a, weights_after(1, 3));
+        assert_eq!(a, weights_after(2, 3));
+        assert_eq!(a, weights_after(4, 3));
+        assert_ne!(a, weights_after(2, 4));
     }
 }

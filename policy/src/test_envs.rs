@@ -57,7 +57,6 @@ impl Env for PointMass {
 /// Memory task: a cue c = ±1 is visible only in the first observation ([c, 1], then [0, 0]);
 /// every later step pays −(a − c)², the episode lasts `len` steps and terminates.
 /// A memoryless policy can do no better than a = 0 (return −(len − 1)); recalling c gives 0.
-#[allow(dead_code)] // used by the recurrent tests
 pub struct Cue {
     rng: ChaCha8Rng,
     cue: f32,
@@ -65,7 +64,6 @@ pub struct Cue {
     len: usize,
 }
 
-#[allow(dead_code)]
 impl Cue {
     pub fn new(seed: u64, len: usize) -> Self {
         Cue {

@@ -372,6 +372,49 @@ mod tests {
     }
 
     #[test]
+    fn lstm_training_round_trips_through_the_model_dir() {
+        let dir = std::env::temp_dir().join(format!("marq-train-lstm-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let rc = RecurrentConfig {
+            ppo: PpoConfig {
+                seed: 5,
+                n_envs: 2,
+                n_steps: 64,
+                batch_size: 64,
+                hidden: vec![16],
+                ..PpoConfig::default()
+            },
+            lstm_hidden: 8,
+        };
+        let mut c = cfg(&dir, 256, false);
+        c.algo = Algo::Lstm(rc.clone());
+        train(&c, envs()).unwrap();
+        let mut p = Policy::load(&dir).unwrap();
+        assert_eq!((p.card().arch, p.card().lstm_hidden), (Arch::Lstm, Some(8)));
+        // The loaded policy steps exactly like the learner's own actor branch.
+        let mut learner = RecurrentPpo::new(rc.clone(), envs()).unwrap();
+        let (t, s) = {
+            let ck = Tensors::load(&dir.join(CHECKPOINT_TENSORS)).unwrap();
+            let st: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(dir.join(CHECKPOINT_STATE)).unwrap())
+                    .unwrap();
+            (
+                ck,
+                serde_json::from_value::<LearnerState>(st["state"].clone()).unwrap(),
+            )
+        };
+        learner.load_state(&t, &s).unwrap();
+        let mut q = Policy::from_parts(learner.model().0, &learner.model().1).unwrap();
+        for x in [0.5f32, -0.2, 0.9, 0.0] {
+            assert_eq!(p.act(&[x]), q.act(&[x]));
+        }
+        c.total_steps = 512;
+        c.resume = true;
+        assert_eq!(train(&c, envs()).unwrap().steps, 512);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn saved_state_restores_exactly() {
         let c = PpoConfig {
             seed: 9,

@@ -25,6 +25,8 @@ pub struct LstmStepWork {
 pub struct LstmSeqWork {
     t_len: usize,
     n: usize,
+    /// Real sequences per step.
+    active: Vec<usize>,
     /// Gate activations i, f, g, o per step: `[T×N×4H]`.
     gates: Vec<f32>,
     /// State entering each step after masking: `[T×N×H]`.
@@ -109,9 +111,41 @@ impl Lstm {
         ops::matmul_abt(h, &self.params[hh..bih], gates, n, self.hidden, g, true);
     }
 
-    /// Applies the gate nonlinearities in place and the cell update; returns nothing, writes
-    /// `c` (in: c_{t−1}, out: c_t), `h` (out: h_t) and, if given, tanh(c_t).
+    /// Applies the gate nonlinearities in place and the cell update: `c` (in c_{t−1}, out c_t),
+    /// `h` (out h_t) and, if given, tanh(c_t). Written as separate passes over contiguous
+    /// slices so each one vectorises.
     fn cell(
+        hidden: usize,
+        gates: &mut [f32],
+        c: &mut [f32],
+        h: &mut [f32],
+        mut tanh_c: Option<&mut [f32]>,
+        n: usize,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            unsafe { Self::cell_avx2(hidden, gates, c, h, tanh_c.as_deref_mut(), n) };
+            return;
+        }
+        Self::cell_body(hidden, gates, c, h, tanh_c, n)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn cell_avx2(
+        hidden: usize,
+        gates: &mut [f32],
+        c: &mut [f32],
+        h: &mut [f32],
+        tanh_c: Option<&mut [f32]>,
+        n: usize,
+    ) {
+        Self::cell_body(hidden, gates, c, h, tanh_c, n)
+    }
+
+    #[inline(always)]
+    fn cell_body(
         hidden: usize,
         gates: &mut [f32],
         c: &mut [f32],
@@ -122,25 +156,25 @@ impl Lstm {
         let g = 4 * hidden;
         for r in 0..n {
             let gr = &mut gates[r * g..(r + 1) * g];
-            let (gi, rest) = gr.split_at_mut(hidden);
-            let (gf, rest) = rest.split_at_mut(hidden);
-            let (gg, go) = rest.split_at_mut(hidden);
+            let (ifg, go) = gr.split_at_mut(3 * hidden);
+            let (if_, gg) = ifg.split_at_mut(2 * hidden);
+            if_.iter_mut().for_each(|v| *v = sigmoid(*v));
+            gg.iter_mut().for_each(|v| *v = ops::tanh(*v));
+            go.iter_mut().for_each(|v| *v = sigmoid(*v));
+            let (gi, gf) = if_.split_at(hidden);
+            let cr = &mut c[r * hidden..(r + 1) * hidden];
             for j in 0..hidden {
-                let i = sigmoid(gi[j]);
-                let f = sigmoid(gf[j]);
-                let gv = ops::tanh(gg[j]);
-                let o = sigmoid(go[j]);
-                gi[j] = i;
-                gf[j] = f;
-                gg[j] = gv;
-                go[j] = o;
-                let cn = f * c[r * hidden + j] + i * gv;
-                let tc = ops::tanh(cn);
-                c[r * hidden + j] = cn;
-                h[r * hidden + j] = o * tc;
-                if let Some(t) = tanh_c.as_deref_mut() {
-                    t[r * hidden + j] = tc;
-                }
+                cr[j] = gf[j] * cr[j] + gi[j] * gg[j];
+            }
+            let hr = &mut h[r * hidden..(r + 1) * hidden];
+            for j in 0..hidden {
+                hr[j] = ops::tanh(cr[j]);
+            }
+            if let Some(t) = tanh_c.as_deref_mut() {
+                t[r * hidden..(r + 1) * hidden].copy_from_slice(hr);
+            }
+            for j in 0..hidden {
+                hr[j] *= go[j];
             }
         }
     }
@@ -154,7 +188,10 @@ impl Lstm {
 
     /// Runs `n` sequences of `t_len` steps, time-major `xs [T×N×in]`, from initial states
     /// `h0`, `c0` `[N×H]`. `starts[t·N + s]` zeroes the state entering step t of sequence s.
-    /// Returns the outputs `[T×N×H]` (kept in `ws` for the backward pass).
+    /// `active[t]`, if given, says only the first `active[t]` sequences are real at step t
+    /// (sequences sorted by decreasing length, as PyTorch packs them): the padded tail is
+    /// skipped and its outputs are left unspecified. Returns the outputs `[T×N×H]` (kept in
+    /// `ws` for the backward pass).
     #[allow(clippy::too_many_arguments)]
     pub fn forward_seq<'w>(
         &self,
@@ -164,12 +201,16 @@ impl Lstm {
         h0: &[f32],
         c0: &[f32],
         starts: &[bool],
+        active: Option<&[usize]>,
         ws: &'w mut LstmSeqWork,
     ) -> &'w [f32] {
         let hd = self.hidden;
         let g = 4 * hd;
         ws.t_len = t_len;
         ws.n = n;
+        ws.active.clear();
+        ws.active
+            .extend((0..t_len).map(|t| active.map_or(n, |a| a[t].min(n))));
         for (v, len) in [
             (&mut ws.gates, t_len * n * g),
             (&mut ws.h_prev, t_len * n * hd),
@@ -258,12 +299,18 @@ impl Lstm {
             dgates,
             dh,
             dc,
+            active,
             ..
         } = ws;
         dh[..n * hd].fill(0.0);
         dc[..n * hd].fill(0.0);
         for t in (0..t_len).rev() {
-            for s in 0..n {
+            let a = active[t];
+            // Padded rows get zero gate gradients, so the batched weight gradients ignore them
+            // (their cached activations are stale).
+            dgates[(t * n + a) * g..(t + 1) * n * g].fill(0.0);
+            h_prev[(t * n + a) * hd..(t + 1) * n * hd].fill(0.0);
+            for s in 0..a {
                 let row = t * n + s;
                 let gr = &gates[row * g..(row + 1) * g];
                 let dgr = &mut dgates[row * g..(row + 1) * g];
@@ -280,9 +327,9 @@ impl Lstm {
                     dc[s * hd + j] = dct * f;
                 }
             }
-            let dgt = &dgates[t * n * g..(t + 1) * n * g];
-            ops::matmul_ab(dgt, w_hh, &mut dh[..n * hd], n, g, hd, false);
-            for s in 0..n {
+            let dgt = &dgates[t * n * g..(t * n + a) * g];
+            ops::matmul_ab(dgt, w_hh, &mut dh[..a * hd], a, g, hd, false);
+            for s in 0..a {
                 if starts[t * n + s] {
                     dh[s * hd..(s + 1) * hd].fill(0.0);
                     dc[s * hd..(s + 1) * hd].fill(0.0);
@@ -328,6 +375,7 @@ mod tests {
         coef: Vec<f32>,
         t: usize,
         n: usize,
+        active: Option<Vec<usize>>,
     }
 
     fn case(l: &Lstm, t: usize, n: usize) -> Case {
@@ -346,12 +394,22 @@ mod tests {
             coef: f(t * n * hd, 2.1),
             t,
             n,
+            active: None,
         }
     }
 
     fn loss(l: &Lstm, c: &Case) -> f64 {
         let mut ws = LstmSeqWork::default();
-        let hs = l.forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, &mut ws);
+        let hs = l.forward_seq(
+            &c.xs,
+            c.t,
+            c.n,
+            &c.h0,
+            &c.c0,
+            &c.starts,
+            c.active.as_deref(),
+            &mut ws,
+        );
         hs.iter()
             .zip(&c.coef)
             .map(|(a, b)| *a as f64 * *b as f64)
@@ -363,7 +421,16 @@ mod tests {
         let mut l = filled(3, 5);
         let c = case(&l, 5, 2);
         let mut ws = LstmSeqWork::default();
-        l.forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, &mut ws);
+        l.forward_seq(
+            &c.xs,
+            c.t,
+            c.n,
+            &c.h0,
+            &c.c0,
+            &c.starts,
+            c.active.as_deref(),
+            &mut ws,
+        );
         let mut g = vec![0.0; l.n_params()];
         l.backward_seq(&c.xs, &c.starts, &mut ws, &c.coef, &mut g);
         let h = 1e-2f32;
@@ -384,12 +451,46 @@ mod tests {
     }
 
     #[test]
+    fn packed_sequences_match_padded_ones() {
+        let l = filled(3, 5);
+        let mut c = case(&l, 5, 2);
+        // Sequence 1 has only 3 real steps: zero its padded inputs and output gradients.
+        let hd = 5;
+        for t in 3..5 {
+            c.xs[(t * 2 + 1) * 3..(t * 2 + 2) * 3].fill(0.0);
+            c.coef[(t * 2 + 1) * hd..(t * 2 + 2) * hd].fill(0.0);
+            c.starts[t * 2 + 1] = false;
+        }
+        let run = |active: Option<&[usize]>| {
+            let mut ws = LstmSeqWork::default();
+            let hs = l
+                .forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, active, &mut ws)
+                .to_vec();
+            let mut g = vec![0.0; l.n_params()];
+            l.backward_seq(&c.xs, &c.starts, &mut ws, &c.coef, &mut g);
+            (hs, g)
+        };
+        let (hp, gp) = run(None);
+        let (hk, gk) = run(Some(&[2, 2, 2, 1, 1]));
+        for t in 0..5 {
+            let real = if t < 3 { 2 } else { 1 };
+            assert_eq!(
+                hp[t * 2 * hd..(t * 2 + real) * hd],
+                hk[t * 2 * hd..(t * 2 + real) * hd]
+            );
+        }
+        for (a, b) in gp.iter().zip(&gk) {
+            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+        }
+    }
+
+    #[test]
     fn sequence_forward_equals_stepping() {
         let l = filled(4, 6);
         let c = case(&l, 6, 3);
         let mut ws = LstmSeqWork::default();
         let hs = l
-            .forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, &mut ws)
+            .forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, None, &mut ws)
             .to_vec();
         let (mut h, mut cc) = (c.h0.clone(), c.c0.clone());
         let mut sw = LstmStepWork::default();

@@ -4,13 +4,15 @@
 //! and the activations. Every kernel's summation order depends only on the shapes, so results are
 //! bit-for-bit reproducible whatever thread calls them and whichever SIMD width the CPU has.
 
-/// Below this many rows a product is a handful of dot products; packing for sgemm does not pay.
+/// Below this many rows (and from this inner size up) a product is a handful of long dot products
+/// and packing the weights for sgemm would cost more than the product itself.
 const SMALL_M: usize = 8;
+const SMALL_M_MIN_K: usize = 32;
 
 /// `out[m×n] (+)= x[m×k] · w[n×k]ᵀ` — a layer's forward pass with PyTorch's `[out, in]` weights.
 pub fn matmul_abt(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
     debug_assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
-    if m <= SMALL_M {
+    if m <= SMALL_M && k >= SMALL_M_MIN_K {
         rows_dot(x, w, out, m, k, n, acc);
         return;
     }
@@ -38,7 +40,7 @@ pub fn matmul_abt(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: 
 /// `out[m×n] (+)= a[m×k] · b[k×n]` — back-propagation of a delta through a layer's weights.
 pub fn matmul_ab(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
     debug_assert!(a.len() >= m * k && b.len() >= k * n && out.len() >= m * n);
-    if m <= SMALL_M {
+    if m <= SMALL_M && k >= SMALL_M_MIN_K {
         rows_axpy(a, b, out, m, k, n, acc);
         return;
     }
@@ -85,6 +87,23 @@ pub fn matmul_atb(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: 
             1,
         );
     }
+}
+
+/// Σ x² in f64 with eight independent lanes (vectorises; the order depends only on the length).
+pub fn sum_sq(v: &[f32]) -> f64 {
+    let mut s = [0f64; 8];
+    let c = v.chunks_exact(8);
+    let rest = c.remainder();
+    for x in c {
+        for l in 0..8 {
+            s[l] += x[l] as f64 * x[l] as f64;
+        }
+    }
+    let mut t = ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]));
+    for x in rest {
+        t += *x as f64 * *x as f64;
+    }
+    t
 }
 
 /// Column sums of `a[m×n]` added into `out[n]` (bias gradients), rows in order.
@@ -150,31 +169,25 @@ unsafe fn tanh_slice_avx2(v: &mut [f32]) {
 }
 
 fn rows_dot(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
-        unsafe { rows_dot_avx2(x, w, out, m, k, n, acc) };
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
+        unsafe { simd::rows_dot(x, w, out, m, k, n, acc) };
         return;
     }
-    rows_dot_generic(x, w, out, m, k, n, acc)
+    for j in 0..n {
+        for i in 0..m {
+            let d = dot(&x[i * k..(i + 1) * k], &w[j * k..(j + 1) * k]);
+            let o = &mut out[i * n + j];
+            *o = if acc { *o + d } else { d };
+        }
+    }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn rows_dot_avx2(
-    x: &[f32],
-    w: &[f32],
-    out: &mut [f32],
-    m: usize,
-    k: usize,
-    n: usize,
-    acc: bool,
-) {
-    rows_dot_generic(x, w, out, m, k, n, acc)
-}
-
-/// Eight independent lane accumulators: vectorises at any SIMD width without fused multiply-adds,
-/// so the AVX2 and the baseline build give the same bits.
+/// The portable twin of the AVX2 dot: eight lane accumulators fed by fused multiply-adds over
+/// chunks of eight, the same pairwise lane reduction, then the tail — the same operations in
+/// the same order, hence the same bits.
 #[inline(always)]
 fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut s = [0f32; 8];
@@ -182,81 +195,237 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
         for l in 0..8 {
-            s[l] += x[l] * y[l];
+            s[l] = x[l].mul_add(y[l], s[l]);
         }
     }
-    let mut t = ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]));
+    let mut t = reduce8(&s);
     for (x, y) in ra.iter().zip(rb) {
-        t += x * y;
+        t = x.mul_add(*y, t);
     }
     t
 }
 
 #[inline(always)]
-fn rows_dot_generic(
-    x: &[f32],
-    w: &[f32],
-    out: &mut [f32],
-    m: usize,
-    k: usize,
-    n: usize,
-    acc: bool,
-) {
-    for j in 0..n {
-        let wr = &w[j * k..(j + 1) * k];
-        for i in 0..m {
-            let d = dot(&x[i * k..(i + 1) * k], wr);
-            let o = &mut out[i * n + j];
-            *o = if acc { *o + d } else { d };
-        }
-    }
+fn reduce8(s: &[f32; 8]) -> f32 {
+    ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]))
 }
 
 fn rows_axpy(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    assert!(a.len() >= m * k && b.len() >= k * n && out.len() >= m * n);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above).
-        unsafe { rows_axpy_avx2(a, b, out, m, k, n, acc) };
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
+        unsafe { simd::rows_axpy(a, b, out, m, k, n, acc) };
         return;
     }
-    rows_axpy_generic(a, b, out, m, k, n, acc)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn rows_axpy_avx2(
-    a: &[f32],
-    b: &[f32],
-    out: &mut [f32],
-    m: usize,
-    k: usize,
-    n: usize,
-    acc: bool,
-) {
-    rows_axpy_generic(a, b, out, m, k, n, acc)
-}
-
-#[inline(always)]
-fn rows_axpy_generic(
-    a: &[f32],
-    b: &[f32],
-    out: &mut [f32],
-    m: usize,
-    k: usize,
-    n: usize,
-    acc: bool,
-) {
     if !acc {
         out[..m * n].fill(0.0);
     }
     for i in 0..m {
         let o = &mut out[i * n..(i + 1) * n];
         for (p, &s) in a[i * k..(i + 1) * k].iter().enumerate() {
-            if s == 0.0 {
-                continue;
-            }
             for (ov, bv) in o.iter_mut().zip(&b[p * n..(p + 1) * n]) {
-                *ov += s * bv;
+                *ov = s.mul_add(*bv, *ov);
+            }
+        }
+    }
+}
+
+/// Register-blocked AVX2/FMA versions of the two small-m kernels. Blocking only changes which
+/// products share registers, never the order of the operations on one output element.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::reduce8;
+    use std::arch::x86_64::*;
+
+    /// `IB` rows of x against `JB` rows of w: IB·JB independent accumulator chains.
+    #[inline(always)]
+    unsafe fn dot_block<const IB: usize, const JB: usize>(
+        x: *const f32,
+        w: *const f32,
+        k: usize,
+        out: &mut [[f32; 8]; 8],
+    ) {
+        let mut a = [[_mm256_setzero_ps(); JB]; IB];
+        let mut p = 0;
+        while p + 8 <= k {
+            let mut wv = [_mm256_setzero_ps(); JB];
+            for jj in 0..JB {
+                wv[jj] = _mm256_loadu_ps(w.add(jj * k + p));
+            }
+            for ii in 0..IB {
+                let xv = _mm256_loadu_ps(x.add(ii * k + p));
+                for jj in 0..JB {
+                    a[ii][jj] = _mm256_fmadd_ps(xv, wv[jj], a[ii][jj]);
+                }
+            }
+            p += 8;
+        }
+        for ii in 0..IB {
+            for jj in 0..JB {
+                _mm256_storeu_ps(out[ii * JB + jj].as_mut_ptr(), a[ii][jj]);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn rows_dot(
+        x: &[f32],
+        w: &[f32],
+        out: &mut [f32],
+        m: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let k8 = k / 8 * 8;
+        let mut lanes = [[0f32; 8]; 8];
+        let mut j = 0;
+        while j < n {
+            let jb = (n - j).min(4);
+            let mut i = 0;
+            while i < m {
+                let ib = (m - i).min(2);
+                let (xp, wp) = (x.as_ptr().add(i * k), w.as_ptr().add(j * k));
+                match (ib, jb) {
+                    (2, 4) => dot_block::<2, 4>(xp, wp, k, &mut lanes),
+                    (2, 3) => dot_block::<2, 3>(xp, wp, k, &mut lanes),
+                    (2, 2) => dot_block::<2, 2>(xp, wp, k, &mut lanes),
+                    (2, _) => dot_block::<2, 1>(xp, wp, k, &mut lanes),
+                    (_, 4) => dot_block::<1, 4>(xp, wp, k, &mut lanes),
+                    (_, 3) => dot_block::<1, 3>(xp, wp, k, &mut lanes),
+                    (_, 2) => dot_block::<1, 2>(xp, wp, k, &mut lanes),
+                    _ => dot_block::<1, 1>(xp, wp, k, &mut lanes),
+                }
+                for ii in 0..ib {
+                    for jj in 0..jb {
+                        let (r, c) = (i + ii, j + jj);
+                        let mut t = reduce8(&lanes[ii * jb + jj]);
+                        for q in k8..k {
+                            t = x[r * k + q].mul_add(w[c * k + q], t);
+                        }
+                        let o = &mut out[r * n + c];
+                        *o = if acc { *o + t } else { t };
+                    }
+                }
+                i += ib;
+            }
+            j += jb;
+        }
+    }
+
+    /// `IB` output rows × 32 columns held in registers over the whole k loop.
+    #[inline(always)]
+    unsafe fn axpy_block<const IB: usize>(
+        a: *const f32,
+        b: *const f32,
+        o: *mut f32,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let mut r = [[_mm256_setzero_ps(); 4]; IB];
+        if acc {
+            for ii in 0..IB {
+                for q in 0..4 {
+                    r[ii][q] = _mm256_loadu_ps(o.add(ii * n + 8 * q));
+                }
+            }
+        }
+        for p in 0..k {
+            let bp = b.add(p * n);
+            let bv = [
+                _mm256_loadu_ps(bp),
+                _mm256_loadu_ps(bp.add(8)),
+                _mm256_loadu_ps(bp.add(16)),
+                _mm256_loadu_ps(bp.add(24)),
+            ];
+            for ii in 0..IB {
+                let s = _mm256_set1_ps(*a.add(ii * k + p));
+                for q in 0..4 {
+                    r[ii][q] = _mm256_fmadd_ps(s, bv[q], r[ii][q]);
+                }
+            }
+        }
+        for ii in 0..IB {
+            for q in 0..4 {
+                _mm256_storeu_ps(o.add(ii * n + 8 * q), r[ii][q]);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn rows_axpy(
+        a: &[f32],
+        b: &[f32],
+        out: &mut [f32],
+        m: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let n32 = n / 32 * 32;
+        let mut i = 0;
+        while i < m {
+            let ib = (m - i).min(2);
+            let mut c = 0;
+            while c < n32 {
+                let (ap, bp, op) = (
+                    a.as_ptr().add(i * k),
+                    b.as_ptr().add(c),
+                    out.as_mut_ptr().add(i * n + c),
+                );
+                if ib == 2 {
+                    axpy_block::<2>(ap, bp, op, k, n, acc);
+                } else {
+                    axpy_block::<1>(ap, bp, op, k, n, acc);
+                }
+                c += 32;
+            }
+            for ii in i..i + ib {
+                for c in n32..n {
+                    let mut t = if acc { out[ii * n + c] } else { 0.0 };
+                    for p in 0..k {
+                        t = a[ii * k + p].mul_add(b[p * n + c], t);
+                    }
+                    out[ii * n + c] = t;
+                }
+            }
+            i += ib;
+        }
+    }
+}
+
+/// The portable kernels, for checking that the SIMD ones give the same bits.
+#[cfg(test)]
+#[allow(clippy::too_many_arguments)]
+fn portable(
+    dot_kernel: bool,
+    a: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    acc: bool,
+) {
+    if dot_kernel {
+        for j in 0..n {
+            for i in 0..m {
+                let d = dot(&a[i * k..(i + 1) * k], &b[j * k..(j + 1) * k]);
+                let o = &mut out[i * n + j];
+                *o = if acc { *o + d } else { d };
+            }
+        }
+    } else {
+        if !acc {
+            out[..m * n].fill(0.0);
+        }
+        for i in 0..m {
+            for p in 0..k {
+                for c in 0..n {
+                    out[i * n + c] = a[i * k + p].mul_add(b[p * n + c], out[i * n + c]);
+                }
             }
         }
     }
@@ -303,6 +472,32 @@ mod tests {
         let r: Vec<f32> = v.iter().map(|&x| tanh(x)).collect();
         tanh_slice(&mut v);
         assert_eq!(v, r);
+    }
+
+    #[test]
+    fn simd_kernels_give_the_portable_bits() {
+        for &(m, k, n) in &[
+            (1, 256, 1024),
+            (3, 13, 7),
+            (5, 64, 35),
+            (8, 9, 33),
+            (2, 1024, 256),
+            (7, 40, 70),
+        ] {
+            let a = data(m * k, 3);
+            let bd = data(n * k, 4);
+            let mut o1 = data(m * n, 5);
+            let mut o2 = o1.clone();
+            rows_dot(&a, &bd, &mut o1, m, k, n, true);
+            portable(true, &a, &bd, &mut o2, m, k, n, true);
+            assert_eq!(o1, o2, "dot {m}x{k}x{n}");
+            rows_axpy(&a, &bd, &mut o1, m, k, n, false);
+            portable(false, &a, &bd, &mut o2, m, k, n, false);
+            assert_eq!(o1, o2, "axpy {m}x{k}x{n}");
+            rows_axpy(&a, &bd, &mut o1, m, k, n, true);
+            portable(false, &a, &bd, &mut o2, m, k, n, true);
+            assert_eq!(o1, o2, "axpy acc {m}x{k}x{n}");
+        }
     }
 
     #[test]
