@@ -4,6 +4,7 @@
 
 pub mod config;
 pub mod executor;
+pub mod net;
 pub mod observe;
 pub mod pid;
 pub mod plant;
