@@ -238,6 +238,11 @@ impl QuadEnv {
         &self.plant.world
     }
 
+    /// Start the step-indexed wind schedule at `rl_step` (the training cycle has 7 × 20 = 140).
+    pub fn set_wind_phase(&mut self, rl_step: u64) {
+        self.plant.world.rl_step = rl_step;
+    }
+
     pub fn observer_mut(&mut self) -> &mut Observer {
         &mut self.observer
     }

@@ -2,6 +2,7 @@
 //! Hamilton–Jacobi reachability, and the report.
 
 pub mod adam;
+pub mod agents;
 pub mod bench;
 pub mod env;
 pub mod experiments;

@@ -1,6 +1,7 @@
 //! The `policy` command: training, the paper's experiments, reachability and the report.
 
 use clap::{Parser, Subcommand};
+use policy::env::Agent;
 use policy::experiments::random_walk;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -18,6 +19,26 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
+    Train {
+        /// baseline, dist, dist-err, dist-err-u or lstm.
+        #[arg(long)]
+        agent: Agent,
+        /// Environment steps (RL actions) to train for.
+        #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..))]
+        steps: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue from the checkpoint of an interrupted run of the same command.
+        #[arg(long)]
+        resume: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The random-walk experiment: error statistics of the PID executing uniform random actions.
     RandomWalk {
         /// Actions to execute.
@@ -49,6 +70,14 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
+        Command::Train {
+            agent,
+            steps,
+            seed,
+            out,
+            resume,
+            quiet,
+        } => train(agent, steps, seed, out, resume, quiet),
         Command::RandomWalk {
             steps,
             seed,
@@ -172,4 +201,96 @@ fn random_walk(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), St
         );
     }
     Ok(())
+}
+
+/// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
+/// or failed run never leaves a half-written model where the autopilot would load it.
+fn train(
+    agent: Agent,
+    steps: u64,
+    seed: u64,
+    out: Option<PathBuf>,
+    resume: bool,
+    quiet: bool,
+) -> ExitCode {
+    let out = out.unwrap_or_else(|| {
+        let name = if seed == 0 {
+            agent.name().to_string()
+        } else {
+            format!("{}-seed{seed}", agent.name())
+        };
+        PathBuf::from("models").join(name)
+    });
+    let staging = PathBuf::from(format!("{}.partial", out.display()));
+    if let Err(e) = std::fs::create_dir_all(&staging) {
+        eprintln!(
+            "error: cannot write {}: {e}; choose a writable --out",
+            staging.display()
+        );
+        return ExitCode::from(2);
+    }
+    if resume && !staging.join(policy::train::CHECKPOINT_STATE).exists() {
+        eprintln!(
+            "error: nothing to resume in {}; run without --resume",
+            staging.display()
+        );
+        return ExitCode::from(2);
+    }
+    let cfg = policy::agents::train_config(agent, steps, seed, staging.clone(), resume, !quiet);
+    let envs = policy::agents::envs(agent, seed);
+    let report = match policy::train::train(&cfg, envs) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!(
+                "error: training {} failed: {e} (partial run kept in {} for --resume)",
+                agent.name(),
+                staging.display()
+            );
+            return ExitCode::from(1);
+        }
+    };
+    let curve = staging.join(policy::train::CURVE_FILE);
+    if let Err(e) =
+        policy::figures::training_curve(&curve, &staging.join("curve.png"), agent.name())
+    {
+        eprintln!("warning: {e}");
+    }
+    // The checkpoint only serves --resume of an unfinished run; the shipped model is card + weights.
+    for f in [
+        policy::train::CHECKPOINT_STATE,
+        policy::train::CHECKPOINT_TENSORS,
+    ] {
+        let _ = std::fs::remove_file(staging.join(f));
+    }
+    if out.exists() {
+        if let Err(e) = std::fs::remove_dir_all(&out) {
+            eprintln!(
+                "error: cannot replace {}: {e} (new model in {})",
+                out.display(),
+                staging.display()
+            );
+            return ExitCode::from(1);
+        }
+    }
+    if let Err(e) = std::fs::rename(&staging, &out) {
+        eprintln!(
+            "error: cannot move {} to {}: {e}",
+            staging.display(),
+            out.display()
+        );
+        return ExitCode::from(1);
+    }
+    println!(
+        "trained {} for {} steps in {:.1} s ({:.0} steps/s); final mean return {}; model in {}",
+        agent.name(),
+        report.steps,
+        report.wall_s,
+        report.steps as f64 / report.wall_s.max(1e-9),
+        report
+            .final_mean_return
+            .map(|r| format!("{r:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        out.display()
+    );
+    ExitCode::SUCCESS
 }

@@ -1,0 +1,87 @@
+//! The named agents as training runs: which learner, which environment, what goes on the model card.
+//! `policy train --agent NAME` is `train_config` + `envs` + `train::train`.
+
+use crate::env::{Agent, EnvConfig, QuadEnv};
+use crate::ppo::{env_seed, PpoConfig};
+use crate::recurrent_ppo::RecurrentConfig;
+use crate::train::{Algo, TrainConfig};
+use autopilot::net::card::{ActionScaling, Arch, RewardWeights};
+use autopilot::net::ModelCard;
+use std::path::PathBuf;
+
+/// Environments per learner: 8 × 256 = SB3's 2048-step rollout for the MLP agents, 8 × 128 for the
+/// LSTM (sb3-contrib's 128 steps per env).
+pub const N_ENVS: usize = 8;
+
+/// The training run of `agent`.
+pub fn train_config(
+    agent: Agent,
+    steps: u64,
+    seed: u64,
+    out: PathBuf,
+    resume: bool,
+    progress: bool,
+) -> TrainConfig {
+    let ppo = PpoConfig {
+        seed,
+        n_envs: N_ENVS,
+        ..PpoConfig::default()
+    };
+    let algo = if agent.recurrent() {
+        let mut c = RecurrentConfig::default();
+        c.ppo.seed = seed;
+        c.ppo.n_envs = N_ENVS;
+        Algo::Lstm(c)
+    } else {
+        Algo::Mlp(ppo)
+    };
+    let layout = agent.layout();
+    let (arch, lstm) = if agent.recurrent() {
+        (Arch::Lstm, Some(256))
+    } else {
+        (Arch::Mlp, None)
+    };
+    let mut card = ModelCard::new(agent.name(), arch, layout.dim(), 4, &[64, 64], lstm);
+    card.obs_layout = layout.names().iter().map(|s| s.to_string()).collect();
+    card.action_scaling = ActionScaling::default();
+    let w = agent.weights();
+    card.reward = RewardWeights {
+        nav: w.nav as f32,
+        err: w.err as f32,
+        action: w.action as f32,
+    };
+    card.git_commit = git_commit();
+    TrainConfig {
+        algo,
+        total_steps: steps,
+        out_dir: out,
+        checkpoint_every: 100_000,
+        resume,
+        progress,
+        card,
+    }
+}
+
+/// The learner's environments: the paper's training setting, each env's wind schedule started at a
+/// different phase (seeded) so the batch sees every disturbance at once.
+pub fn envs(agent: Agent, seed: u64) -> Vec<QuadEnv> {
+    (0..N_ENVS)
+        .map(|i| {
+            let mut env = QuadEnv::new(EnvConfig::training(agent));
+            env.set_wind_phase(env_seed(seed, i) % 140);
+            env
+        })
+        .collect()
+}
+
+/// The commit the binary runs from, for the model card.
+pub fn git_commit() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short=12", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
