@@ -6,11 +6,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-1000000}
 cargo build --release -p policy
+# Train with a frozen copy of the binary, so rebuilding the workspace meanwhile cannot change the trainer.
+bin=$(mktemp -d)/policy
+cp target/release/policy "$bin"
 for agent in dist-err baseline dist dist-err-u lstm; do
-  ./target/release/policy train --agent "$agent" --steps "$steps" --seed 0 --quiet
+  "$bin" train --agent "$agent" --steps "$steps" --seed 0 --quiet
 done
 for seed in 1 2; do
   for agent in dist-err baseline dist dist-err-u; do
-    ./target/release/policy train --agent "$agent" --steps "$steps" --seed "$seed" --quiet
+    "$bin" train --agent "$agent" --steps "$steps" --seed "$seed" --quiet
   done
 done
