@@ -2,3 +2,4 @@
 //! Hamilton–Jacobi reachability, and the report.
 
 pub mod env;
+pub mod reach;

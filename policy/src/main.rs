@@ -18,6 +18,8 @@ struct Cli {
 enum Command {
     /// Print what is available so far.
     Status,
+    /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
+    Reach(Box<policy::reach::cli::ReachArgs>),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +32,13 @@ fn main() -> ExitCode {
             println!("policy: subcommands land with their issues (train, eval, random-walk, reach, pareto, bench, report)");
             ExitCode::SUCCESS
         }
+        Command::Reach(args) => match policy::reach::cli::run(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("policy reach: {}", e.message);
+                ExitCode::from(e.code)
+            }
+        },
     }
 }
 

@@ -1,0 +1,373 @@
+//! Time integration of the tube PDE: the sweep that turns a value grid into its rate dV/ds (upwind
+//! derivatives → Lax–Friedrichs → min(0, ·)), the CFL-limited step, and TVD (SSP) Runge–Kutta
+//! of order 1–3 (Shu–Osher).
+//!
+//! Parallel over pencils (rows along the last axis); every node's new value depends only on the old
+//! grid, so results are bit-identical for any thread count.
+
+use super::derivative::{self, LineScratch, Scheme, HALO};
+use super::grid::{Grid, MAX_DIM};
+use super::hamiltonian::{tube_rate, Dynamics};
+use super::Error;
+use rayon::prelude::*;
+
+/// Where the Lax–Friedrichs dissipation coefficients come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dissipation {
+    /// One α per axis, the maximum over the grid (hj_reachability's default).
+    Global,
+    /// α at each node: less smearing where the dynamics are slow.
+    Local,
+}
+
+impl Dissipation {
+    pub fn name(self) -> &'static str {
+        match self {
+            Dissipation::Global => "global",
+            Dissipation::Local => "local",
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    pub scheme: Scheme,
+    /// TVD Runge–Kutta order, 1 to 3.
+    pub rk_order: u8,
+    /// Courant number: dt = cfl / max_x Σ_i α_i(x)/h_i.
+    pub cfl: f64,
+    pub dissipation: Dissipation,
+}
+
+impl Default for Settings {
+    /// WENO5 + RK3 at CFL 0.75 with global LF: hj_reachability's `SolverSettings.with_accuracy("very_high")`.
+    fn default() -> Self {
+        Settings {
+            scheme: Scheme::Weno5,
+            rk_order: 3,
+            cfl: 0.75,
+            dissipation: Dissipation::Global,
+        }
+    }
+}
+
+impl Settings {
+    pub fn validate(&self) -> Result<(), Error> {
+        if !(1..=3).contains(&self.rk_order) {
+            return Err(Error(format!(
+                "Runge–Kutta order {} not supported (1, 2 or 3)",
+                self.rk_order
+            )));
+        }
+        if !(self.cfl > 0.0 && self.cfl <= 1.0) {
+            return Err(Error(format!("CFL number {} must be in (0, 1]", self.cfl)));
+        }
+        Ok(())
+    }
+}
+
+/// The value grid at s = τ and how it got there.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    pub values: Vec<f64>,
+    pub steps: usize,
+    /// The CFL step (the last step may be shorter, to land on τ).
+    pub dt: f64,
+    /// The per-axis dissipation used (global LF) or its grid maximum (local LF).
+    pub alpha_max: Vec<f64>,
+}
+
+struct Sweep<'a, D: Dynamics> {
+    grid: &'a Grid,
+    dynamics: &'a D,
+    settings: Settings,
+    /// Global LF coefficients (unused for local LF).
+    alpha: [f64; MAX_DIM],
+    inv_h: [f64; MAX_DIM],
+}
+
+/// Per-task buffers, so the inner loops never allocate.
+struct Scratch {
+    ghost: [Vec<f64>; 7],
+    line: LineScratch,
+    minus: Vec<f64>,
+    plus: Vec<f64>,
+    rate: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(dim: usize, n: usize) -> Scratch {
+        Scratch {
+            ghost: std::array::from_fn(|_| vec![0.0; n]),
+            line: LineScratch::new(n),
+            minus: vec![0.0; dim * n],
+            plus: vec![0.0; dim * n],
+            rate: vec![0.0; n],
+        }
+    }
+}
+
+/// What a Runge–Kutta stage adds its Euler step to.
+#[derive(Clone, Copy)]
+enum Base<'a> {
+    /// out = v + dt·L(v)
+    None,
+    /// out = a·base + b·(v + dt·L(v))
+    Slice(&'a [f64], f64, f64),
+    /// out = a·out + b·(v + dt·L(v)) in place (the last stage overwrites the step's start)
+    Out(f64, f64),
+}
+
+impl<D: Dynamics> Sweep<'_, D> {
+    /// dV/ds along one pencil into `s.rate`, with the widest vector instructions the CPU has.
+    /// Only the vector width changes (no FMA contraction), so every path gives the same bits.
+    fn pencil(&self, v: &[f64], pencil: usize, s: &mut Scratch) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { self.pencil_avx2(v, pencil, s) };
+            return;
+        }
+        self.pencil_impl(v, pencil, s)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn pencil_avx2(&self, v: &[f64], pencil: usize, s: &mut Scratch) {
+        self.pencil_impl(v, pencil, s)
+    }
+
+    #[inline(always)]
+    fn pencil_impl(&self, v: &[f64], pencil: usize, s: &mut Scratch) {
+        let g = self.grid;
+        let d = g.dim();
+        let n = g.pencil_len();
+        let base = pencil * n;
+        let mut idx = [0usize; MAX_DIM];
+        g.unravel(base, &mut idx);
+        let scheme = self.settings.scheme;
+
+        for a in 0..d - 1 {
+            let (na, stride, ia) = (
+                g.shape()[a] as isize,
+                g.strides()[a] as isize,
+                idx[a] as isize,
+            );
+            let row = |j: isize| {
+                let start = (base as isize + (j - ia) * stride) as usize;
+                &v[start..start + n]
+            };
+            for k in 0..7 {
+                let j = ia + k as isize - HALO as isize;
+                if j < 0 || j >= na {
+                    let (edge, mirror) = if j < 0 {
+                        (0, -j)
+                    } else {
+                        (na - 1, 2 * (na - 1) - j)
+                    };
+                    let (e, m) = (row(edge), row(mirror));
+                    for ((gv, ev), mv) in s.ghost[k].iter_mut().zip(e).zip(m) {
+                        *gv = 2.0 * ev - mv;
+                    }
+                }
+            }
+            let rows: [&[f64]; 7] = std::array::from_fn(|k| {
+                let j = ia + k as isize - HALO as isize;
+                if j < 0 || j >= na {
+                    &s.ghost[k][..]
+                } else {
+                    row(j)
+                }
+            });
+            derivative::rows(
+                scheme,
+                &rows,
+                self.inv_h[a],
+                &mut s.minus[a * n..(a + 1) * n],
+                &mut s.plus[a * n..(a + 1) * n],
+            );
+        }
+        let last = d - 1;
+        derivative::line(
+            scheme,
+            &v[base..base + n],
+            self.inv_h[last],
+            &mut s.line,
+            &mut s.minus[last * n..],
+            &mut s.plus[last * n..],
+        );
+
+        let mut x = [0.0; MAX_DIM];
+        for a in 0..last {
+            x[a] = g.coord(a, idx[a]);
+        }
+        let (mut pm, mut pp) = ([0.0; MAX_DIM], [0.0; MAX_DIM]);
+        let mut alpha = self.alpha;
+        let local = self.settings.dissipation == Dissipation::Local;
+        for j in 0..n {
+            x[last] = g.coord(last, j);
+            for a in 0..d {
+                pm[a] = s.minus[a * n + j];
+                pp[a] = s.plus[a * n + j];
+            }
+            if local {
+                self.dynamics
+                    .partial_max(base + j, &x[..d], &mut alpha[..d]);
+            }
+            s.rate[j] = tube_rate(
+                self.dynamics,
+                base + j,
+                &x[..d],
+                &pm[..d],
+                &pp[..d],
+                &alpha[..d],
+            );
+        }
+    }
+
+    /// One Runge–Kutta stage: `out` from `v` and the stage's combination.
+    fn stage(&self, v: &[f64], out: &mut [f64], dt: f64, combine: Base<'_>) {
+        let n = self.grid.pencil_len();
+        let d = self.grid.dim();
+        out.par_chunks_mut(n).enumerate().for_each_init(
+            || Scratch::new(d, n),
+            |s, (pencil, o)| {
+                self.pencil(v, pencil, s);
+                let vin = &v[pencil * n..(pencil + 1) * n];
+                match combine {
+                    Base::None => {
+                        for j in 0..n {
+                            o[j] = vin[j] + dt * s.rate[j];
+                        }
+                    }
+                    Base::Slice(b, ca, cb) => {
+                        let b = &b[pencil * n..(pencil + 1) * n];
+                        for j in 0..n {
+                            o[j] = ca * b[j] + cb * (vin[j] + dt * s.rate[j]);
+                        }
+                    }
+                    Base::Out(ca, cb) => {
+                        for j in 0..n {
+                            o[j] = ca * o[j] + cb * (vin[j] + dt * s.rate[j]);
+                        }
+                    }
+                }
+            },
+        );
+    }
+}
+
+/// The dissipation per axis (max over the grid) and the CFL step: cfl / max_x Σ α_i(x)/h_i.
+fn cfl_step<D: Dynamics>(grid: &Grid, dynamics: &D, settings: &Settings) -> ([f64; MAX_DIM], f64) {
+    let d = grid.dim();
+    let h = grid.spacing();
+    let per_node = |k: usize| {
+        let mut x = [0.0; MAX_DIM];
+        let mut a = [0.0; MAX_DIM];
+        grid.point(k, &mut x);
+        dynamics.partial_max(k, &x[..d], &mut a[..d]);
+        let speed: f64 = (0..d).map(|i| a[i] / h[i]).sum();
+        (a, speed)
+    };
+    // max is exact and order-free, so this reduction is deterministic.
+    let (alpha, max_speed) = (0..grid.len()).into_par_iter().map(per_node).reduce(
+        || ([0.0; MAX_DIM], 0.0),
+        |(a, s), (b, t)| {
+            let mut m = [0.0; MAX_DIM];
+            for i in 0..MAX_DIM {
+                m[i] = a[i].max(b[i]);
+            }
+            (m, s.max(t))
+        },
+    );
+    let speed = match settings.dissipation {
+        Dissipation::Global => (0..d).map(|i| alpha[i] / h[i]).sum(),
+        Dissipation::Local => max_speed,
+    };
+    let dt = if speed > 0.0 {
+        settings.cfl / speed
+    } else {
+        f64::INFINITY
+    };
+    (alpha, dt)
+}
+
+/// Propagate `initial` (the target set's implicit function, V ≤ 0 inside) backward by `tau`,
+/// returning the tube's value function V(·, −τ).
+pub fn solve<D: Dynamics>(
+    grid: &Grid,
+    dynamics: &D,
+    initial: &[f64],
+    tau: f64,
+    settings: Settings,
+) -> Result<Solution, Error> {
+    settings.validate()?;
+    if dynamics.dim() != grid.dim() {
+        return Err(Error(format!(
+            "dynamics are {}-D, the grid is {}-D",
+            dynamics.dim(),
+            grid.dim()
+        )));
+    }
+    if initial.len() != grid.len() {
+        return Err(Error(format!(
+            "initial values have {} entries for {} nodes",
+            initial.len(),
+            grid.len()
+        )));
+    }
+    if !(tau.is_finite() && tau >= 0.0) {
+        return Err(Error(format!("horizon τ = {tau} must be finite and ≥ 0")));
+    }
+    let (alpha, dt) = cfl_step(grid, dynamics, &settings);
+    let mut inv_h = [0.0; MAX_DIM];
+    for (i, h) in grid.spacing().iter().enumerate() {
+        inv_h[i] = 1.0 / h;
+    }
+    let sweep = Sweep {
+        grid,
+        dynamics,
+        settings,
+        alpha,
+        inv_h,
+    };
+    let mut v0 = initial.to_vec();
+    let mut v1 = vec![0.0; grid.len()];
+    let mut v2 = vec![
+        0.0;
+        if settings.rk_order == 3 {
+            grid.len()
+        } else {
+            0
+        }
+    ];
+    let mut s = 0.0;
+    let mut steps = 0;
+    // Stop on a relative tolerance so round-off in s never adds a sliver step.
+    while s < tau * (1.0 - 1e-12) {
+        let step = dt.min(tau - s);
+        match settings.rk_order {
+            1 => {
+                sweep.stage(&v0, &mut v1, step, Base::None);
+                std::mem::swap(&mut v0, &mut v1);
+            }
+            2 => {
+                sweep.stage(&v0, &mut v1, step, Base::None);
+                sweep.stage(&v1, &mut v0, step, Base::Out(0.5, 0.5));
+            }
+            _ => {
+                sweep.stage(&v0, &mut v1, step, Base::None);
+                sweep.stage(&v1, &mut v2, step, Base::Slice(&v0, 0.75, 0.25));
+                sweep.stage(&v2, &mut v0, step, Base::Out(1.0 / 3.0, 2.0 / 3.0));
+            }
+        }
+        s += step;
+        steps += 1;
+    }
+    Ok(Solution {
+        values: v0,
+        steps,
+        dt,
+        alpha_max: alpha[..grid.dim()].to_vec(),
+    })
+}
