@@ -1,7 +1,8 @@
 //! Upwind one-sided spatial derivatives (left D⁻ and right D⁺) of a grid function: second-order ENO
 //! and fifth-order WENO (Jiang–Peng weights in the Osher–Fedkiw form), with extrapolating boundaries
-//! (odd reflection about the boundary node, as hj_reachability's `extrapolate`: linear functions
-//! continue exactly, so a signed distance leaving the box is not bent back).
+//! (ghost nodes continue the slope of the last cell, as hj_reachability's `extrapolate`: a signed
+//! distance leaving the box keeps growing instead of being bent back, so the boundary never
+//! invents a target).
 //!
 //! Two entry points, one per memory layout: `line` for a contiguous line (the last axis), where
 //! neighbouring nodes share smoothness indicators, and `rows` for seven parallel rows (any other
@@ -118,14 +119,16 @@ fn eno2(d: [f64; 4]) -> (f64, f64) {
     (minus, plus)
 }
 
-/// Odd reflection: the ghost at distance k past a boundary node b is 2·v(b) − v(b ∓ k).
+/// Linear extrapolation: the ghost k nodes past a boundary node b is v(b) + k·(v(b) − v(b ∓ 1)).
+#[inline]
 pub fn extend(line: &[f64], ext: &mut [f64]) {
     let n = line.len();
-    debug_assert!(n > HALO && ext.len() == n + 2 * HALO);
+    debug_assert!(n >= 2 && ext.len() == n + 2 * HALO);
     ext[HALO..HALO + n].copy_from_slice(line);
+    let (s0, s1) = (line[0] - line[1], line[n - 1] - line[n - 2]);
     for k in 1..=HALO {
-        ext[HALO - k] = 2.0 * line[0] - line[k];
-        ext[HALO + n - 1 + k] = 2.0 * line[n - 1] - line[n - 1 - k];
+        ext[HALO - k] = line[0] + k as f64 * s0;
+        ext[HALO + n - 1 + k] = line[n - 1] + k as f64 * s1;
     }
 }
 

@@ -9,8 +9,7 @@ use rayon::prelude::*;
 /// velocity without any heap traffic in the inner loop.
 pub const MAX_DIM: usize = 6;
 
-/// WENO5 reads three ghost nodes past each face and the odd-reflection ghosts need that many real
-/// nodes to mirror.
+/// Fewer nodes than one WENO5 half-stencil leave no interior to speak of.
 pub const MIN_NODES: usize = 4;
 
 /// Nodes `lo[a] + i·h[a]`, `i = 0..n[a]`, on every axis `a`; both bounds are nodes.

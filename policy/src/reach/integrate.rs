@@ -160,14 +160,15 @@ impl<D: Dynamics> Sweep<'_, D> {
             for k in 0..7 {
                 let j = ia + k as isize - HALO as isize;
                 if j < 0 || j >= na {
-                    let (edge, mirror) = if j < 0 {
-                        (0, -j)
+                    // The same linear extrapolation as `derivative::extend`, a row at a time.
+                    let (edge, inner, dist) = if j < 0 {
+                        (0, 1, -j)
                     } else {
-                        (na - 1, 2 * (na - 1) - j)
+                        (na - 1, na - 2, j - (na - 1))
                     };
-                    let (e, m) = (row(edge), row(mirror));
+                    let (e, m, dist) = (row(edge), row(inner), dist as f64);
                     for ((gv, ev), mv) in s.ghost[k].iter_mut().zip(e).zip(m) {
-                        *gv = 2.0 * ev - mv;
+                        *gv = ev + dist * (ev - mv);
                     }
                 }
             }

@@ -58,7 +58,9 @@ pub fn default_half_width(umax: f64, radius: f64, tau: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::sets::{ball, box_ball_volume, box_tube_sides, rect_disc_area, slice_area, volume};
+    use super::sets::{
+        self, ball, box_ball_volume, box_tube_sides, rect_disc_area, slice_area, volume,
+    };
     use super::*;
 
     /// The tube of the paper's box system on an n³ cube grid of half-width `hw` around the target.
@@ -125,6 +127,22 @@ mod tests {
         println!("disturbance wins: volume {vol:.6} vs target {vol0:.6}; max |ΔV| {moved:.2e}, near the target's surface {at_target:.2e}");
         // Nothing moves beyond the round-off of the Runge–Kutta combination.
         assert!(moved < 1e-12 && (vol / vol0 - 1.0).abs() < 1e-12);
+    }
+
+    /// Disturbance winning on one axis only: no closed form, but the tube must lie between the
+    /// target and ball ⊕ box with that axis's growth set to zero (drifting away on x while closing
+    /// on y and z costs reach).
+    #[test]
+    fn mixed_axes_give_a_tube_between_the_target_and_the_zero_growth_bound() {
+        let (umax, dmax, tau) = (0.5, [0.6, 0.2, 0.3], 1.0);
+        assert_eq!(box_tube_sides(&[umax; 3], &dmax, tau), None);
+        let hw = default_half_width(umax, TARGET_RADIUS, tau);
+        let (g, v) = box_tube(41, hw, umax, dmax, tau, Settings::default());
+        let vol = volume(&g, &v);
+        let bound = box_ball_volume([0.0, 0.6, 0.4], TARGET_RADIUS);
+        let target = 4.0 / 3.0 * std::f64::consts::PI * TARGET_RADIUS.powi(3);
+        println!("mixed axes 41³: volume {vol:.5} between target {target:.5} and bound {bound:.5}");
+        assert!(vol > 1.5 * target && vol < 0.9 * bound, "{vol}");
     }
 
     #[test]
@@ -259,6 +277,31 @@ mod tests {
         assert!((vol / exact - 1.0).abs() < 0.04, "{vol} vs {exact}");
     }
 
+    /// Axis 0 goes through the row kernel, the last axis through the line kernel; a problem
+    /// symmetric under swapping them must stay symmetric, ghost nodes included (the tube here runs
+    /// through the corner of the grid).
+    #[test]
+    fn row_and_line_kernels_agree_up_to_the_boundary() {
+        let grid = Grid::cube(&[0.0, 0.0], 1.0, 41).unwrap();
+        let v0 = ball(&grid, &[0.7, 0.7], 0.2);
+        for scheme in [Scheme::Weno5, Scheme::Eno2] {
+            let settings = Settings {
+                scheme,
+                ..Settings::default()
+            };
+            let dynamics = BoxInputs::new(&[0.5, 0.5], &[0.1, 0.1]).unwrap();
+            let sol = solve(&grid, &dynamics, &v0, 1.0, settings).unwrap();
+            let asym = (0..41 * 41)
+                .map(|k| (sol.values[k] - sol.values[(k % 41) * 41 + k / 41]).abs())
+                .fold(0.0, f64::max);
+            assert!(asym < 1e-12, "{scheme:?}: {asym}");
+            assert!(
+                sol.values[40 * 41 + 40] < 0.0,
+                "the tube reaches the corner"
+            );
+        }
+    }
+
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
         let run = |threads| {
@@ -290,6 +333,21 @@ mod tests {
         assert!(node([7, 7, 7, 11]) < 0.0 && node([7, 7, 7, 13]) > 0.0);
         assert!(node([11, 7, 7, 7]) < 0.0 && node([13, 7, 7, 7]) > 0.0);
         assert!(node([3, 7, 7, 7]) < 0.0 && node([1, 7, 7, 7]) > 0.0);
+        // And six axes, the most the solver takes (coarse, 9⁶ nodes): the tube reaches
+        // r + u·τ = 0.7 along every axis, alike on all six.
+        let grid = Grid::cube(&[0.0; 6], 1.0, 9).unwrap();
+        let v0 = ball(&grid, &[0.0; 6], 0.5);
+        let dynamics = BoxInputs::new(&[0.4; 6], &[0.0; 6]).unwrap();
+        let sol = solve(&grid, &dynamics, &v0, 0.5, Settings::default()).unwrap();
+        let along = |a: usize, c: f64| {
+            let mut x = [0.0; 6];
+            x[a] = c;
+            sets::interpolate(&grid, &sol.values, &x).unwrap()
+        };
+        for a in 0..6 {
+            assert!(along(a, 0.5) < 0.0 && along(a, 1.0) > 0.0, "axis {a}");
+            assert!((along(a, 0.75) - along(0, 0.75)).abs() < 1e-12);
+        }
         assert!(solve(
             &grid,
             &BoxInputs::new(&[0.4; 3], &[0.0; 3]).unwrap(),

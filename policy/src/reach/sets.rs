@@ -111,6 +111,46 @@ pub fn slice(
     Ok((sub, out))
 }
 
+/// V at an arbitrary point by multilinear interpolation (clamped to the grid): whether a rollout's
+/// initial state lies in the tube is `interpolate(..) <= 0`. `None` outside the grid.
+pub fn interpolate(grid: &Grid, values: &[f64], x: &[f64]) -> Option<f64> {
+    let d = grid.dim();
+    if x.len() != d || values.len() != grid.len() {
+        return None;
+    }
+    let mut base = 0usize;
+    let mut t = [0.0; MAX_DIM];
+    for a in 0..d {
+        let h = grid.spacing()[a];
+        let f = (x[a] - grid.lo()[a]) / h;
+        let last = (grid.shape()[a] - 1) as f64;
+        if !(f >= -1e-9 && f <= last + 1e-9) {
+            return None;
+        }
+        let f = f.clamp(0.0, last);
+        let i = (f.floor() as usize).min(grid.shape()[a] - 2);
+        t[a] = f - i as f64;
+        base += i * grid.strides()[a];
+    }
+    let mut sum = 0.0;
+    for corner in 0..(1usize << d) {
+        let mut w = 1.0;
+        let mut k = base;
+        for a in 0..d {
+            if corner >> a & 1 == 1 {
+                w *= t[a];
+                k += grid.strides()[a];
+            } else {
+                w *= 1.0 - t[a];
+            }
+        }
+        if w != 0.0 {
+            sum += w * values[k];
+        }
+    }
+    Some(sum)
+}
+
 /// Area of the tube's cross-section at `x_axis = coord` (3-D grids: the z = 1 slice is
 /// `slice_area(g, v, 2, 1.0)`).
 pub fn slice_area(grid: &Grid, values: &[f64], axis: usize, coord: f64) -> Result<f64, Error> {
@@ -263,6 +303,24 @@ mod tests {
         assert!((area / disc - 1.0).abs() < 1e-2, "{area} vs {disc}");
         assert!(slice_area(&g, &v, 2, 2.0).is_err());
         assert!(slice_area(&g, &v, 3, 1.0).is_err());
+    }
+
+    #[test]
+    fn interpolation_is_exact_for_multilinear_functions() {
+        let g = Grid::new(&[-1.0, 0.0, 2.0], &[1.0, 3.0, 4.0], &[5, 7, 6]).unwrap();
+        let f = |x: &[f64]| 1.0 + 2.0 * x[0] - x[1] + 0.5 * x[2] + x[0] * x[1] * x[2];
+        let v = g.sample(f);
+        for p in [
+            [0.13, 1.7, 2.9],
+            [-1.0, 0.0, 2.0],
+            [1.0, 3.0, 4.0],
+            [0.5, 0.5, 3.3],
+        ] {
+            let got = interpolate(&g, &v, &p).unwrap();
+            assert!((got - f(&p)).abs() < 1e-12, "{p:?}: {got} vs {}", f(&p));
+        }
+        assert_eq!(interpolate(&g, &v, &[1.5, 1.0, 3.0]), None);
+        assert_eq!(interpolate(&g, &v, &[0.0, 1.0]), None);
     }
 
     #[test]
