@@ -109,6 +109,17 @@ mod tests {
 
     #[test]
     fn disturbance_that_beats_the_control_leaves_only_the_target() {
+        let grid = Grid::cube(&TARGET_CENTER, 2.0, 41).unwrap();
+        let dynamics = BoxInputs::new(&[0.5; 3], &[0.6, 0.5, 0.8]).unwrap();
+        let sol = solve(
+            &grid,
+            &dynamics,
+            &ball(&grid, &TARGET_CENTER, TARGET_RADIUS),
+            3.0,
+            Settings::default(),
+        )
+        .unwrap();
+        assert_eq!(sol.steps, 1, "no speed, so no CFL limit");
         let (g, v) = box_tube(41, 2.0, 0.5, [0.6, 0.5, 0.8], 3.0, Settings::default());
         let (g0, v0) = box_tube(41, 2.0, 0.5, [0.6, 0.5, 0.8], 0.0, Settings::default());
         assert_eq!(g, g0);
