@@ -372,3 +372,70 @@ pub fn solve<D: Dynamics>(
         alpha_max: alpha[..grid.dim()].to_vec(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reach::hamiltonian::BoxInputs;
+    use crate::reach::sets::ball;
+
+    #[test]
+    fn the_step_is_the_cfl_bound_and_lands_on_tau() {
+        let grid = Grid::cube(&[0.0, 0.0, 1.0], 1.0, 21).unwrap();
+        let dynamics = BoxInputs::new(&[0.5; 3], &[0.1, 0.2, 0.3]).unwrap();
+        let v0 = ball(&grid, &[0.0, 0.0, 1.0], 0.3);
+        let sol = solve(&grid, &dynamics, &v0, 0.5, Settings::default()).unwrap();
+        // α = |u − d| per axis, h = 0.1: dt = 0.75 / ((0.4 + 0.3 + 0.2) / 0.1).
+        assert!((sol.dt - 0.75 / 9.0).abs() < 1e-15);
+        assert_eq!(sol.steps, 6); // 0.5 / 0.0833 = 6 exactly, no sliver step
+        assert_eq!(sol.alpha_max, vec![0.4, 0.3, 0.2]);
+    }
+
+    /// The AVX2 build of the sweep and the baseline one must agree bit for bit, or results would
+    /// depend on the machine.
+    #[test]
+    fn vector_width_does_not_change_the_bits() {
+        let grid = Grid::new(&[-1.0, -1.0, 0.0], &[1.0, 1.0, 2.0], &[9, 13, 17]).unwrap();
+        let v = grid
+            .sample(|x| (x[0] * 3.1).sin() + x[1] * x[1] - (x[2] - 1.0).abs() + 0.3 * x[0] * x[2]);
+        let dynamics = BoxInputs::new(&[0.5; 3], &[0.1, 0.2, 0.3]).unwrap();
+        for scheme in [Scheme::Weno5, Scheme::Eno2] {
+            let settings = Settings {
+                scheme,
+                ..Settings::default()
+            };
+            let (alpha, _) = cfl_step(&grid, &dynamics, &settings);
+            let mut inv_h = [0.0; MAX_DIM];
+            for (i, h) in grid.spacing().iter().enumerate() {
+                inv_h[i] = 1.0 / h;
+            }
+            let sweep = Sweep {
+                grid: &grid,
+                dynamics: &dynamics,
+                settings,
+                alpha,
+                inv_h,
+            };
+            let (mut a, mut b) = (Scratch::new(3, 17), Scratch::new(3, 17));
+            for p in 0..grid.pencils() {
+                sweep.pencil(&v, p, &mut a);
+                sweep.pencil_impl(&v, p, &mut b);
+                assert!(a
+                    .rate
+                    .iter()
+                    .zip(&b.rate)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()));
+                assert!(a
+                    .minus
+                    .iter()
+                    .zip(&b.minus)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()));
+                assert!(a
+                    .plus
+                    .iter()
+                    .zip(&b.plus)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()));
+            }
+        }
+    }
+}

@@ -13,9 +13,8 @@ use serde::Deserialize;
 /// The action limit per axis per RL step, metres (eq. `a_limits`).
 pub const ACTION_LIMIT_M: f64 = 0.05;
 
-/// The schema `policy eval` writes.
+/// The schema `policy eval` writes (extra fields are ignored, so the writer may add some).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct ErrStats {
     pub agent: String,
     /// The disturbance the statistics were measured under, e.g. "0.075,xyz" (N, axes).
