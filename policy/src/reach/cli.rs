@@ -48,8 +48,8 @@ pub struct ReachArgs {
     /// Horizon τ, seconds.
     #[arg(long, value_name = "S", default_value_t = super::PAPER_TAU, value_parser = parse_nonneg)]
     pub tau: f64,
-    /// Nodes per axis.
-    #[arg(long, value_name = "N", default_value_t = 101, value_parser = clap::value_parser!(u32).range(4..=1001))]
+    /// Nodes per axis (at most 401: the solver holds four f64 grids, 2 GB at 401³).
+    #[arg(long, value_name = "N", default_value_t = 101, value_parser = clap::value_parser!(u32).range(4..=401))]
     pub grid: u32,
     /// Half-width of the cube domain around the target, m [default: 1.25·(radius + umax·tau)].
     #[arg(long, value_name = "M", value_parser = parse_positive)]

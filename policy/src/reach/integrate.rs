@@ -66,6 +66,9 @@ impl Settings {
     }
 }
 
+/// More steps than this is a mistake in the inputs, not a computation anyone wants to wait for.
+const MAX_STEPS: f64 = 1e6;
+
 /// The value grid at s = τ and how it got there.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Solution {
@@ -84,6 +87,8 @@ struct Sweep<'a, D: Dynamics> {
     /// Global LF coefficients (unused for local LF).
     alpha: [f64; MAX_DIM],
     inv_h: [f64; MAX_DIM],
+    /// Node coordinates along the last axis, so the inner loop does not divide.
+    last_coords: Vec<f64>,
 }
 
 /// Per-task buffers, so the inner loops never allocate.
@@ -206,7 +211,7 @@ impl<D: Dynamics> Sweep<'_, D> {
         let mut alpha = self.alpha;
         let local = self.settings.dissipation == Dissipation::Local;
         for j in 0..n {
-            x[last] = g.coord(last, j);
+            x[last] = self.last_coords[j];
             for a in 0..d {
                 pm[a] = s.minus[a * n + j];
                 pp[a] = s.plus[a * n + j];
@@ -321,16 +326,26 @@ pub fn solve<D: Dynamics>(
         return Err(Error(format!("horizon τ = {tau} must be finite and ≥ 0")));
     }
     let (alpha, dt) = cfl_step(grid, dynamics, &settings);
+    if tau / dt > MAX_STEPS {
+        return Err(Error(format!(
+            "τ = {tau} s needs {:.0} steps of {dt:.3e} s; coarsen the grid, shorten τ or slow the dynamics",
+            (tau / dt).ceil()
+        )));
+    }
     let mut inv_h = [0.0; MAX_DIM];
     for (i, h) in grid.spacing().iter().enumerate() {
         inv_h[i] = 1.0 / h;
     }
+    let last = grid.dim() - 1;
     let sweep = Sweep {
         grid,
         dynamics,
         settings,
         alpha,
         inv_h,
+        last_coords: (0..grid.pencil_len())
+            .map(|j| grid.coord(last, j))
+            .collect(),
     };
     let mut v0 = initial.to_vec();
     let mut v1 = vec![0.0; grid.len()];
@@ -389,6 +404,8 @@ mod tests {
         assert!((sol.dt - 0.75 / 9.0).abs() < 1e-15);
         assert_eq!(sol.steps, 6); // 0.5 / 0.0833 = 6 exactly, no sliver step
         assert_eq!(sol.alpha_max, vec![0.4, 0.3, 0.2]);
+        let e = solve(&grid, &dynamics, &v0, 1e6, Settings::default()).unwrap_err();
+        assert!(e.0.contains("steps"), "{e}");
     }
 
     /// The AVX2 build of the sweep and the baseline one must agree bit for bit, or results would
@@ -415,6 +432,7 @@ mod tests {
                 settings,
                 alpha,
                 inv_h,
+                last_coords: (0..17).map(|j| grid.coord(2, j)).collect(),
             };
             let (mut a, mut b) = (Scratch::new(3, 17), Scratch::new(3, 17));
             for p in 0..grid.pencils() {
