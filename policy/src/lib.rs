@@ -12,6 +12,7 @@ pub mod learner;
 pub mod output;
 pub mod paper;
 pub mod ppo;
+pub mod reach;
 pub mod recurrent_ppo;
 pub mod report;
 pub mod sim_plant;

@@ -62,6 +62,8 @@ enum Command {
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
     },
+    /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
+    Reach(Box<policy::reach::cli::ReachArgs>),
 }
 
 fn main() -> ExitCode {
@@ -102,6 +104,13 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        Command::Reach(args) => match policy::reach::cli::run(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("policy reach: {}", e.message);
+                ExitCode::from(e.code)
+            }
+        },
     }
 }
 
