@@ -83,3 +83,31 @@ pub fn training_curve(csv: &Path, png: &Path, agent: &str) -> Result<(), String>
     )
     .map_err(|e| e.0)
 }
+
+/// fig. train_dists: the training disturbances over one cycle of the schedule.
+pub fn training_disturbances(png: &Path) -> Result<(), String> {
+    let w = sim::Wind::paper_training();
+    let steps = 7 * 20;
+    let axis = |k: usize| -> Vec<(f64, f64)> {
+        (0..steps)
+            .flat_map(|t| {
+                let f = w.force(0.0, t as u64)[k];
+                [(t as f64, f), (t as f64 + 1.0, f)]
+            })
+            .collect()
+    };
+    chart(
+        png,
+        &Labels {
+            title: "Training disturbances (flipped every 20 RL steps)",
+            x: "RL step",
+            y: "force [N]",
+        },
+        &[
+            Series::line("X", axis(0)),
+            Series::line("Y", axis(1)),
+            Series::line("Z", axis(2)),
+        ],
+    )
+    .map_err(|e| e.0)
+}

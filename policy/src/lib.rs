@@ -15,6 +15,7 @@ pub mod ppo;
 pub mod reach;
 pub mod recurrent_ppo;
 pub mod report;
+pub mod reproduce;
 pub mod sim_plant;
 #[cfg(test)]
 mod test_envs;

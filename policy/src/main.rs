@@ -19,6 +19,25 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The evaluation grid of table metrics for every trained agent in --models, and the error
+    /// statistics under 0.075 N xyz (docs/data/err-stats/AGENT.json).
+    Eval {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        /// Directory for data (data/).
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Print the per-case metrics as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Regenerate docs/results.md, docs/data/ and docs/figures/ from the shipped models.
+    Report {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+    },
     /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
     Train {
         /// baseline, dist, dist-err, dist-err-u or lstm.
@@ -72,6 +91,8 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
+        Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+        Command::Report { models, out } => report_result(report(&models, &out)),
         Command::Train {
             agent,
             steps,
@@ -302,4 +323,68 @@ fn train(
         out.display()
     );
     ExitCode::SUCCESS
+}
+
+fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+    let agents = policy::reproduce::evaluate(models)?;
+    if agents.is_empty() {
+        return Err(format!(
+            "no trained agents in {}; train one with `policy train --agent dist-err`",
+            models.display()
+        ));
+    }
+    let inputs = policy::report::Inputs {
+        random_walk: random_walk::run(&random_walk::Config {
+            steps: 2,
+            mc_samples: 1,
+            ..Default::default()
+        }),
+        agents,
+        sections: vec![],
+        command: "policy eval".into(),
+    };
+    policy::reproduce::write_eval(&inputs.agents, &inputs, out)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&inputs.agents).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<11} {:<4} {:>7} {:>9} {:>9} {:>9} {:>8} {:>5}",
+        "agent", "dir", "N", "reward", "distance", "smooth", "ascent", "conv"
+    );
+    for a in &inputs.agents {
+        let run = &a.runs[0];
+        for e in run {
+            println!(
+                "{:<11} {:<4} {:>+7.3} {:>9.2} {:>9.3} {:>9.4} {:>8.3} {:>5}",
+                a.agent,
+                e.direction.name(),
+                e.magnitude,
+                e.reward,
+                e.distance_travelled,
+                e.smoothness,
+                e.ascent_step,
+                if e.converged { "yes" } else { "no" }
+            );
+        }
+    }
+    println!(
+        "(seed 0 shown; all seeds in {}/data/metrics.csv)",
+        out.display()
+    );
+    Ok(())
+}
+
+fn report(models: &Path, out: &Path) -> Result<(), String> {
+    let t0 = std::time::Instant::now();
+    policy::reproduce::report(models, out, vec![])?;
+    println!(
+        "wrote {}/results.md, data/ and figures/ in {:.1} s",
+        out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }

@@ -1,0 +1,127 @@
+//! Gathers the paper's evidence from the shipped models: finds each agent's trained seeds in
+//! `models/`, flies the evaluation grid, measures the error statistics, runs the random walk, and
+//! writes data, figures and `docs/results.md`. The I/O shell around `experiments` and `report`.
+
+use crate::env::Agent;
+use crate::experiments::eval::{self, Direction};
+use crate::experiments::random_walk;
+use crate::output::{write_csv, write_json};
+use crate::report::{self, AgentResults, Inputs, Training};
+use autopilot::net::Policy;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// The trained seeds of `agent` under `models`: `models/AGENT` (seed 0) and `models/AGENT-seedN`.
+pub fn model_dirs(models: &Path, agent: Agent) -> Vec<PathBuf> {
+    let mut dirs = Vec::new();
+    let base = models.join(agent.name());
+    if base.join("card.json").exists() {
+        dirs.push(base);
+    }
+    for s in 1..10 {
+        let d = models.join(format!("{}-seed{s}", agent.name()));
+        if d.join("card.json").exists() {
+            dirs.push(d);
+        }
+    }
+    dirs
+}
+
+/// Evaluate every trained agent found in `models` (all seeds in parallel).
+pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
+    let mut out = Vec::new();
+    for agent in Agent::ALL {
+        let dirs = model_dirs(models, agent);
+        if dirs.is_empty() {
+            continue;
+        }
+        let per_seed: Vec<Result<(Training, Vec<eval::Episode>, eval::ErrorStats), String>> = dirs
+            .par_iter()
+            .map(|d| {
+                let mut p = Policy::load(d).map_err(|e| format!("{}: {e}", d.display()))?;
+                let card = p.card().clone();
+                if card.obs_dim != agent.layout().dim() {
+                    return Err(format!(
+                        "{}: card says obs_dim {} but {} takes {}; retrain with `policy train --agent {}`",
+                        d.display(),
+                        card.obs_dim,
+                        agent.name(),
+                        agent.layout().dim(),
+                        agent.name()
+                    ));
+                }
+                let grid = eval::grid(agent, &mut p);
+                let ep = eval::episode(agent, &mut p, Direction::Xyz, 0.075);
+                let stats = eval::error_stats(agent.name(), &ep);
+                let t = Training {
+                    seed: card.seed,
+                    steps: card.steps,
+                    wall_s: card.train_wall_s,
+                    final_mean_return: card.final_mean_return.unwrap_or(f64::NAN),
+                };
+                Ok((t, grid, stats))
+            })
+            .collect();
+        let mut r = AgentResults {
+            agent: agent.name().to_string(),
+            training: vec![],
+            runs: vec![],
+            err_stats: vec![],
+        };
+        for s in per_seed {
+            let (t, g, e) = s?;
+            r.training.push(t);
+            r.runs.push(g);
+            r.err_stats.push(e);
+        }
+        out.push(r);
+    }
+    Ok(out)
+}
+
+/// Write the evaluation data: `data/eval-<agent>.json`, `data/metrics.csv`,
+/// `data/err-stats/<agent>.json` (seed 0, the reachability input) and all seeds beside it.
+pub fn write_eval(
+    agents: &[AgentResults],
+    inputs_for_csv: &Inputs,
+    docs: &Path,
+) -> Result<(), String> {
+    let data = docs.join("data");
+    for a in agents {
+        write_json(&data.join(format!("eval-{}.json", a.agent)), a)?;
+        if let Some(s) = a.err_stats.first() {
+            write_json(&data.join("err-stats").join(format!("{}.json", a.agent)), s)?;
+        }
+        write_json(
+            &data
+                .join("err-stats")
+                .join(format!("{}-all-seeds.json", a.agent)),
+            &a.err_stats,
+        )?;
+    }
+    write_csv(
+        &data.join("metrics.csv"),
+        &report::METRICS_HEADER,
+        report::metrics_rows(inputs_for_csv),
+    )
+}
+
+/// `policy report`: everything, from the shipped models, into `docs`.
+pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<String, String> {
+    let rw = random_walk::run(&random_walk::Config::default());
+    write_json(&docs.join("data/random-walk.json"), &rw)?;
+    crate::figures::random_walk(&rw, &docs.join("figures"))?;
+    let agents = evaluate(models)?;
+    let inputs = Inputs {
+        random_walk: rw,
+        agents,
+        sections,
+        command: "policy report".into(),
+    };
+    write_eval(&inputs.agents, &inputs, docs)?;
+    report::eval_figures(&inputs, &docs.join("figures"))?;
+    crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;
+    let md = report::render(&inputs);
+    crate::output::write_atomic(&docs.join("results.md"), md.as_bytes())?;
+    Ok(md)
+}
