@@ -27,6 +27,9 @@ pub fn model_dirs(models: &Path, agent: Agent) -> Vec<PathBuf> {
     dirs
 }
 
+/// One trained seed's training facts, evaluation grid and error statistics.
+type SeedResult = (Training, Vec<eval::Episode>, eval::ErrorStats);
+
 /// Evaluate every trained agent found in `models` (all seeds in parallel).
 pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
     let mut out = Vec::new();
@@ -35,7 +38,7 @@ pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
         if dirs.is_empty() {
             continue;
         }
-        let per_seed: Vec<Result<(Training, Vec<eval::Episode>, eval::ErrorStats), String>> = dirs
+        let per_seed: Vec<Result<SeedResult, String>> = dirs
             .par_iter()
             .map(|d| {
                 let mut p = Policy::load(d).map_err(|e| format!("{}: {e}", d.display()))?;

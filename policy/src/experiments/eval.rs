@@ -170,6 +170,17 @@ pub fn error_stats(agent: &str, ep: &Episode) -> ErrorStats {
     }
 }
 
+impl Actor for autopilot::net::Policy {
+    fn reset(&mut self) {
+        autopilot::net::Policy::reset(self);
+    }
+
+    fn act(&mut self, obs: &[f32]) -> [f32; 4] {
+        let a = autopilot::net::Policy::act(self, obs);
+        std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,16 +232,5 @@ mod tests {
             .collect();
         assert_eq!(cases.len(), 15);
         assert_eq!(Direction::Xyz.force(0.075), Vector3::repeat(0.075));
-    }
-}
-
-impl Actor for autopilot::net::Policy {
-    fn reset(&mut self) {
-        autopilot::net::Policy::reset(self);
-    }
-
-    fn act(&mut self, obs: &[f32]) -> [f32; 4] {
-        let a = autopilot::net::Policy::act(self, obs);
-        std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0))
     }
 }
