@@ -341,6 +341,13 @@ fn write_outputs(dir: &Path, o: &Outcome) -> Result<(), CliError> {
     Ok(())
 }
 
+fn exact_txt(v: &Value) -> String {
+    match v.as_f64() {
+        Some(x) => format!("{x:.5}"),
+        None => "not known: mixed axes or the tube leaves the grid".into(),
+    }
+}
+
 /// Run `policy reach`; errors come back as one line for the caller to print.
 pub fn run(args: &ReachArgs) -> Result<(), CliError> {
     let p = plan(args)?;
@@ -379,10 +386,10 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
         println!(
             "volume {:.5} m³ (exact {}), z = {} slice area {:.5} m² (exact {})",
             s["volume_m3"].as_f64().unwrap_or(f64::NAN),
-            s["exact_volume_m3"],
+            exact_txt(&s["exact_volume_m3"]),
             p.center[2],
             s["slice_area_m2"].as_f64().unwrap_or(f64::NAN),
-            s["exact_slice_area_m2"]
+            exact_txt(&s["exact_slice_area_m2"])
         );
         if let Some(dir) = &args.out {
             println!(

@@ -68,8 +68,8 @@ impl Dynamics for BoxInputs {
     }
     #[inline]
     fn partial_max(&self, _point: usize, _x: &[f64], alpha: &mut [f64]) {
-        // ∂H/∂p_i = (dmax_i − umax_i)·sign(p_i) exactly; the tight bound (not umax + dmax as a
-        // generic control-affine bound would give) halves the dissipation and the step count.
+        // ∂H/∂p_i = (dmax_i − umax_i)·sign(p_i) exactly. The tight bound, not the generic
+        // control-affine umax + dmax, cuts dissipation and step count by (u + d)/|u − d| per axis.
         // When the disturbance wins on every axis H ≥ 0, so the tube's min(0, H) is identically
         // zero and has no speed at all: one step, nothing moves.
         let disturbance_wins = (0..alpha.len()).all(|i| self.dmax[i] >= self.umax[i]);
