@@ -203,31 +203,41 @@ impl<D: Dynamics> Sweep<'_, D> {
             &mut s.plus[last * n..],
         );
 
-        let mut x = [0.0; MAX_DIM];
+        // A compile-time dimension lets the per-node loop unroll over the axes.
+        match d {
+            1 => self.rates::<1>(pencil, &idx, s),
+            2 => self.rates::<2>(pencil, &idx, s),
+            3 => self.rates::<3>(pencil, &idx, s),
+            4 => self.rates::<4>(pencil, &idx, s),
+            5 => self.rates::<5>(pencil, &idx, s),
+            _ => self.rates::<6>(pencil, &idx, s),
+        }
+    }
+
+    /// The Lax–Friedrichs tube rate at every node of the pencil, from the derivatives in `s`.
+    #[inline(always)]
+    fn rates<const K: usize>(&self, pencil: usize, idx: &[usize; MAX_DIM], s: &mut Scratch) {
+        let g = self.grid;
+        let n = g.pencil_len();
+        let base = pencil * n;
+        let last = K - 1;
+        let mut x = [0.0; K];
         for a in 0..last {
             x[a] = g.coord(a, idx[a]);
         }
-        let (mut pm, mut pp) = ([0.0; MAX_DIM], [0.0; MAX_DIM]);
-        let mut alpha = self.alpha;
+        let (mut pm, mut pp) = ([0.0; K], [0.0; K]);
+        let mut alpha: [f64; K] = std::array::from_fn(|a| self.alpha[a]);
         let local = self.settings.dissipation == Dissipation::Local;
         for j in 0..n {
             x[last] = self.last_coords[j];
-            for a in 0..d {
+            for a in 0..K {
                 pm[a] = s.minus[a * n + j];
                 pp[a] = s.plus[a * n + j];
             }
             if local {
-                self.dynamics
-                    .partial_max(base + j, &x[..d], &mut alpha[..d]);
+                self.dynamics.partial_max(base + j, &x, &mut alpha);
             }
-            s.rate[j] = tube_rate(
-                self.dynamics,
-                base + j,
-                &x[..d],
-                &pm[..d],
-                &pp[..d],
-                &alpha[..d],
-            );
+            s.rate[j] = tube_rate(self.dynamics, base + j, &x, &pm, &pp, &alpha);
         }
     }
 
