@@ -260,6 +260,7 @@ fn compute(p: &Plan) -> Result<Outcome, CliError> {
     let (slice_grid, slice) =
         sets::slice(&grid, &sol.values, 2, p.center[2]).map_err(|e| CliError::usage(e.0))?;
     let area = sets::volume(&slice_grid, &slice);
+    let clipped = sets::touches_boundary(&grid, &sol.values);
     let sides = box_tube_sides(&[p.umax; 3], &p.dmax, p.tau);
     let exact_volume = sides
         .as_ref()
@@ -293,6 +294,7 @@ fn compute(p: &Plan) -> Result<Outcome, CliError> {
         "steps": sol.steps,
         "dt_s": if sol.dt.is_finite() { json!(sol.dt) } else { Value::Null },
         "volume_m3": volume,
+        "touches_boundary": clipped,
         "slice_z_m": p.center[2],
         "slice_area_m2": area,
         "exact_volume_m3": exact_volume,
@@ -391,6 +393,9 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
             s["slice_area_m2"].as_f64().unwrap_or(f64::NAN),
             exact_txt(&s["exact_slice_area_m2"])
         );
+        if s["touches_boundary"] == true {
+            println!("the tube reaches the edge of the grid: its volume is a lower bound; enlarge --half-width");
+        }
         if let Some(dir) = &args.out {
             println!(
                 "wrote value.npy, slice_z.npy, slice_z.csv, summary.json to {}",
@@ -499,6 +504,7 @@ mod tests {
         assert_eq!(summary["agent"], "toy");
         assert!(summary["volume_rel_err"].as_f64().unwrap() < 0.1);
         assert!(summary["wall_s"].as_f64().is_some());
+        assert_eq!(summary["touches_boundary"], false);
         let csv = std::fs::read_to_string(out.join("slice_z.csv")).unwrap();
         assert_eq!(csv.lines().count(), 1 + 625);
         std::fs::remove_dir_all(&dir).unwrap();

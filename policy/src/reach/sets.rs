@@ -64,6 +64,20 @@ pub fn volume(grid: &Grid, values: &[f64]) -> f64 {
     partial.iter().sum::<f64>() * grid.cell_volume()
 }
 
+/// Whether {V ≤ 0} reaches the edge of the grid: then the tube is cut off by the domain and its
+/// volume is a lower bound (enlarge `--half-width`).
+pub fn touches_boundary(grid: &Grid, values: &[f64]) -> bool {
+    let d = grid.dim();
+    (0..grid.len()).into_par_iter().any(|k| {
+        if values[k] > 0.0 {
+            return false;
+        }
+        let mut idx = [0usize; MAX_DIM];
+        grid.unravel(k, &mut idx);
+        (0..d).any(|a| idx[a] == 0 || idx[a] == grid.shape()[a] - 1)
+    })
+}
+
 /// The values on the hyperplane `x_axis = coord`, linearly interpolated between the two nearest
 /// node planes, as a grid one dimension down (the remaining axes keep their order).
 pub fn slice(
@@ -321,6 +335,13 @@ mod tests {
         }
         assert_eq!(interpolate(&g, &v, &[1.5, 1.0, 3.0]), None);
         assert_eq!(interpolate(&g, &v, &[0.0, 1.0]), None);
+    }
+
+    #[test]
+    fn boundary_contact() {
+        let g = Grid::cube(&[0.0, 0.0], 1.0, 21).unwrap();
+        assert!(!touches_boundary(&g, &ball(&g, &[0.0, 0.0], 0.5)));
+        assert!(touches_boundary(&g, &ball(&g, &[0.0, 0.9], 0.2)));
     }
 
     #[test]
