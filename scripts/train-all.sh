@@ -9,6 +9,8 @@ cargo build --release -p policy
 # Train with a frozen copy of the binary, so rebuilding the workspace meanwhile cannot change the trainer.
 bin=$(mktemp -d)/policy
 cp target/release/policy "$bin"
+MARQ_GIT_COMMIT=$(git rev-parse --short=12 HEAD)$(git diff --quiet HEAD -- . ':!models' || echo "-dirty")
+export MARQ_GIT_COMMIT
 for agent in dist-err baseline dist dist-err-u lstm; do
   "$bin" train --agent "$agent" --steps "$steps" --seed 0 --quiet
 done

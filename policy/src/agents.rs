@@ -74,8 +74,14 @@ pub fn envs(agent: Agent, seed: u64) -> Vec<QuadEnv> {
         .collect()
 }
 
-/// The commit the binary runs from, for the model card.
+/// The commit the trainer was built from, for the model card: `MARQ_GIT_COMMIT` when a script froze
+/// the binary at a known commit (scripts/train-all.sh), else the checkout's HEAD.
 pub fn git_commit() -> String {
+    if let Ok(c) = std::env::var("MARQ_GIT_COMMIT") {
+        if !c.trim().is_empty() {
+            return c.trim().to_string();
+        }
+    }
     std::process::Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])
         .output()
