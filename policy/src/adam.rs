@@ -35,6 +35,13 @@ impl Adam {
     /// Groups are updated in parallel: the update is element-wise, so the result does not
     /// depend on the thread count.
     pub fn step(&mut self, params: &mut [&mut [f32]], grads: &[&[f32]]) {
+        self.step_scaled(params, grads, 1.0)
+    }
+
+    /// [`Adam::step`] on the gradients times `grad_scale` (the clipping coefficient of
+    /// [`clip_coefficient`]), fused into the one pass over memory the update needs anyway;
+    /// the same f32 products as scaling first, so the same bits.
+    pub fn step_scaled(&mut self, params: &mut [&mut [f32]], grads: &[&[f32]], grad_scale: f32) {
         assert_eq!(params.len(), self.m.len());
         assert_eq!(grads.len(), self.m.len());
         self.t += 1;
@@ -49,35 +56,100 @@ impl Adam {
             .zip(grads.par_iter())
             .zip(self.m.par_iter_mut().zip(self.v.par_iter_mut()))
             .for_each(|((p, g), (m, v))| {
-                assert_eq!(p.len(), g.len());
-                for (((p, &g), m), v) in p
-                    .iter_mut()
-                    .zip(g.iter())
-                    .zip(m.iter_mut())
-                    .zip(v.iter_mut())
-                {
-                    *m = b1 * *m + (1.0 - b1) * g;
-                    *v = b2 * *v + (1.0 - b2) * g * g;
-                    let denom = v.sqrt() / bc2_sqrt + eps;
-                    *p -= step_size * (*m / denom);
-                }
+                let n = p.len();
+                assert!(g.len() == n && m.len() == n && v.len() == n);
+                update(p, g, grad_scale, m, v, b1, b2, eps, step_size, bc2_sqrt);
             });
     }
 }
 
-/// Scales all gradients together so their global L2 norm is at most `max_norm`
-/// (`torch.nn.utils.clip_grad_norm_`); returns the norm before clipping.
-pub fn clip_grad_norm(grads: &mut [&mut [f32]], max_norm: f32) -> f32 {
-    let sq: f64 = grads
-        .iter()
-        .map(|g| g.iter().map(|&x| x as f64 * x as f64).sum::<f64>())
-        .sum();
-    let norm = sq.sqrt() as f32;
+#[allow(clippy::too_many_arguments)]
+fn update(
+    p: &mut [f32],
+    g: &[f32],
+    gs: f32,
+    m: &mut [f32],
+    v: &mut [f32],
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    step_size: f32,
+    bc2_sqrt: f32,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { update_avx2(p, g, gs, m, v, b1, b2, eps, step_size, bc2_sqrt) };
+        return;
+    }
+    update_body(p, g, gs, m, v, b1, b2, eps, step_size, bc2_sqrt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn update_avx2(
+    p: &mut [f32],
+    g: &[f32],
+    gs: f32,
+    m: &mut [f32],
+    v: &mut [f32],
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    step_size: f32,
+    bc2_sqrt: f32,
+) {
+    update_body(p, g, gs, m, v, b1, b2, eps, step_size, bc2_sqrt)
+}
+
+/// Element-wise and free of fused operations, so every SIMD width gives the same bits.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn update_body(
+    p: &mut [f32],
+    g: &[f32],
+    gs: f32,
+    m: &mut [f32],
+    v: &mut [f32],
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    step_size: f32,
+    bc2_sqrt: f32,
+) {
+    let n = p.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    for i in 0..n {
+        let g = g[i] * gs;
+        m[i] = b1 * m[i] + (1.0 - b1) * g;
+        v[i] = b2 * v[i] + (1.0 - b2) * g * g;
+        let denom = v[i].sqrt() / bc2_sqrt + eps;
+        p[i] -= step_size * (m[i] / denom);
+    }
+}
+
+/// (global L2 norm, factor) that brings the norm of all gradients together to at most
+/// `max_norm`, as `torch.nn.utils.clip_grad_norm_` computes them (factor 1 if already below).
+pub fn clip_coefficient(grads: &[&[f32]], max_norm: f32) -> (f32, f32) {
+    // Per-group sums in parallel, combined in group order: thread-count independent.
+    let sums: Vec<f64> = grads
+        .par_iter()
+        .map(|g| autopilot::net::ops::sum_sq(g))
+        .collect();
+    let norm = sums.iter().sum::<f64>().sqrt() as f32;
     let coef = max_norm / (norm + 1e-6);
+    (norm, coef.min(1.0))
+}
+
+/// Scales all gradients in place so their global L2 norm is at most `max_norm`; returns the
+/// norm before clipping.
+pub fn clip_grad_norm(grads: &mut [&mut [f32]], max_norm: f32) -> f32 {
+    let (norm, coef) = clip_coefficient(&grads.iter().map(|g| &**g).collect::<Vec<_>>(), max_norm);
     if coef < 1.0 {
         grads
-            .iter_mut()
-            .for_each(|g| g.iter_mut().for_each(|x| *x *= coef));
+            .par_iter_mut()
+            .for_each(|g| autopilot::net::ops::scale(g, coef));
     }
     norm
 }
@@ -99,6 +171,23 @@ mod tests {
         let (m, v): (f64, f64) = (0.9 * 0.05 + 0.05, 0.999 * 0.00025 + 0.00025);
         let expect = 0.9 - 0.1 / (1.0 - 0.81) * m / (v.sqrt() / (1.0f64 - 0.998001).sqrt() + 1e-5);
         assert!((p[0] as f64 - expect).abs() < 1e-5, "{} vs {expect}", p[0]);
+    }
+
+    #[test]
+    fn fused_clipping_equals_clipping_then_stepping() {
+        let g0 = vec![3.0f32, -1.5, 0.25];
+        let g1 = vec![4.0f32];
+        let (mut a, mut b) = (Adam::new(&[3, 1], 0.01), Adam::new(&[3, 1], 0.01));
+        let (mut pa, mut qa) = (vec![0.5f32, 0.1, -0.2], vec![1.0f32]);
+        let (mut pb, mut qb) = (pa.clone(), qa.clone());
+        for _ in 0..3 {
+            let (mut c0, mut c1) = (g0.clone(), g1.clone());
+            clip_grad_norm(&mut [&mut c0, &mut c1], 0.5);
+            a.step(&mut [&mut pa, &mut qa], &[&c0, &c1]);
+            let (_, coef) = clip_coefficient(&[&g0, &g1], 0.5);
+            b.step_scaled(&mut [&mut pb, &mut qb], &[&g0, &g1], coef);
+        }
+        assert_eq!((pa, qa), (pb, qb));
     }
 
     #[test]

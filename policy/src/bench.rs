@@ -25,9 +25,14 @@ pub struct BenchReport {
     /// Synthetic env cost per step used for the end-to-end runs.
     pub env_us: f64,
     pub threads: usize,
-    /// End-to-end (rollout + env + update) wall time projected to 1M steps, default configs.
+    /// End-to-end (rollout incl. env + update) wall time projected to 1M steps, default
+    /// configs, and its split into rollout and update.
     pub mlp_e2e_s_per_1m: f64,
+    pub mlp_e2e_rollout_s_per_1m: f64,
+    pub mlp_e2e_update_s_per_1m: f64,
     pub lstm_e2e_s_per_1m: f64,
+    pub lstm_e2e_rollout_s_per_1m: f64,
+    pub lstm_e2e_update_s_per_1m: f64,
 }
 
 /// A cheap deterministic 15-d env with 102-step episodes that burns `cost` per step, standing
@@ -154,14 +159,21 @@ pub fn lstm_update_ms(iters: usize) -> f64 {
     })
 }
 
-/// Wall seconds per 1M steps of `learner` over `iterations` iterations.
-fn e2e<L: Learner + Send>(mut learner: L, iterations: usize) -> f64 {
+/// (wall, rollout, update) seconds per 1M steps of `learner` over `iterations` iterations,
+/// after one warm-up iteration.
+fn e2e<L: Learner + Send>(mut learner: L, iterations: usize) -> (f64, f64, f64) {
     rayon::scope(|_| {
+        learner.iterate();
+        let start = learner.timesteps();
         let t = Instant::now();
+        let (mut roll, mut upd) = (0.0, 0.0);
         for _ in 0..iterations {
-            learner.iterate();
+            let st = learner.iterate();
+            roll += st.rollout_s;
+            upd += st.update_s;
         }
-        t.elapsed().as_secs_f64() * 1e6 / learner.timesteps() as f64
+        let k = 1e6 / (learner.timesteps() - start) as f64;
+        (t.elapsed().as_secs_f64() * k, roll * k, upd * k)
     })
 }
 
@@ -179,6 +191,8 @@ pub fn bench(env_us: f64) -> BenchReport {
     let lstm_cfg = RecurrentConfig::default();
     let lstm = RecurrentPpo::new(lstm_cfg.clone(), envs(lstm_cfg.ppo.n_envs, 0))
         .expect("default config is valid");
+    let (mlp_w, mlp_r, mlp_u) = e2e(mlp, 4);
+    let (lstm_w, lstm_r, lstm_u) = e2e(lstm, 3);
     BenchReport {
         mlp_minibatch_us: mlp_us,
         mlp_learn_s_per_1m: mlp_us * 1e-6 * 10.0 * (2048.0 / 64.0) * (1e6 / 2048.0),
@@ -186,8 +200,12 @@ pub fn bench(env_us: f64) -> BenchReport {
         lstm_learn_s_per_1m: lstm_ms * 1e-3 * 10.0 * (1e6 / 128.0),
         env_us,
         threads: rayon::current_num_threads(),
-        mlp_e2e_s_per_1m: e2e(mlp, 4),
-        lstm_e2e_s_per_1m: e2e(lstm, 3),
+        mlp_e2e_s_per_1m: mlp_w,
+        mlp_e2e_rollout_s_per_1m: mlp_r,
+        mlp_e2e_update_s_per_1m: mlp_u,
+        lstm_e2e_s_per_1m: lstm_w,
+        lstm_e2e_rollout_s_per_1m: lstm_r,
+        lstm_e2e_update_s_per_1m: lstm_u,
     }
 }
 
@@ -201,5 +219,18 @@ mod tests {
             "{}",
             serde_json::to_string_pretty(&super::bench(100.0)).unwrap()
         );
+    }
+
+    /// Just the two learner figures, twice (the box is shared: compare both).
+    #[test]
+    #[ignore]
+    fn print_learner_figures() {
+        for _ in 0..2 {
+            println!(
+                "lstm_update_ms {:.2}  mlp_minibatch_us {:.1}",
+                super::lstm_update_ms(20),
+                super::mlp_minibatch_us(2000)
+            );
+        }
     }
 }

@@ -15,7 +15,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_grad_norm, Adam};
+use crate::adam::{clip_coefficient, Adam};
 use crate::env::Env;
 use crate::init;
 use crate::learner::{IterStats, Learner, LearnerState, RngState};
@@ -247,10 +247,11 @@ impl MlpAgent {
                 vl
             },
         );
-        clip_grad_norm(&mut [g_actor, g_log_std, g_critic], cfg.max_grad_norm);
-        adam.step(
+        let (_, coef) = clip_coefficient(&[g_actor, g_log_std, g_critic], cfg.max_grad_norm);
+        adam.step_scaled(
             &mut [actor.params_mut(), log_std, critic.params_mut()],
             &[g_actor, g_log_std, g_critic],
+            coef,
         );
         MinibatchStats { pg, value_loss }
     }

@@ -11,7 +11,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_grad_norm, Adam};
+use crate::adam::{clip_coefficient, Adam};
 use crate::env::Env;
 use crate::init;
 use crate::learner::{IterStats, Learner, LearnerState, RngState};
@@ -294,17 +294,15 @@ impl LstmAgent {
             adam,
             g_log_std,
         } = self;
-        clip_grad_norm(
-            &mut [
-                &mut actor.g_lstm,
-                &mut actor.g_head,
-                g_log_std,
-                &mut critic.g_lstm,
-                &mut critic.g_head,
-            ],
-            p.max_grad_norm,
-        );
-        adam.step(
+        let grads: [&[f32]; 5] = [
+            &actor.g_lstm,
+            &actor.g_head,
+            g_log_std,
+            &critic.g_lstm,
+            &critic.g_head,
+        ];
+        let (_, coef) = clip_coefficient(&grads, p.max_grad_norm);
+        adam.step_scaled(
             &mut [
                 actor.lstm.params_mut(),
                 actor.head.params_mut(),
@@ -312,13 +310,8 @@ impl LstmAgent {
                 critic.lstm.params_mut(),
                 critic.head.params_mut(),
             ],
-            &[
-                &actor.g_lstm,
-                &actor.g_head,
-                g_log_std,
-                &critic.g_lstm,
-                &critic.g_head,
-            ],
+            &grads,
+            coef,
         );
         st
     }

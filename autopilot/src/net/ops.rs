@@ -89,8 +89,41 @@ pub fn matmul_atb(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: 
     }
 }
 
-/// Σ x² in f64 with eight independent lanes (vectorises; the order depends only on the length).
+/// Σ x² in f64 with eight independent lanes (the order depends only on the length).
 pub fn sum_sq(v: &[f32]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { sum_sq_avx2(v) };
+    }
+    sum_sq_body(v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn sum_sq_avx2(v: &[f32]) -> f64 {
+    sum_sq_body(v)
+}
+
+/// `v *= s` element-wise.
+pub fn scale(v: &mut [f32], s: f32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { scale_avx2(v, s) };
+        return;
+    }
+    v.iter_mut().for_each(|x| *x *= s);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scale_avx2(v: &mut [f32], s: f32) {
+    v.iter_mut().for_each(|x| *x *= s);
+}
+
+#[inline(always)]
+fn sum_sq_body(v: &[f32]) -> f64 {
     let mut s = [0f64; 8];
     let c = v.chunks_exact(8);
     let rest = c.remainder();
