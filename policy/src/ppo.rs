@@ -1193,6 +1193,52 @@ mod tests {
     }
 
     #[test]
+    fn combined_advantage_uses_the_step_preference() {
+        let mut b = Buffer::new(2, 1, 2, 1, 2);
+        b.rewards = vec![1.0, -2.0, 0.5, 3.0];
+        b.values = vec![0.0; 4];
+        b.episode_start = vec![true, false];
+        b.weights = vec![[0.25, 0.75], [1.0, 0.0]];
+        b.compute_gae(&[0.0, 0.0], &[true], 0.9, 0.8);
+        for p in 0..2 {
+            let w = b.weights[p];
+            let expect = w[0] * b.advantages[2 * p] + w[1] * b.advantages[2 * p + 1];
+            assert!((b.combined_adv[p] - expect).abs() < 1e-6);
+        }
+        // Per objective: A_k(1) = r_k(1), A_k(0) = r_k(0) + 0.9·0.8·A_k(1).
+        assert!((b.advantages[1] - (-2.0 + 0.72 * 3.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn preference_conditioned_vector_critic_trades_objectives() {
+        use crate::test_envs::PrefPointMass;
+        let cfg = PpoConfig {
+            seed: 3,
+            n_envs: 8,
+            n_steps: 64,
+            learning_rate: 1e-3,
+            objectives: Objectives::Vector {
+                weights: [0.5, 0.5],
+                pref_obs_index: Some(1),
+            },
+            ..PpoConfig::default()
+        };
+        let envs = (0..8).map(|i| PrefPointMass::new(env_seed(3, i))).collect();
+        let mut ppo = Ppo::new(cfg, envs).unwrap();
+        for _ in 0..60 {
+            ppo.iterate();
+        }
+        let mut p = policy_of(&ppo);
+        // From x = 0.8: a navigation-only preference pushes hard, an effort-only one barely.
+        let push = |p: &mut Policy, w: f32| -p.act(&[0.8, w])[0];
+        let (hard, soft) = (push(&mut p, 1.0), push(&mut p, 0.0));
+        assert!(
+            hard > 0.6 && soft < 0.4 && hard > soft + 0.4,
+            "w=1: {hard}, w=0: {soft}"
+        );
+    }
+
+    #[test]
     fn vector_critic_learns_both_objective_values() {
         // Objectives [r, 0]: the second head must learn ≈ 0, the first the point-mass values.
         let cfg = PpoConfig {

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 /// 1-D point mass: x₀ ~ U(−1, 1), x ← x + 0.2·a, reward −x², 20 steps then truncated.
 /// The optimal policy a = clip(−5x) gives return −Σ_t max(|x₀| − 0.2t, 0)² (greedy is optimal).
 pub struct PointMass {
-    rng: ChaCha8Rng,
+    pub rng: ChaCha8Rng,
     pub x: f32,
     t: usize,
 }
@@ -100,6 +100,48 @@ impl Env for Cue {
             objectives: [r, 0.0],
             terminated: self.t >= self.len,
             truncated: false,
+        }
+    }
+}
+
+/// Two objectives on the point mass: [−x², −a²]; the preference w ~ U(0, 1) is drawn per
+/// episode and shown as the second observation entry. The scalar reward is w·nav + (1 − w)·effort.
+/// High w should drive hard to the goal, low w should barely move.
+pub struct PrefPointMass {
+    inner: PointMass,
+    w: f32,
+}
+
+impl PrefPointMass {
+    pub fn new(seed: u64) -> Self {
+        PrefPointMass {
+            inner: PointMass::new(seed),
+            w: 0.5,
+        }
+    }
+}
+
+impl Env for PrefPointMass {
+    fn obs_dim(&self) -> usize {
+        2
+    }
+    fn act_dim(&self) -> usize {
+        1
+    }
+    fn reset(&mut self) -> Vec<f32> {
+        let x = self.inner.reset()[0];
+        self.w = self.inner.rng.random_range(0.0..1.0);
+        vec![x, self.w]
+    }
+    fn step(&mut self, a: &[f32]) -> Step {
+        let s = self.inner.step(a);
+        let objectives = [s.reward, -a[0] * a[0]];
+        let reward = self.w * objectives[0] + (1.0 - self.w) * objectives[1];
+        Step {
+            obs: vec![s.obs[0], self.w],
+            reward,
+            objectives,
+            ..s
         }
     }
 }

@@ -7,6 +7,42 @@
 //!
 //! Resuming restores the learner exactly, but the envs start fresh episodes (the `Env` trait
 //! has no state to save), so a resumed run is not bit-identical to an uninterrupted one.
+//!
+//! ```no_run
+//! use autopilot::net::{Arch, ModelCard, Policy};
+//! use policy::env::{Env, Step};
+//! use policy::ppo::{env_seed, PpoConfig};
+//! use policy::train::{train, Algo, TrainConfig};
+//!
+//! struct Hover(u64); // any `Env`; built per env from its seed
+//! impl Env for Hover {
+//!     fn obs_dim(&self) -> usize { 15 }
+//!     fn act_dim(&self) -> usize { 4 }
+//!     fn reset(&mut self) -> Vec<f32> { vec![0.0; 15] }
+//!     fn step(&mut self, _a: &[f32]) -> Step {
+//!         Step { obs: vec![0.0; 15], reward: 0.0, objectives: [0.0; 2], terminated: false, truncated: true }
+//!     }
+//! }
+//!
+//! let ppo = PpoConfig { seed: 1, ..PpoConfig::default() };
+//! let envs: Vec<Hover> = (0..ppo.n_envs).map(|i| Hover(env_seed(ppo.seed, i))).collect();
+//! let mut card = ModelCard::new("dist-err", Arch::Mlp, 15, 4, &[], None);
+//! card.git_commit = "abc1234".into();
+//! let cfg = TrainConfig {
+//!     algo: Algo::Mlp(ppo),
+//!     total_steps: 1_000_000,
+//!     out_dir: "models/dist-err".into(),
+//!     checkpoint_every: 100_000,
+//!     resume: false,
+//!     progress: true,
+//!     card,
+//! };
+//! let report = train(&cfg, envs)?;
+//! let mut policy = Policy::load(&report.model_dir)?;
+//! policy.reset();
+//! let action = policy.act(&[0.0; 15]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use crate::env::Env;
 use crate::learner::{IterStats, Learner, LearnerState};
