@@ -221,6 +221,52 @@ mod tests {
         );
     }
 
+    /// A real training run against the 100 µs synthetic env through `train()`:
+    /// `MARQ_BENCH_ALGO=mlp|lstm MARQ_BENCH_STEPS=1000000 cargo test -p policy --release
+    /// full_run -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn full_run() {
+        use crate::train::{train, Algo, TrainConfig};
+        use autopilot::net::{Arch, ModelCard};
+        let steps: u64 = std::env::var("MARQ_BENCH_STEPS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(100_000);
+        let lstm = std::env::var("MARQ_BENCH_ALGO").is_ok_and(|a| a == "lstm");
+        let (algo, n) = if lstm {
+            let c = crate::recurrent_ppo::RecurrentConfig::default();
+            let n = c.ppo.n_envs;
+            (Algo::Lstm(c), n)
+        } else {
+            let c = crate::ppo::PpoConfig::default();
+            let n = c.n_envs;
+            (Algo::Mlp(c), n)
+        };
+        let dir = std::env::temp_dir().join(format!("marq-full-run-{}", std::process::id()));
+        let cfg = TrainConfig {
+            algo,
+            total_steps: steps,
+            out_dir: dir.clone(),
+            checkpoint_every: 0,
+            resume: false,
+            progress: true,
+            card: ModelCard::new("bench", Arch::Mlp, 15, 4, &[], None),
+        };
+        let envs = (0..n)
+            .map(|i| super::SpinEnv::new(super::env_seed(0, i), 100.0))
+            .collect();
+        let r = train(&cfg, envs).unwrap();
+        println!(
+            "{} {} steps: {:.1} s wall, {:.1} s per 1M",
+            if lstm { "lstm" } else { "mlp" },
+            r.steps,
+            r.wall_s,
+            r.wall_s * 1e6 / r.steps as f64
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
     /// Just the two learner figures, twice (the box is shared: compare both).
     #[test]
     #[ignore]

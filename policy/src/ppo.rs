@@ -7,7 +7,8 @@
 //! and minibatch permutations, always consumed on the calling thread in env order. Envs step in
 //! parallel with rayon but their results are gathered in env order, and the actor and critic
 //! gradients (computed in parallel) are combined in a fixed order, so a run is bit-identical
-//! for a given seed and n_envs whatever the thread count.
+//! for a given seed and n_envs whatever the thread count (on one machine: sgemm picks its
+//! kernel by CPU, so another CPU may round differently).
 //!
 //! The critic may be a vector critic (one value per objective, [`Objectives::Vector`]): GAE runs
 //! per objective and the advantages are combined with the preference weight only for the

@@ -837,7 +837,18 @@ mod tests {
 
     #[test]
     fn recurrent_loss_gradient_matches_central_differences() {
-        let cfg = tiny();
+        let vector = ppo::Objectives::Vector {
+            weights: [0.6, 0.4],
+            pref_obs_index: None,
+        };
+        for objectives in [ppo::Objectives::Scalar, vector] {
+            let mut cfg = tiny();
+            cfg.ppo.objectives = objectives;
+            check_recurrent_gradients(cfg);
+        }
+    }
+
+    fn check_recurrent_gradients(cfg: RecurrentConfig) {
         let mut r = RecurrentPpo::new(cfg.clone(), cue_envs(2, 2, 5)).unwrap();
         r.collect_only();
         let ids: Vec<usize> = (5..16).chain(0..1).collect();
