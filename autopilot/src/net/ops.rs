@@ -301,6 +301,35 @@ mod simd {
         }
     }
 
+    /// Adds the tails and writes `out` for a finished `ib × jw` block at (i, j).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    unsafe fn finish(
+        lanes: &[[f32; 8]; 8],
+        x: &[f32],
+        w: &[f32],
+        out: &mut [f32],
+        (i, j, ib, jw): (usize, usize, usize, usize),
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let k8 = k / 8 * 8;
+        for ii in 0..ib {
+            for jj in 0..jw {
+                let (r, c) = (i + ii, j + jj);
+                let mut t = reduce8(&lanes[ii * jw + jj]);
+                for q in k8..k {
+                    t = x[r * k + q].mul_add(w[c * k + q], t);
+                }
+                let o = &mut out[r * n + c];
+                *o = if acc { *o + t } else { t };
+            }
+        }
+    }
+
+    /// Blocks of 8 weight rows (L1-resident while every x row passes over them); x rows in
+    /// pairs against 4 weight rows, a single x row against all 8: always 8 independent chains.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn rows_dot(
         x: &[f32],
@@ -311,35 +340,41 @@ mod simd {
         n: usize,
         acc: bool,
     ) {
-        let k8 = k / 8 * 8;
         let mut lanes = [[0f32; 8]; 8];
         let mut j = 0;
         while j < n {
-            let jb = (n - j).min(4);
+            let jb = (n - j).min(8);
             let mut i = 0;
             while i < m {
                 let ib = (m - i).min(2);
-                let (xp, wp) = (x.as_ptr().add(i * k), w.as_ptr().add(j * k));
-                match (ib, jb) {
-                    (2, 4) => dot_block::<2, 4>(xp, wp, k, &mut lanes),
-                    (2, 3) => dot_block::<2, 3>(xp, wp, k, &mut lanes),
-                    (2, 2) => dot_block::<2, 2>(xp, wp, k, &mut lanes),
-                    (2, _) => dot_block::<2, 1>(xp, wp, k, &mut lanes),
-                    (_, 4) => dot_block::<1, 4>(xp, wp, k, &mut lanes),
-                    (_, 3) => dot_block::<1, 3>(xp, wp, k, &mut lanes),
-                    (_, 2) => dot_block::<1, 2>(xp, wp, k, &mut lanes),
-                    _ => dot_block::<1, 1>(xp, wp, k, &mut lanes),
-                }
-                for ii in 0..ib {
-                    for jj in 0..jb {
-                        let (r, c) = (i + ii, j + jj);
-                        let mut t = reduce8(&lanes[ii * jb + jj]);
-                        for q in k8..k {
-                            t = x[r * k + q].mul_add(w[c * k + q], t);
+                let xp = x.as_ptr().add(i * k);
+                if ib == 2 {
+                    let mut j0 = j;
+                    while j0 < j + jb {
+                        let jw = (j + jb - j0).min(4);
+                        let wp = w.as_ptr().add(j0 * k);
+                        match jw {
+                            4 => dot_block::<2, 4>(xp, wp, k, &mut lanes),
+                            3 => dot_block::<2, 3>(xp, wp, k, &mut lanes),
+                            2 => dot_block::<2, 2>(xp, wp, k, &mut lanes),
+                            _ => dot_block::<2, 1>(xp, wp, k, &mut lanes),
                         }
-                        let o = &mut out[r * n + c];
-                        *o = if acc { *o + t } else { t };
+                        finish(&lanes, x, w, out, (i, j0, 2, jw), k, n, acc);
+                        j0 += jw;
                     }
+                } else {
+                    let wp = w.as_ptr().add(j * k);
+                    match jb {
+                        8 => dot_block::<1, 8>(xp, wp, k, &mut lanes),
+                        7 => dot_block::<1, 7>(xp, wp, k, &mut lanes),
+                        6 => dot_block::<1, 6>(xp, wp, k, &mut lanes),
+                        5 => dot_block::<1, 5>(xp, wp, k, &mut lanes),
+                        4 => dot_block::<1, 4>(xp, wp, k, &mut lanes),
+                        3 => dot_block::<1, 3>(xp, wp, k, &mut lanes),
+                        2 => dot_block::<1, 2>(xp, wp, k, &mut lanes),
+                        _ => dot_block::<1, 1>(xp, wp, k, &mut lanes),
+                    }
+                    finish(&lanes, x, w, out, (i, j, 1, jb), k, n, acc);
                 }
                 i += ib;
             }
@@ -347,9 +382,9 @@ mod simd {
         }
     }
 
-    /// `IB` output rows × 32 columns held in registers over the whole k loop.
+    /// `IB` output rows × 8·`Q` columns held in registers over the whole k loop.
     #[inline(always)]
-    unsafe fn axpy_block<const IB: usize>(
+    unsafe fn axpy_block<const IB: usize, const Q: usize>(
         a: *const f32,
         b: *const f32,
         o: *mut f32,
@@ -357,31 +392,29 @@ mod simd {
         n: usize,
         acc: bool,
     ) {
-        let mut r = [[_mm256_setzero_ps(); 4]; IB];
+        let mut r = [[_mm256_setzero_ps(); Q]; IB];
         if acc {
             for ii in 0..IB {
-                for q in 0..4 {
+                for q in 0..Q {
                     r[ii][q] = _mm256_loadu_ps(o.add(ii * n + 8 * q));
                 }
             }
         }
         for p in 0..k {
             let bp = b.add(p * n);
-            let bv = [
-                _mm256_loadu_ps(bp),
-                _mm256_loadu_ps(bp.add(8)),
-                _mm256_loadu_ps(bp.add(16)),
-                _mm256_loadu_ps(bp.add(24)),
-            ];
+            let mut bv = [_mm256_setzero_ps(); Q];
+            for q in 0..Q {
+                bv[q] = _mm256_loadu_ps(bp.add(8 * q));
+            }
             for ii in 0..IB {
                 let s = _mm256_set1_ps(*a.add(ii * k + p));
-                for q in 0..4 {
+                for q in 0..Q {
                     r[ii][q] = _mm256_fmadd_ps(s, bv[q], r[ii][q]);
                 }
             }
         }
         for ii in 0..IB {
-            for q in 0..4 {
+            for q in 0..Q {
                 _mm256_storeu_ps(o.add(ii * n + 8 * q), r[ii][q]);
             }
         }
@@ -401,6 +434,7 @@ mod simd {
         let mut i = 0;
         while i < m {
             let ib = (m - i).min(2);
+            // Eight accumulator chains either way: 2 rows × 32 columns or 1 row × 64.
             let mut c = 0;
             while c < n32 {
                 let (ap, bp, op) = (
@@ -409,11 +443,15 @@ mod simd {
                     out.as_mut_ptr().add(i * n + c),
                 );
                 if ib == 2 {
-                    axpy_block::<2>(ap, bp, op, k, n, acc);
+                    axpy_block::<2, 4>(ap, bp, op, k, n, acc);
+                    c += 32;
+                } else if c + 64 <= n32 {
+                    axpy_block::<1, 8>(ap, bp, op, k, n, acc);
+                    c += 64;
                 } else {
-                    axpy_block::<1>(ap, bp, op, k, n, acc);
+                    axpy_block::<1, 4>(ap, bp, op, k, n, acc);
+                    c += 32;
                 }
-                c += 32;
             }
             for ii in i..i + ib {
                 for c in n32..n {
