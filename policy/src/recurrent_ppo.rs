@@ -471,6 +471,7 @@ impl<E: Env> RecurrentPpo<E> {
         let mut actions = vec![0.0; n * ad];
         let mut logp = vec![0.0; n];
         let mut ws = StepWork::default();
+        let mut ws_actor = StepWork::default();
         for t in 0..p.n_steps {
             let rows = t * n..(t + 1) * n;
             // A new episode starts from the zero state.
@@ -497,21 +498,21 @@ impl<E: Env> RecurrentPpo<E> {
                 self.buf.weights[rows.start + e] = p.objectives.weights(o);
             }
 
-            let values = self.agent.critic.step(
-                &self.venv.obs,
-                n,
-                &mut self.states.ch,
-                &mut self.states.cc,
-                &mut ws,
+            // The two LSTMs are independent: step them in parallel.
+            let (agent, states, obs) = (&self.agent, &mut self.states, &self.venv.obs);
+            let (values, mean) = rayon::join(
+                || {
+                    agent
+                        .critic
+                        .step(obs, n, &mut states.ch, &mut states.cc, &mut ws)
+                },
+                || {
+                    agent
+                        .actor
+                        .step(obs, n, &mut states.ah, &mut states.ac, &mut ws_actor)
+                },
             );
             self.buf.values[rows.start * k..rows.end * k].copy_from_slice(values);
-            let mean = self.agent.actor.step(
-                &self.venv.obs,
-                n,
-                &mut self.states.ah,
-                &mut self.states.ac,
-                &mut ws,
-            );
             ppo::sample_actions(
                 mean,
                 &self.agent.log_std,
