@@ -35,6 +35,36 @@ pub struct BenchReport {
     pub lstm_e2e_update_s_per_1m: f64,
 }
 
+impl BenchReport {
+    /// The report as one JSON object (`policy bench --json`).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// A short human-readable table.
+    pub fn table(&self) -> String {
+        format!(
+            "MLP PPO minibatch step (actor+critic, batch 64)  {:>9.1} µs   learner {:>6.1} s/1M steps\n\
+             LSTM PPO minibatch update (2×LSTM-256, 128 steps) {:>8.2} ms   learner {:>6.1} s/1M steps\n\
+             end to end, env {:.0} µs/step, {} threads:  MLP {:.0} s/1M (rollout {:.0}, update {:.0})\n\
+             {:>50}LSTM {:.0} s/1M (rollout {:.0}, update {:.0})",
+            self.mlp_minibatch_us,
+            self.mlp_learn_s_per_1m,
+            self.lstm_update_ms,
+            self.lstm_learn_s_per_1m,
+            self.env_us,
+            self.threads,
+            self.mlp_e2e_s_per_1m,
+            self.mlp_e2e_rollout_s_per_1m,
+            self.mlp_e2e_update_s_per_1m,
+            "",
+            self.lstm_e2e_s_per_1m,
+            self.lstm_e2e_rollout_s_per_1m,
+            self.lstm_e2e_update_s_per_1m,
+        )
+    }
+}
+
 /// A cheap deterministic 15-d env with 102-step episodes that burns `cost` per step, standing
 /// in for the quadrotor env in timing runs.
 pub struct SpinEnv {
@@ -215,10 +245,8 @@ mod tests {
     #[test]
     #[ignore]
     fn print_bench() {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&super::bench(100.0)).unwrap()
-        );
+        let r = super::bench(100.0);
+        println!("{}\n{}", r.to_json(), r.table());
     }
 
     /// A real training run against the 100 µs synthetic env through `train()`:
