@@ -129,6 +129,13 @@ pub fn train<E: Env>(cfg: &TrainConfig, envs: Vec<E>) -> Result<TrainReport, Tra
 }
 
 fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, TrainError> {
+    let obs_dim = learner.model().0.obs_dim;
+    let layout = cfg.card.obs_layout.len();
+    if layout != 0 && layout != obs_dim {
+        return Err(TrainError::Config(format!(
+            "card obs_layout names {layout} entries, the env observes {obs_dim}"
+        )));
+    }
     let dir = &cfg.out_dir;
     std::fs::create_dir_all(dir).map_err(|e| TrainError::Io(dir.clone(), e))?;
     let mut wall_before = 0.0;
@@ -236,9 +243,6 @@ fn finish_card(
     c.train_wall_s = wall_s;
     c.final_mean_return = mean_return;
     c.created = utc_now();
-    if c.obs_layout.len() != c.obs_dim {
-        c.obs_layout.clear();
-    }
     c
 }
 
@@ -390,6 +394,11 @@ mod tests {
         assert_eq!(r.steps, 4096);
         assert_eq!(rows(&dir), 1 + 8);
         assert_eq!(Policy::load(&dir).unwrap().card().steps, 4096);
+
+        // A card whose observation layout does not fit the env is refused up front.
+        let mut bad = cfg(&dir, 8192, true);
+        bad.card.obs_layout = vec!["x".into(), "y".into()];
+        assert!(matches!(train(&bad, envs()), Err(TrainError::Config(_))));
 
         // A checkpoint of another run is refused.
         let mut other = cfg(&dir, 8192, true);
