@@ -11,7 +11,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_grad_norm, Adam};
+use crate::adam::{clip_coefficient, Adam};
 use crate::env::Env;
 use crate::init;
 use crate::learner::{IterStats, Learner, LearnerState, RngState};
@@ -294,17 +294,15 @@ impl LstmAgent {
             adam,
             g_log_std,
         } = self;
-        clip_grad_norm(
-            &mut [
-                &mut actor.g_lstm,
-                &mut actor.g_head,
-                g_log_std,
-                &mut critic.g_lstm,
-                &mut critic.g_head,
-            ],
-            p.max_grad_norm,
-        );
-        adam.step(
+        let grads: [&[f32]; 5] = [
+            &actor.g_lstm,
+            &actor.g_head,
+            g_log_std,
+            &critic.g_lstm,
+            &critic.g_head,
+        ];
+        let (_, coef) = clip_coefficient(&grads, p.max_grad_norm);
+        adam.step_scaled(
             &mut [
                 actor.lstm.params_mut(),
                 actor.head.params_mut(),
@@ -312,13 +310,8 @@ impl LstmAgent {
                 critic.lstm.params_mut(),
                 critic.head.params_mut(),
             ],
-            &[
-                &actor.g_lstm,
-                &actor.g_head,
-                g_log_std,
-                &critic.g_lstm,
-                &critic.g_head,
-            ],
+            &grads,
+            coef,
         );
         st
     }
@@ -478,6 +471,7 @@ impl<E: Env> RecurrentPpo<E> {
         let mut actions = vec![0.0; n * ad];
         let mut logp = vec![0.0; n];
         let mut ws = StepWork::default();
+        let mut ws_actor = StepWork::default();
         for t in 0..p.n_steps {
             let rows = t * n..(t + 1) * n;
             // A new episode starts from the zero state.
@@ -504,21 +498,21 @@ impl<E: Env> RecurrentPpo<E> {
                 self.buf.weights[rows.start + e] = p.objectives.weights(o);
             }
 
-            let values = self.agent.critic.step(
-                &self.venv.obs,
-                n,
-                &mut self.states.ch,
-                &mut self.states.cc,
-                &mut ws,
+            // The two LSTMs are independent: step them in parallel.
+            let (agent, states, obs) = (&self.agent, &mut self.states, &self.venv.obs);
+            let (values, mean) = rayon::join(
+                || {
+                    agent
+                        .critic
+                        .step(obs, n, &mut states.ch, &mut states.cc, &mut ws)
+                },
+                || {
+                    agent
+                        .actor
+                        .step(obs, n, &mut states.ah, &mut states.ac, &mut ws_actor)
+                },
             );
             self.buf.values[rows.start * k..rows.end * k].copy_from_slice(values);
-            let mean = self.agent.actor.step(
-                &self.venv.obs,
-                n,
-                &mut self.states.ah,
-                &mut self.states.ac,
-                &mut ws,
-            );
             ppo::sample_actions(
                 mean,
                 &self.agent.log_std,
@@ -844,7 +838,18 @@ mod tests {
 
     #[test]
     fn recurrent_loss_gradient_matches_central_differences() {
-        let cfg = tiny();
+        let vector = ppo::Objectives::Vector {
+            weights: [0.6, 0.4],
+            pref_obs_index: None,
+        };
+        for objectives in [ppo::Objectives::Scalar, vector] {
+            let mut cfg = tiny();
+            cfg.ppo.objectives = objectives;
+            check_recurrent_gradients(cfg);
+        }
+    }
+
+    fn check_recurrent_gradients(cfg: RecurrentConfig) {
         let mut r = RecurrentPpo::new(cfg.clone(), cue_envs(2, 2, 5)).unwrap();
         r.collect_only();
         let ids: Vec<usize> = (5..16).chain(0..1).collect();
