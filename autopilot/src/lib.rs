@@ -4,10 +4,20 @@
 
 pub mod config;
 pub mod executor;
+pub mod flight;
+pub mod frames;
+pub mod gcs;
+pub mod hil;
+pub mod hilmsg;
+pub mod link;
 pub mod observe;
+pub mod params;
 pub mod pid;
+pub mod planner;
 pub mod plant;
 pub mod reward;
+pub mod runner;
+pub mod tlog;
 
 pub use config::Config;
 pub use executor::{Action, Executor, Mode, Outcome};

@@ -11,3 +11,12 @@ pub use params::Params;
 pub use physics::State;
 pub use wind::{Wind, WindSpec};
 pub use world::World;
+
+// The wire modules are the autopilot's files, compiled here too so both ends share one definition.
+#[path = "../../autopilot/src/frames.rs"]
+pub mod frames;
+pub mod hil;
+#[path = "../../autopilot/src/hilmsg.rs"]
+pub mod hilmsg;
+#[path = "../../autopilot/src/link.rs"]
+pub mod link;

@@ -2,8 +2,13 @@
 //! `sim bench` for the physics throughput.
 
 use clap::{Parser, Subcommand};
-use sim::{Params, WindSpec};
+use nalgebra::Vector3;
+use sim::hil::{HilConfig, HilServer};
+use sim::{Params, Wind, WindSpec, World};
+use std::net::SocketAddr;
 use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -17,18 +22,51 @@ struct Cli {
     /// Constant wind MAG,AXES in newtons, e.g. 0.075,xyz (0.075 N along x, y and z).
     #[arg(long, value_name = "MAG,AXES", allow_hyphen_values = true)]
     wind: Option<WindSpec>,
-    /// UDP address the HIL server binds.
+    /// UDP address the HIL server binds (loopback unless told otherwise).
     #[arg(long, default_value = "127.0.0.1:4560")]
-    listen: String,
+    listen: SocketAddr,
     /// Pace the simulation to the wall clock instead of lockstep.
     #[arg(long)]
     realtime: bool,
     /// Start position X,Y,Z in metres (paper frame, z up).
     #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
     start: String,
-    /// Seed for random wind schedules.
+    /// Seed for random wind schedules and the fault injector.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Drop each HIL datagram, each way, with this probability (real-time mode only).
+    #[arg(long, value_name = "P", default_value_t = 0.0, requires = "realtime", value_parser = parse_probability)]
+    loss: f64,
+    /// Delay each HIL datagram, each way, by this many milliseconds (real-time mode only).
+    #[arg(long, value_name = "MS", default_value_t = 0, requires = "realtime", value_parser = clap::value_parser!(u64).range(0..=10_000))]
+    latency: u64,
+    /// Exit when standard input closes (set by `sil` and the tests so no sim outlives its parent).
+    #[arg(long, hide = true)]
+    die_with_parent: bool,
+}
+
+fn parse_probability(s: &str) -> Result<f64, String> {
+    let p: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if (0.0..=1.0).contains(&p) {
+        Ok(p)
+    } else {
+        Err(format!("loss must be in [0, 1], got {s}"))
+    }
+}
+
+fn parse_start(s: &str) -> Result<Vector3<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("--start wants X,Y,Z in metres, got `{s}`"))?;
+    if v.len() != 3 || !v.iter().all(|x| x.is_finite()) {
+        return Err(format!("--start wants X,Y,Z in metres, got `{s}`"));
+    }
+    if v[2] < 0.0 {
+        return Err(format!("--start is below the floor (z = {})", v[2]));
+    }
+    Ok(Vector3::new(v[0], v[1], v[2]))
 }
 
 #[derive(Subcommand, Debug)]
@@ -69,18 +107,72 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        None => {
-            if let Some(w) = cli.wind {
-                if let Some(warning) = w.beyond_spare_thrust(&Params::cf2x()) {
-                    eprintln!("{warning}");
-                }
-            }
-            eprintln!(
-                "sim: the MAVLink HIL server is not available yet (SIL issue); `sim bench` measures the physics"
-            );
-            ExitCode::from(1)
-        }
+        None => serve(cli),
     }
+}
+
+fn serve(cli: Cli) -> ExitCode {
+    let params = Params::cf2x();
+    let start = match parse_start(&cli.start) {
+        Ok(v) => v,
+        Err(e) => {
+            eprintln!("error: {e} (see `sim --help`)");
+            return ExitCode::from(2);
+        }
+    };
+    let wind = match cli.wind {
+        Some(w) => {
+            if let Some(warning) = w.beyond_spare_thrust(&params) {
+                eprintln!("{warning}");
+            }
+            Wind::Constant(w.force())
+        }
+        None => Wind::Calm,
+    };
+    let mut cfg = HilConfig::new(cli.listen);
+    cfg.realtime = cli.realtime;
+    cfg.loss = cli.loss;
+    cfg.latency = Duration::from_millis(cli.latency);
+    cfg.seed = cli.seed;
+    let world = World::new(params, start, wind);
+    let mut server = match HilServer::bind(cfg, world) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: cannot bind the HIL server on {}: {e}", cli.listen);
+            return ExitCode::from(1);
+        }
+    };
+    if cli.die_with_parent {
+        exit_when_stdin_closes();
+    }
+    eprintln!(
+        "sim: HIL server on udp {} ({}), start {:?}",
+        cli.listen,
+        if cli.realtime {
+            "real time"
+        } else {
+            "lockstep"
+        },
+        [start.x, start.y, start.z]
+    );
+    let stop = AtomicBool::new(false);
+    let stats = server.run(&stop);
+    eprintln!(
+        "sim: stopped after {} control periods",
+        stats.control_periods
+    );
+    ExitCode::SUCCESS
+}
+
+/// A parent that dies (even by SIGKILL) closes our stdin; follow it.
+fn exit_when_stdin_closes() {
+    std::thread::spawn(|| {
+        let mut sink = [0u8; 64];
+        use std::io::Read;
+        let mut stdin = std::io::stdin();
+        while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
+        std::process::exit(0);
+    });
 }
 
 /// clap's own errors are several lines; users get one that says what is wrong and where to look.

@@ -1,0 +1,607 @@
+//! The flight-mode state machine, pure: what the vehicle should be doing given the commands it
+//! accepted, the sim link, the GCS heartbeats and where it is. No sockets, no clocks of its own
+//! (times come in as arguments), so every transition is tested directly.
+//!
+//! Modes use ArduCopter's custom-mode numbers: STABILIZE 0 (no manual input exists here, so it
+//! only means "motors idle on the ground"), GUIDED 4 (the RL planner flies to the goal), LOITER 5
+//! (the PID holds a point), LAND 9 (descend, disarm on touchdown).
+
+use crate::params::{self, Params};
+use nalgebra::Vector3;
+
+/// ArduCopter-numbered flight modes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FlightMode {
+    Stabilize,
+    Guided,
+    Loiter,
+    Land,
+}
+
+impl FlightMode {
+    pub fn custom_mode(self) -> u32 {
+        match self {
+            FlightMode::Stabilize => 0,
+            FlightMode::Guided => 4,
+            FlightMode::Loiter => 5,
+            FlightMode::Land => 9,
+        }
+    }
+
+    pub fn from_custom_mode(m: u32) -> Option<FlightMode> {
+        match m {
+            0 => Some(FlightMode::Stabilize),
+            4 => Some(FlightMode::Guided),
+            5 => Some(FlightMode::Loiter),
+            9 => Some(FlightMode::Land),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FlightMode::Stabilize => "STABILIZE",
+            FlightMode::Guided => "GUIDED",
+            FlightMode::Loiter => "LOITER",
+            FlightMode::Land => "LAND",
+        }
+    }
+}
+
+/// What to do this control period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Activity {
+    /// Motors stopped.
+    Off,
+    /// The PID holds this point.
+    Hold(Vector3<f64>),
+    /// Descend at the landing speed.
+    Land,
+    /// The planner flies toward this goal, one RL action at a time.
+    Guided(Vector3<f64>),
+}
+
+/// A command's outcome, as COMMAND_ACK will say it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    Accepted,
+    TemporarilyRejected,
+    Denied,
+    Failed,
+}
+
+/// Severity of a status message (RFC 5424 numbers as STATUSTEXT uses them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Severity {
+    Critical = 2,
+    Error = 3,
+    Warning = 4,
+    Notice = 5,
+    Info = 6,
+}
+
+/// A line for the GCS (STATUSTEXT).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Notice {
+    pub severity: Severity,
+    pub text: String,
+}
+
+/// The GCS-loss failsafe's progress.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum GcsFailsafe {
+    Clear,
+    /// Holding since this time [s].
+    Holding(f64),
+    Landing,
+}
+
+/// The vehicle's mode state.
+#[derive(Clone, Debug)]
+pub struct Fsm {
+    pub armed: bool,
+    pub mode: FlightMode,
+    pub goal: Option<Vector3<f64>>,
+    pub hold: Option<Vector3<f64>>,
+    /// On the ground (at boot, and after a touchdown).
+    pub landed: bool,
+    pub sim_ok: bool,
+    pub gcs_failsafe: GcsFailsafe,
+    /// Time [s] of the last GCS heartbeat, if one was ever seen.
+    pub last_gcs: Option<f64>,
+    /// Bumped whenever the running action must stop (mode change, disarm, failsafe).
+    pub epoch: u64,
+    /// Set when a flight starts from the ground: PID, observer and planner start fresh (as
+    /// `QuadEnv::reset` does); cleared by the flight loop.
+    pub episode_start: bool,
+    /// Set when the goal changes: observer and planner start a new episode (PID keeps flying).
+    pub new_goal: bool,
+    pub goal_reached: bool,
+    touchdown_s: f64,
+    pub notices: Vec<Notice>,
+}
+
+impl Default for Fsm {
+    fn default() -> Self {
+        Fsm {
+            armed: false,
+            mode: FlightMode::Stabilize,
+            goal: None,
+            hold: None,
+            landed: true,
+            sim_ok: false,
+            gcs_failsafe: GcsFailsafe::Clear,
+            last_gcs: None,
+            epoch: 0,
+            episode_start: false,
+            new_goal: false,
+            goal_reached: false,
+            touchdown_s: 0.0,
+            notices: Vec::new(),
+        }
+    }
+}
+
+/// Height below which the vehicle counts as on the floor [m], and the speed below which it is at
+/// rest [m/s].
+const GROUND_Z: f64 = 0.02;
+const REST_V: f64 = 0.1;
+const AIRBORNE_Z: f64 = 0.05;
+/// Resting this long in LAND counts as touchdown [s of sim time].
+const TOUCHDOWN_S: f64 = 0.3;
+
+impl Fsm {
+    fn say(&mut self, severity: Severity, text: impl Into<String>) {
+        self.notices.push(Notice {
+            severity,
+            text: text.into(),
+        });
+    }
+
+    fn interrupt(&mut self) {
+        self.epoch += 1;
+    }
+
+    /// What to do now.
+    pub fn activity(&self) -> Activity {
+        if !self.armed || !self.sim_ok {
+            return Activity::Off;
+        }
+        match self.mode {
+            FlightMode::Stabilize => Activity::Off,
+            FlightMode::Guided => self.goal.map_or(Activity::Off, Activity::Guided),
+            FlightMode::Loiter => self.hold.map_or(Activity::Off, Activity::Hold),
+            FlightMode::Land if self.landed => Activity::Off,
+            FlightMode::Land => Activity::Land,
+        }
+    }
+
+    /// In the air for the purposes of status reporting and refusals.
+    pub fn flying(&self) -> bool {
+        self.armed && !self.landed
+    }
+
+    pub fn arm(&mut self) -> Verdict {
+        if !self.sim_ok {
+            self.say(Severity::Warning, "arm refused: no sim link");
+            return Verdict::TemporarilyRejected;
+        }
+        if !self.armed {
+            self.armed = true;
+            self.episode_start = true;
+            self.say(Severity::Info, "armed");
+        }
+        Verdict::Accepted
+    }
+
+    /// Disarm; in the air only when forced (the vehicle falls).
+    pub fn disarm(&mut self, force: bool) -> Verdict {
+        if !self.armed {
+            return Verdict::Accepted;
+        }
+        if !self.landed && !force {
+            self.say(
+                Severity::Warning,
+                "disarm refused: in the air (land, or force)",
+            );
+            return Verdict::Denied;
+        }
+        self.armed = false;
+        self.goal = None;
+        self.hold = None;
+        self.gcs_failsafe = GcsFailsafe::Clear;
+        self.interrupt();
+        self.say(Severity::Info, "disarmed");
+        Verdict::Accepted
+    }
+
+    /// NAV_TAKEOFF to `alt` metres above home, straight up from `pos`.
+    pub fn takeoff(&mut self, alt: f64, pos: &Vector3<f64>, p: &Params) -> Verdict {
+        if !self.armed {
+            self.say(Severity::Warning, "takeoff refused: not armed");
+            return Verdict::Denied;
+        }
+        if !self.landed {
+            self.say(Severity::Warning, "takeoff refused: already flying");
+            return Verdict::TemporarilyRejected;
+        }
+        let ceiling = p.get(params::FENCE_ALT);
+        if !alt.is_finite() || alt < 0.1 || alt > ceiling {
+            self.say(
+                Severity::Warning,
+                format!("takeoff refused: altitude must be in [0.1, {ceiling}] m"),
+            );
+            return Verdict::Denied;
+        }
+        let target = Vector3::new(pos.x, pos.y, alt);
+        if self.mode == FlightMode::Guided {
+            self.goal = Some(target);
+            self.new_goal = true;
+            self.goal_reached = false;
+        } else {
+            self.mode = FlightMode::Loiter;
+            self.hold = Some(target);
+        }
+        self.interrupt();
+        self.say(Severity::Info, format!("taking off to {alt:.2} m"));
+        Verdict::Accepted
+    }
+
+    pub fn land(&mut self) -> Verdict {
+        if !self.armed {
+            self.say(Severity::Warning, "land refused: not armed");
+            return Verdict::Denied;
+        }
+        if self.mode != FlightMode::Land {
+            self.mode = FlightMode::Land;
+            self.interrupt();
+            self.say(Severity::Info, "landing");
+        }
+        Verdict::Accepted
+    }
+
+    /// DO_SET_MODE / SET_MODE with an ArduCopter custom mode number.
+    pub fn set_mode(&mut self, custom: u32, pos: &Vector3<f64>) -> Verdict {
+        let Some(mode) = FlightMode::from_custom_mode(custom) else {
+            self.say(
+                Severity::Warning,
+                format!("mode {custom} not supported (0, 4, 5, 9)"),
+            );
+            return Verdict::Denied;
+        };
+        if mode == self.mode {
+            return Verdict::Accepted;
+        }
+        match mode {
+            FlightMode::Stabilize if self.flying() => {
+                self.say(
+                    Severity::Warning,
+                    "STABILIZE refused in the air: no manual input",
+                );
+                return Verdict::Denied;
+            }
+            FlightMode::Land => return self.land_or_set(),
+            FlightMode::Guided => {
+                // In the air GUIDED starts by holding where it is until a goal arrives.
+                self.goal = self.flying().then_some(*pos);
+                self.new_goal = true;
+                self.goal_reached = false;
+            }
+            FlightMode::Loiter => self.hold = self.flying().then_some(*pos),
+            FlightMode::Stabilize => {}
+        }
+        self.mode = mode;
+        self.interrupt();
+        self.say(Severity::Info, format!("mode {}", mode.name()));
+        Verdict::Accepted
+    }
+
+    fn land_or_set(&mut self) -> Verdict {
+        if self.armed {
+            return self.land();
+        }
+        self.mode = FlightMode::Land;
+        self.interrupt();
+        self.say(Severity::Info, "mode LAND");
+        Verdict::Accepted
+    }
+
+    /// A position goal (ENU, metres from home). Refusals say why and change nothing.
+    pub fn set_goal(&mut self, goal: &Vector3<f64>, p: &Params) -> Result<(), String> {
+        if !goal.iter().all(|x| x.is_finite()) {
+            return Err("goal refused: not a finite position".into());
+        }
+        let rad = p.get(params::FENCE_RAD);
+        let alt = p.get(params::FENCE_ALT);
+        if goal.xy().norm() > rad || goal.z < 0.0 || goal.z > alt {
+            return Err(format!(
+                "goal refused: outside the geofence ({rad} m, 0..{alt} m up)"
+            ));
+        }
+        if self.mode != FlightMode::Guided {
+            return Err("goal refused: not in GUIDED".into());
+        }
+        if !self.armed {
+            return Err("goal refused: not armed".into());
+        }
+        if self.goal.is_some_and(|g| (g - goal).norm() < 1e-4) {
+            return Ok(());
+        }
+        self.goal = Some(*goal);
+        self.new_goal = true;
+        self.goal_reached = false;
+        self.say(
+            Severity::Info,
+            format!("goal {:.2} {:.2} {:.2}", goal.x, goal.y, goal.z),
+        );
+        Ok(())
+    }
+
+    /// Once per control period with the latest estimate; `dt` is the control period [s].
+    pub fn update(&mut self, pos: &Vector3<f64>, vel: &Vector3<f64>, dt: f64) {
+        let flying_activity = !matches!(self.activity(), Activity::Off);
+        if self.landed && self.armed && flying_activity && pos.z > AIRBORNE_Z {
+            self.landed = false;
+        }
+        let resting = pos.z < GROUND_Z && vel.norm() < REST_V;
+        if self.mode == FlightMode::Land && self.armed && !self.landed && resting {
+            self.touchdown_s += dt;
+            if self.touchdown_s >= TOUCHDOWN_S {
+                self.landed = true;
+                self.armed = false;
+                self.goal = None;
+                self.hold = None;
+                self.gcs_failsafe = GcsFailsafe::Clear;
+                self.interrupt();
+                self.say(Severity::Info, "landed, disarmed");
+            }
+        } else {
+            self.touchdown_s = 0.0;
+        }
+        if !self.armed && resting {
+            self.landed = true;
+        }
+    }
+
+    /// A goal was reached (announced once per goal).
+    pub fn arrived(&mut self, error_m: f64) {
+        if !self.goal_reached {
+            self.goal_reached = true;
+            self.say(
+                Severity::Info,
+                format!("goal reached ({:.1} cm)", error_m * 100.0),
+            );
+        }
+    }
+
+    /// A heartbeat from a GCS at time `now` [s].
+    pub fn gcs_heartbeat(&mut self, now: f64) {
+        let was_lost = self.gcs_failsafe != GcsFailsafe::Clear;
+        self.last_gcs = Some(now);
+        if was_lost {
+            self.gcs_failsafe = GcsFailsafe::Clear;
+            self.say(Severity::Notice, "GCS heartbeat back");
+        }
+    }
+
+    /// The GCS-loss failsafe: while flying a goal, hold after FS_GCS_TMO without heartbeats, then
+    /// land after FS_LAND_TMO more. Never without a GCS ever seen (as ArduPilot).
+    pub fn check_gcs(&mut self, now: f64, pos: &Vector3<f64>, p: &Params) {
+        let Some(last) = self.last_gcs else { return };
+        let silent = now - last;
+        match self.gcs_failsafe {
+            GcsFailsafe::Clear => {
+                let flying_goal =
+                    self.flying() && self.mode == FlightMode::Guided && self.goal.is_some();
+                if flying_goal && silent > p.get(params::FS_GCS_TMO) {
+                    self.gcs_failsafe = GcsFailsafe::Holding(now);
+                    self.mode = FlightMode::Loiter;
+                    self.hold = Some(*pos);
+                    self.interrupt();
+                    self.say(Severity::Critical, "GCS heartbeat lost: holding");
+                }
+            }
+            GcsFailsafe::Holding(since) => {
+                if now - since > p.get(params::FS_LAND_TMO) && self.armed {
+                    self.gcs_failsafe = GcsFailsafe::Landing;
+                    self.mode = FlightMode::Land;
+                    self.interrupt();
+                    self.say(Severity::Critical, "GCS heartbeat lost: landing");
+                }
+            }
+            GcsFailsafe::Landing => {}
+        }
+    }
+
+    /// The sim stopped answering: stop commanding and say so.
+    pub fn sim_lost(&mut self) {
+        if self.sim_ok {
+            self.sim_ok = false;
+            self.interrupt();
+            self.say(Severity::Critical, "sim link lost: motors not commanded");
+        }
+    }
+
+    /// The sim answers again. A restarted sim is a new vehicle at rest: start over on the ground.
+    pub fn sim_back(&mut self, restarted: bool) {
+        let first = self.epoch == 0 && !self.sim_ok && self.notices.is_empty();
+        if restarted {
+            self.armed = false;
+            self.landed = true;
+            self.goal = None;
+            self.hold = None;
+            self.gcs_failsafe = GcsFailsafe::Clear;
+        }
+        if !self.sim_ok || restarted {
+            self.sim_ok = true;
+            self.interrupt();
+            if !first {
+                self.say(
+                    Severity::Notice,
+                    if restarted {
+                        "sim link back (sim restarted, disarmed)"
+                    } else {
+                        "sim link back"
+                    },
+                );
+            }
+        }
+    }
+
+    /// MAV_STATE for the heartbeat: CRITICAL in a failsafe, ACTIVE armed, STANDBY otherwise.
+    pub fn critical(&self) -> bool {
+        !self.sim_ok || self.gcs_failsafe != GcsFailsafe::Clear
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ready() -> Fsm {
+        let mut f = Fsm::default();
+        f.sim_back(false);
+        f
+    }
+
+    const GROUND: Vector3<f64> = Vector3::new(2.0, 0.0, 0.0);
+
+    #[test]
+    fn arm_takeoff_guided_goal_land_disarm() {
+        let p = Params::default();
+        let mut f = ready();
+        assert!(f.notices.is_empty(), "the first sim contact is not news");
+        assert_eq!(f.activity(), Activity::Off);
+        assert_eq!(f.arm(), Verdict::Accepted);
+        assert!(f.episode_start);
+        assert_eq!(f.activity(), Activity::Off, "armed on the ground waits");
+        assert_eq!(f.takeoff(1.0, &GROUND, &p), Verdict::Accepted);
+        assert_eq!(f.mode, FlightMode::Loiter);
+        assert_eq!(f.activity(), Activity::Hold(Vector3::new(2.0, 0.0, 1.0)));
+        let air = Vector3::new(2.0, 0.0, 0.9);
+        f.update(&air, &Vector3::zeros(), 1.0 / 48.0);
+        assert!(f.flying());
+        assert_eq!(f.set_mode(4, &air), Verdict::Accepted);
+        assert_eq!(
+            f.activity(),
+            Activity::Guided(air),
+            "GUIDED holds until a goal"
+        );
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        f.set_goal(&goal, &p).unwrap();
+        assert_eq!(f.activity(), Activity::Guided(goal));
+        assert_eq!(f.disarm(false), Verdict::Denied, "no disarm in the air");
+        assert_eq!(f.set_mode(0, &air), Verdict::Denied);
+        assert_eq!(f.land(), Verdict::Accepted);
+        assert_eq!(f.activity(), Activity::Land);
+        let epoch = f.epoch;
+        for _ in 0..20 {
+            f.update(&Vector3::new(0.0, 0.0, 0.0), &Vector3::zeros(), 1.0 / 48.0);
+        }
+        assert!(!f.armed && f.landed && f.epoch > epoch);
+        assert!(f.notices.iter().any(|n| n.text == "landed, disarmed"));
+    }
+
+    #[test]
+    fn goals_are_refused_with_reasons_and_change_nothing() {
+        let p = Params::default();
+        let mut f = ready();
+        assert!(f
+            .set_goal(&Vector3::new(0.0, 0.0, 1.0), &p)
+            .unwrap_err()
+            .contains("GUIDED"));
+        f.set_mode(4, &GROUND);
+        assert!(f
+            .set_goal(&Vector3::new(0.0, 0.0, 1.0), &p)
+            .unwrap_err()
+            .contains("armed"));
+        f.arm();
+        for bad in [
+            Vector3::new(f64::NAN, 0.0, 1.0),
+            Vector3::new(0.0, f64::INFINITY, 1.0),
+            Vector3::new(50.0, 0.0, 1.0),
+            Vector3::new(0.0, 0.0, 30.0),
+            Vector3::new(0.0, 0.0, -1.0),
+        ] {
+            let before = (f.goal, f.epoch, f.mode);
+            assert!(f.set_goal(&bad, &p).is_err(), "{bad:?}");
+            assert_eq!((f.goal, f.epoch, f.mode), before);
+        }
+        // A goal from the ground starts the flight (the paper's episodes start on the floor).
+        f.set_goal(&Vector3::new(0.0, 0.0, 1.0), &p).unwrap();
+        assert_eq!(f.activity(), Activity::Guided(Vector3::new(0.0, 0.0, 1.0)));
+    }
+
+    #[test]
+    fn modes_and_commands_refuse_what_they_cannot_do() {
+        let p = Params::default();
+        let mut f = Fsm::default();
+        assert_eq!(f.arm(), Verdict::TemporarilyRejected, "no sim, no arming");
+        let mut f = ready();
+        assert_eq!(f.takeoff(1.0, &GROUND, &p), Verdict::Denied);
+        assert_eq!(f.land(), Verdict::Denied);
+        assert_eq!(f.set_mode(3, &GROUND), Verdict::Denied);
+        f.arm();
+        assert_eq!(f.takeoff(f64::NAN, &GROUND, &p), Verdict::Denied);
+        assert_eq!(f.takeoff(99.0, &GROUND, &p), Verdict::Denied);
+        assert!(f.armed && f.landed && f.mode == FlightMode::Stabilize);
+        // Takeoff in GUIDED is flown by the planner.
+        f.set_mode(4, &GROUND);
+        assert_eq!(f.takeoff(0.5, &GROUND, &p), Verdict::Accepted);
+        assert_eq!(f.activity(), Activity::Guided(Vector3::new(2.0, 0.0, 0.5)));
+        assert_eq!(
+            f.disarm(true),
+            Verdict::Accepted,
+            "forced disarm is always possible"
+        );
+    }
+
+    #[test]
+    fn gcs_loss_holds_then_lands_and_only_with_a_gcs_seen() {
+        let mut p = Params::default();
+        p.set(params::FS_GCS_TMO, 1.0).unwrap();
+        p.set(params::FS_LAND_TMO, 2.0).unwrap();
+        let mut f = ready();
+        f.arm();
+        f.set_mode(4, &GROUND);
+        f.set_goal(&Vector3::new(0.0, 0.0, 1.0), &p).unwrap();
+        let air = Vector3::new(1.0, 0.0, 0.5);
+        f.update(&air, &Vector3::zeros(), 0.02);
+        f.check_gcs(100.0, &air, &p);
+        assert_eq!(f.gcs_failsafe, GcsFailsafe::Clear, "no GCS ever seen");
+        f.gcs_heartbeat(100.0);
+        f.check_gcs(100.5, &air, &p);
+        assert_eq!(f.mode, FlightMode::Guided);
+        f.check_gcs(101.5, &air, &p);
+        assert_eq!(f.mode, FlightMode::Loiter);
+        assert_eq!(f.activity(), Activity::Hold(air));
+        assert!(f.critical());
+        f.check_gcs(103.0, &air, &p);
+        assert_eq!(f.mode, FlightMode::Loiter);
+        f.check_gcs(103.6, &air, &p);
+        assert_eq!(f.mode, FlightMode::Land);
+        f.gcs_heartbeat(104.0);
+        assert!(!f.critical());
+    }
+
+    #[test]
+    fn sim_loss_stops_commanding_and_a_restart_starts_over() {
+        let p = Params::default();
+        let mut f = ready();
+        f.arm();
+        f.takeoff(1.0, &GROUND, &p);
+        f.update(&Vector3::new(2.0, 0.0, 0.5), &Vector3::zeros(), 0.02);
+        f.sim_lost();
+        assert_eq!(f.activity(), Activity::Off);
+        assert!(f.critical());
+        f.sim_back(false);
+        assert!(
+            matches!(f.activity(), Activity::Hold(_)),
+            "same sim: carry on"
+        );
+        f.sim_lost();
+        f.sim_back(true);
+        assert!(!f.armed && f.landed);
+        assert!(f.notices.iter().any(|n| n.text.contains("restarted")));
+    }
+}

@@ -1,0 +1,232 @@
+//! The autopilot's end of the HIL link: a UDP socket connected to the `sim` process that turns its
+//! samples into `Estimate`s and motor commands into HIL_ACTUATOR_CONTROLS, one control period per
+//! exchange (wire convention in `hilmsg`). `step` is the `Plant::actuate` of a flight: send the
+//! command answering the current sample, return when the next sample has arrived.
+//!
+//! Faults: a sample that repeats (the lockstep sim resending because our answer was lost) is
+//! answered again; a sample older than the last one means the sim restarted; no new sample within
+//! the timeout means the link is lost. The socket is connected, so the kernel drops datagrams from
+//! anyone but the sim; malformed ones from the sim are counted.
+
+use crate::hilmsg::{self, AUTOPILOT_COMPID, AUTOPILOT_SYSID};
+use crate::link::{Counters, Decoder, Encoder, MAX_DATAGRAM};
+use crate::plant::Estimate;
+use mavlink::dialects::common::*;
+use std::io::ErrorKind;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+/// How an exchange with the sim ended badly.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HilError {
+    /// No new sample within the timeout.
+    Lost,
+    /// The sim's clock went backwards: a new sim process (the vehicle is back at its start).
+    Restarted,
+}
+
+/// The link to the sim.
+pub struct HilLink {
+    socket: UdpSocket,
+    sim: SocketAddr,
+    decoder: Decoder,
+    encoder: Encoder,
+    full_scale: f64,
+    estimate: Option<Estimate>,
+    time_usec: u64,
+    last_heartbeat: Option<Instant>,
+    timeout_set: Option<Duration>,
+    buf: Vec<u8>,
+    out: Vec<u8>,
+    /// Heartbeat fields the sim sees.
+    pub armed: bool,
+    pub custom_mode: u32,
+    /// Samples received (new ones).
+    pub samples: u64,
+}
+
+/// Resend the answer (and a heartbeat) when the sim has been silent this long.
+const NUDGE: Duration = Duration::from_millis(100);
+
+impl HilLink {
+    /// Bind an ephemeral port on the sim's side of the network (loopback for a loopback sim) and
+    /// connect it to the sim.
+    pub fn connect(sim: SocketAddr, full_scale_rpm: f64) -> std::io::Result<Self> {
+        let local: SocketAddr = if sim.ip().is_loopback() {
+            "127.0.0.1:0".parse().expect("literal address")
+        } else {
+            "0.0.0.0:0".parse().expect("literal address")
+        };
+        let socket = UdpSocket::bind(local)?;
+        socket.connect(sim)?;
+        Ok(HilLink {
+            socket,
+            sim,
+            decoder: Decoder::new(false, None),
+            encoder: Encoder::new(AUTOPILOT_SYSID, AUTOPILOT_COMPID, None),
+            full_scale: full_scale_rpm,
+            estimate: None,
+            time_usec: 0,
+            last_heartbeat: None,
+            timeout_set: None,
+            buf: vec![0u8; MAX_DATAGRAM + 1],
+            out: Vec::with_capacity(128),
+            armed: false,
+            custom_mode: 0,
+            samples: 0,
+        })
+    }
+
+    pub fn sim_addr(&self) -> SocketAddr {
+        self.sim
+    }
+
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+
+    /// The latest sample, once one has arrived.
+    pub fn estimate(&self) -> Option<Estimate> {
+        self.estimate
+    }
+
+    /// Datagram counters of the link (what the sim sent us that we dropped).
+    pub fn counters(&self) -> Counters {
+        self.decoder.counters
+    }
+
+    fn send(&mut self, msg: &MavMessage) {
+        self.out.clear();
+        self.encoder.encode(msg, &mut self.out);
+        // ECONNREFUSED while the sim is down is expected; the receive side reports the loss.
+        let _ = self.socket.send(&self.out);
+    }
+
+    /// HEARTBEAT to the sim (it latches us as its peer); sent at most once a second unless `force`.
+    pub fn heartbeat(&mut self, force: bool) {
+        if !force
+            && self
+                .last_heartbeat
+                .is_some_and(|t| t.elapsed() < Duration::from_secs(1))
+        {
+            return;
+        }
+        self.last_heartbeat = Some(Instant::now());
+        let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        if self.armed {
+            base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: self.custom_mode,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            base_mode: base,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        self.send(&hb);
+    }
+
+    fn set_timeout(&mut self, d: Duration) {
+        let d = d.max(Duration::from_micros(100));
+        if self.timeout_set != Some(d) {
+            let _ = self.socket.set_read_timeout(Some(d));
+            self.timeout_set = Some(d);
+        }
+    }
+
+    /// Wait up to `timeout` for one datagram; return the sample it carries, if any.
+    fn receive(&mut self, timeout: Duration) -> Option<hilmsg::Truth> {
+        self.set_timeout(timeout);
+        let n = match self.socket.recv(&mut self.buf) {
+            Ok(n) => n,
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                return None
+            }
+            Err(_) => {
+                // ECONNREFUSED: the sim is not (yet) there. Not data; wait instead of spinning.
+                std::thread::sleep(timeout.min(Duration::from_millis(20)));
+                return None;
+            }
+        };
+        let frames = self.decoder.decode(&self.buf[..n]).ok()?;
+        let mut truth = None;
+        for f in frames {
+            if let Some(MavMessage::ODOMETRY(o)) = &f.message {
+                truth = hilmsg::truth_from_odometry(o);
+            }
+        }
+        truth
+    }
+
+    fn accept(&mut self, t: &hilmsg::Truth) {
+        self.time_usec = t.time_usec;
+        self.samples += 1;
+        self.estimate = Some(Estimate {
+            pos: t.pos,
+            att: t.att,
+            vel: t.vel,
+            body_rates: t.body_rates,
+            time: t.time_usec as f64 * 1e-6,
+        });
+    }
+
+    /// Wait for a first (or a fresh) sample, up to `timeout`. Used at start and to reconnect.
+    pub fn wait_sample(&mut self, timeout: Duration) -> Result<(), HilError> {
+        let start = Instant::now();
+        self.heartbeat(true);
+        loop {
+            let left = timeout.saturating_sub(start.elapsed());
+            if left.is_zero() {
+                return Err(HilError::Lost);
+            }
+            if let Some(t) = self.receive(left.min(NUDGE)) {
+                let restarted = self.estimate.is_some() && t.time_usec < self.time_usec;
+                self.accept(&t);
+                return if restarted {
+                    Err(HilError::Restarted)
+                } else {
+                    Ok(())
+                };
+            }
+            self.heartbeat(true);
+        }
+    }
+
+    /// Hold `rpm` for one control period: answer the current sample, wait for the next one.
+    pub fn step(&mut self, rpm: &[f64; 4], timeout: Duration) -> Result<(), HilError> {
+        let cmd = hilmsg::actuator_message(self.time_usec, rpm, self.full_scale, self.armed);
+        self.send(&cmd);
+        self.heartbeat(false);
+        let start = Instant::now();
+        let mut last_send = start;
+        loop {
+            let left = timeout.saturating_sub(start.elapsed());
+            if left.is_zero() {
+                return Err(HilError::Lost);
+            }
+            match self.receive(left.min(NUDGE)) {
+                Some(t) if t.time_usec > self.time_usec => {
+                    self.accept(&t);
+                    return Ok(());
+                }
+                Some(t) if t.time_usec < self.time_usec => {
+                    self.accept(&t);
+                    return Err(HilError::Restarted);
+                }
+                // The same sample again: our answer was lost, say it again.
+                Some(_) => {
+                    self.send(&cmd);
+                    last_send = Instant::now();
+                }
+                None => {
+                    if last_send.elapsed() >= NUDGE {
+                        self.send(&cmd);
+                        self.heartbeat(true);
+                        last_send = Instant::now();
+                    }
+                }
+            }
+        }
+    }
+}

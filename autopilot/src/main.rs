@@ -1,0 +1,136 @@
+//! The `autopilot` process: the marq flight stack flying the `sim` process over the MAVLink HIL
+//! link and answering ground control over UDP (`autopilot --sim 127.0.0.1:4560 --gcs
+//! udpout:127.0.0.1:14550`).
+
+use autopilot::runner::{Autopilot, Options};
+use autopilot::Config;
+use clap::Parser;
+use sha2::{Digest, Sha256};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "autopilot",
+    version,
+    about = "marq flight stack: flies the sim over MAVLink HIL, speaks MAVLink to ground control"
+)]
+struct Cli {
+    /// The sim's HIL server.
+    #[arg(long, default_value = "127.0.0.1:4560")]
+    sim: SocketAddr,
+    /// A ground station to send to (repeatable): udpout:IP:PORT or IP:PORT.
+    #[arg(long, value_name = "udpout:IP:PORT", value_parser = parse_gcs)]
+    gcs: Vec<SocketAddr>,
+    /// Local address of the GCS socket; whoever sends here gets answers (loopback unless told).
+    #[arg(long, default_value = "127.0.0.1:14580")]
+    gcs_listen: SocketAddr,
+    /// Planner: p-controller (until trained models land) or models/NAME.
+    #[arg(long, default_value = "p-controller")]
+    policy: String,
+    /// Write a .tlog of the GCS link (both directions) into this directory.
+    #[arg(long, value_name = "DIR")]
+    tlog: Option<PathBuf>,
+    /// Write trajectory.csv (control rate, while armed) and actions.csv (every RL step) here.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+    /// Autopilot configuration (JSON: vehicle, PID gains, executor); CF2X defaults otherwise.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// MAVLink 2 signing key on the GCS link, 64 hex digits; unsigned frames are then refused.
+    #[arg(long, value_name = "HEX", conflicts_with = "signing_passphrase")]
+    signing_key: Option<String>,
+    /// Signing key from a passphrase, SHA-256 hashed as MAVProxy's `signing setup` does.
+    #[arg(long, value_name = "P")]
+    signing_passphrase: Option<String>,
+    /// Exit when standard input closes (set by `sil` and the tests).
+    #[arg(long, hide = true)]
+    die_with_parent: bool,
+}
+
+fn parse_gcs(s: &str) -> Result<SocketAddr, String> {
+    let addr = s.strip_prefix("udpout:").unwrap_or(s);
+    addr.parse()
+        .map_err(|_| format!("`{s}` is not udpout:IP:PORT (udpin is the GCS's side)"))
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => return cli_error(e),
+    };
+    let config = match &cli.config {
+        None => Config::default(),
+        Some(p) => match std::fs::read_to_string(p)
+            .map_err(|e| format!("cannot read {}: {e}", p.display()))
+            .and_then(|t| Config::from_json(&t))
+        {
+            Ok(c) => c,
+            Err(e) => return usage(&e),
+        },
+    };
+    let signing_key = match (&cli.signing_key, &cli.signing_passphrase) {
+        (Some(hex), _) => match autopilot::link::key_from_hex(hex) {
+            Ok(k) => Some(k),
+            Err(e) => return usage(&e),
+        },
+        (None, Some(p)) => Some(Sha256::digest(p.as_bytes()).into()),
+        (None, None) => None,
+    };
+    if let Err(e) = autopilot::planner::from_arg(&cli.policy, config.executor.delta_m) {
+        return usage(&e);
+    }
+    let gcs = if cli.gcs.is_empty() {
+        vec!["127.0.0.1:14550".parse().expect("literal address")]
+    } else {
+        cli.gcs
+    };
+    let opts = Options {
+        sim: cli.sim,
+        gcs_listen: cli.gcs_listen,
+        gcs,
+        policy: cli.policy,
+        tlog_dir: cli.tlog,
+        record_dir: cli.record,
+        config,
+        signing_key,
+    };
+    let mut ap = match Autopilot::new(opts) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if cli.die_with_parent {
+        std::thread::spawn(|| {
+            use std::io::Read;
+            let mut sink = [0u8; 64];
+            let mut stdin = std::io::stdin();
+            while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
+            std::process::exit(0);
+        });
+    }
+    ap.run(&AtomicBool::new(false));
+    ExitCode::SUCCESS
+}
+
+fn usage(msg: &str) -> ExitCode {
+    eprintln!("error: {msg} (see `autopilot --help`)");
+    ExitCode::from(2)
+}
+
+/// clap's own errors are several lines; one line says what is wrong and where to look.
+fn cli_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+        print!("{e}");
+        return ExitCode::SUCCESS;
+    }
+    let rendered = e.to_string();
+    let first = rendered.lines().next().unwrap_or("error: bad arguments");
+    eprintln!("{first} (see `autopilot --help`)");
+    ExitCode::from(2)
+}

@@ -1,0 +1,222 @@
+//! The autopilot's parameters as the MAVLink PARAM protocol exposes them: a fixed table of REAL32
+//! values with ranges. Pure: the GCS endpoint turns requests into calls here and the answers into
+//! PARAM_VALUE; the flight loop reads the values each RL step, so a set applies at once.
+
+/// One parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub value: f32,
+    pub min: f32,
+    pub max: f32,
+    pub doc: &'static str,
+}
+
+/// Why a set was refused (the value stays as it was).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SetError {
+    Unknown(String),
+    NotFinite(&'static str),
+    OutOfRange {
+        name: &'static str,
+        min: f32,
+        max: f32,
+    },
+}
+
+impl std::fmt::Display for SetError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SetError::Unknown(n) => write!(f, "unknown parameter {n}"),
+            SetError::NotFinite(n) => write!(f, "{n} refused: not a number"),
+            SetError::OutOfRange { name, min, max } => {
+                write!(f, "{name} refused: outside [{min}, {max}]")
+            }
+        }
+    }
+}
+
+/// The table, in the order PARAM_REQUEST_LIST streams it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    params: Vec<Param>,
+}
+
+pub const SER_W: &str = "SER_W";
+pub const ARR_TOL: &str = "ARR_TOL";
+pub const V_MAX: &str = "V_MAX";
+pub const FENCE_RAD: &str = "FENCE_RAD";
+pub const FENCE_ALT: &str = "FENCE_ALT";
+pub const FS_GCS_TMO: &str = "FS_GCS_TMO";
+pub const FS_LAND_TMO: &str = "FS_LAND_TMO";
+pub const FS_SIM_TMO: &str = "FS_SIM_TMO";
+pub const LAND_SPEED: &str = "LAND_SPEED";
+pub const PLN_CARROT: &str = "PLN_CARROT";
+
+impl Default for Params {
+    fn default() -> Self {
+        let p = |name, value, min, max, doc| Param {
+            name,
+            value,
+            min,
+            max,
+            doc,
+        };
+        Params {
+            params: vec![
+                p(
+                    SER_W,
+                    0.5,
+                    0.0,
+                    1.0,
+                    "preference weight on the action-error objective",
+                ),
+                p(
+                    ARR_TOL,
+                    0.05,
+                    0.005,
+                    1.0,
+                    "goal counts as reached within this distance [m]",
+                ),
+                p(
+                    V_MAX,
+                    0.5,
+                    0.05,
+                    2.0,
+                    "per-axis speed limit of an action [m/s]",
+                ),
+                p(
+                    FENCE_RAD,
+                    5.0,
+                    0.5,
+                    100.0,
+                    "geofence: horizontal distance from home [m]",
+                ),
+                p(
+                    FENCE_ALT,
+                    3.0,
+                    0.2,
+                    50.0,
+                    "geofence: highest goal above home [m]",
+                ),
+                p(
+                    FS_GCS_TMO,
+                    5.0,
+                    0.2,
+                    600.0,
+                    "GCS heartbeat loss while flying a goal: hold after [s]",
+                ),
+                p(
+                    FS_LAND_TMO,
+                    10.0,
+                    0.0,
+                    600.0,
+                    "then land after holding this long [s]",
+                ),
+                p(
+                    FS_SIM_TMO,
+                    1.0,
+                    0.05,
+                    60.0,
+                    "sim link declared lost after [s] without a sample",
+                ),
+                p(LAND_SPEED, 0.3, 0.05, 1.0, "descent speed in LAND [m/s]"),
+                p(
+                    PLN_CARROT,
+                    2.25,
+                    0.1,
+                    6.0,
+                    "farthest goal the policy is shown; beyond, a carrot [m]",
+                ),
+            ],
+        }
+    }
+}
+
+impl Params {
+    pub fn len(&self) -> usize {
+        self.params.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.params.is_empty()
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &Param> {
+        self.params.iter()
+    }
+
+    pub fn by_index(&self, i: usize) -> Option<(usize, &Param)> {
+        self.params.get(i).map(|p| (i, p))
+    }
+
+    pub fn by_name(&self, name: &str) -> Option<(usize, &Param)> {
+        self.params.iter().enumerate().find(|(_, p)| p.name == name)
+    }
+
+    /// The value of a parameter that exists by construction.
+    pub fn get(&self, name: &str) -> f64 {
+        self.by_name(name)
+            .map(|(_, p)| p.value as f64)
+            .unwrap_or(f64::NAN)
+    }
+
+    /// Set a value if it is known, finite and in range; otherwise leave everything unchanged.
+    pub fn set(&mut self, name: &str, value: f32) -> Result<(usize, &Param), SetError> {
+        let Some(i) = self.params.iter().position(|p| p.name == name) else {
+            return Err(SetError::Unknown(name.chars().take(16).collect()));
+        };
+        let p = &mut self.params[i];
+        if !value.is_finite() {
+            return Err(SetError::NotFinite(p.name));
+        }
+        if value < p.min || value > p.max {
+            return Err(SetError::OutOfRange {
+                name: p.name,
+                min: p.min,
+                max: p.max,
+            });
+        }
+        p.value = value;
+        Ok((i, &self.params[i]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_in_range_applies_and_refusals_leave_the_table_alone() {
+        let mut p = Params::default();
+        assert_eq!(p.get(SER_W), 0.5);
+        let (i, v) = p.set(SER_W, 0.8).unwrap();
+        assert_eq!((i, v.value), (0, 0.8));
+        let before = p.clone();
+        assert_eq!(
+            p.set(SER_W, 1.5).unwrap_err(),
+            SetError::OutOfRange {
+                name: SER_W,
+                min: 0.0,
+                max: 1.0
+            }
+        );
+        assert_eq!(
+            p.set(SER_W, f32::NAN).unwrap_err(),
+            SetError::NotFinite(SER_W)
+        );
+        assert!(matches!(p.set("NOPE", 1.0), Err(SetError::Unknown(_))));
+        assert_eq!(p, before);
+    }
+
+    #[test]
+    fn names_fit_the_16_char_param_id_and_defaults_are_in_range() {
+        let p = Params::default();
+        for q in p.iter() {
+            assert!(q.name.len() <= 16);
+            assert!(q.min <= q.value && q.value <= q.max, "{}", q.name);
+        }
+        assert_eq!(p.by_index(p.len()), None);
+        assert_eq!(p.by_name(V_MAX).unwrap().0, 2);
+    }
+}

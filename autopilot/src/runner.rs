@@ -1,0 +1,517 @@
+//! The autopilot process loop, single-threaded: the HIL link, the GCS endpoint and the mode machine
+//! around the very flight code the training env runs. Per control period it services the GCS
+//! (commands, failsafes, telemetry) and then commands the motors for what the mode asks:
+//!
+//! - off: zero RPM, and in lockstep paced to the wall clock, so an idle SIL does not burn two cores;
+//! - hold (LOITER, takeoff): the PID toward a point;
+//! - land: the PID toward a point sinking at LAND_SPEED, disarm on touchdown;
+//! - GUIDED: one RL step exactly as `policy::env::QuadEnv::step_full` does it (observe, act,
+//!   `Action::from_raw`, `Executor::execute`, `Observer::record_action`), with the PID, observer and
+//!   planner reset at the start of a flight as `QuadEnv::reset` does. The executor flies through
+//!   `FlightPlant`, which services the GCS between control periods and aborts the action when the
+//!   mode changes, so a flight over UDP reproduces an in-process episode and still obeys the GCS.
+//!
+//! Telemetry `time_boot_ms` is the simulation clock (as in PX4 lockstep SITL); telemetry rates and
+//! the GCS failsafe run on the wall clock, which is what a person at a GCS lives by.
+
+use crate::config::Config;
+use crate::flight::{Activity, Fsm, Severity};
+use crate::gcs::{self, Ctx, GcsLink, Rates, Reply, Snapshot};
+use crate::hil::{HilError, HilLink};
+use crate::params::{self, Params};
+use crate::planner::{self, Brain};
+use crate::tlog::TlogWriter;
+use crate::{Action, Estimate, Executor, Mode, Observer, Pid, Plant, PlantError, Target};
+use nalgebra::Vector3;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Everything the `autopilot` command line decides.
+pub struct Options {
+    pub sim: SocketAddr,
+    pub gcs_listen: SocketAddr,
+    pub gcs: Vec<SocketAddr>,
+    pub policy: String,
+    pub tlog_dir: Option<PathBuf>,
+    /// Directory for `trajectory.csv` (every control period while armed) and `actions.csv` (every
+    /// RL step).
+    pub record_dir: Option<PathBuf>,
+    pub config: Config,
+    pub signing_key: Option<[u8; 32]>,
+}
+
+/// CSV writers for the demo and the equivalence test.
+struct Recorder {
+    trajectory: BufWriter<File>,
+    actions: BufWriter<File>,
+    steps: u64,
+    last_flush: Instant,
+}
+
+impl Recorder {
+    fn create(dir: &std::path::Path) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)?;
+        let mut trajectory = BufWriter::new(File::create(dir.join("trajectory.csv"))?);
+        writeln!(trajectory, "t,x,y,z,vx,vy,vz,roll,pitch,yaw,mode,armed")?;
+        let mut actions = BufWriter::new(File::create(dir.join("actions.csv"))?);
+        writeln!(
+            actions,
+            "step,t_start,t_end,goal_x,goal_y,goal_z,start_x,start_y,start_z,a0,a1,a2,a3,dx,dy,dz,speed,end_x,end_y,end_z,err_x,err_y,err_z,es_x,es_y,es_z,ser_w"
+        )?;
+        Ok(Recorder {
+            trajectory,
+            actions,
+            steps: 0,
+            last_flush: Instant::now(),
+        })
+    }
+
+    fn period(&mut self, e: &Estimate, mode: u32, armed: bool) {
+        let r = e.rpy();
+        let _ = writeln!(
+            self.trajectory,
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            e.time,
+            e.pos.x,
+            e.pos.y,
+            e.pos.z,
+            e.vel.x,
+            e.vel.y,
+            e.vel.z,
+            r.x,
+            r.y,
+            r.z,
+            mode,
+            armed as u8
+        );
+        self.tick();
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn rl_step(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        goal: &Vector3<f64>,
+        a: &[f32; 4],
+        action: &Action,
+        outcome: &crate::Outcome,
+        error_state: &Vector3<f64>,
+        ser_w: f64,
+    ) {
+        let (s, e, err) = (outcome.start, outcome.end, outcome.error());
+        let d = action.delta;
+        let _ = writeln!(
+            self.actions,
+            "{},{t0},{t1},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{ser_w}",
+            self.steps,
+            goal.x, goal.y, goal.z, s.x, s.y, s.z, a[0], a[1], a[2], a[3], d.x, d.y, d.z,
+            action.speed, e.x, e.y, e.z, err.x, err.y, err.z, error_state.x, error_state.y,
+            error_state.z
+        );
+        self.steps += 1;
+        self.tick();
+    }
+
+    fn tick(&mut self) {
+        if self.last_flush.elapsed() >= Duration::from_millis(500) {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        let _ = self.trajectory.flush();
+        let _ = self.actions.flush();
+        self.last_flush = Instant::now();
+    }
+}
+
+/// What the GCS side of the loop owns (everything `FlightPlant` needs besides the HIL link).
+struct Io {
+    gcs: GcsLink,
+    fsm: Fsm,
+    params: Params,
+    rates: Rates,
+    boot: Instant,
+    recorder: Option<Recorder>,
+    reported_drops: (u64, u64),
+    last_report: Instant,
+    replies: Vec<Reply>,
+}
+
+impl Io {
+    fn snapshot(&self, est: Option<Estimate>, hil: &HilLink) -> Snapshot {
+        let boot_ms = est.map_or(0, |e| (e.time * 1000.0) as u32);
+        let mut s = Snapshot::from_fsm(&self.fsm, est, boot_ms);
+        s.gcs = self.gcs.decoder.counters;
+        s.hil = hil.counters();
+        s
+    }
+
+    /// Commands, failsafes, notices and telemetry; waits up to `wait` for the GCS when given.
+    fn service(&mut self, hil: &HilLink, wait: Option<Duration>) {
+        let now = self.boot.elapsed().as_secs_f64();
+        let est = hil.estimate();
+        let frames = self.gcs.poll(wait);
+        if !frames.is_empty() {
+            let snap = self.snapshot(est, hil);
+            let mut ctx = Ctx {
+                fsm: &mut self.fsm,
+                params: &mut self.params,
+                rates: &mut self.rates,
+                snapshot: &snap,
+                now,
+            };
+            for f in &frames {
+                gcs::handle(f, &mut ctx, &mut self.replies);
+            }
+            for r in std::mem::take(&mut self.replies) {
+                self.gcs.send_reply(&r);
+            }
+        }
+        if let Some(e) = est {
+            self.fsm.check_gcs(now, &e.pos, &self.params);
+        }
+        self.send_notices();
+        let due = self.rates.due(now);
+        if !due.is_empty() {
+            let snap = self.snapshot(est, hil);
+            for id in due {
+                if let Some(m) = gcs::build(id, &snap) {
+                    self.gcs.send(&m);
+                }
+            }
+        }
+        self.report_drops(hil);
+        self.gcs.tick();
+    }
+
+    fn send_notices(&mut self) {
+        for n in std::mem::take(&mut self.fsm.notices) {
+            eprintln!("autopilot: {}", n.text);
+            self.gcs.send_notice(&n);
+        }
+    }
+
+    /// Dropped datagrams are news, but not more than every two seconds.
+    fn report_drops(&mut self, hil: &HilLink) {
+        let now = (
+            self.gcs.decoder.counters.dropped(),
+            hil.counters().dropped(),
+        );
+        if now != self.reported_drops && self.last_report.elapsed() >= Duration::from_secs(2) {
+            let text = if now.0 != self.reported_drops.0 {
+                format!("GCS link {}", self.gcs.decoder.counters.summary())
+            } else {
+                format!("HIL link {}", hil.counters().summary())
+            };
+            eprintln!("autopilot: {text}");
+            self.gcs.send(&gcs::statustext(Severity::Warning, &text));
+            self.reported_drops = now;
+            self.last_report = Instant::now();
+        }
+    }
+}
+
+/// The HIL link as the executor's `Plant`, servicing the GCS between control periods.
+struct FlightPlant<'a> {
+    hil: &'a mut HilLink,
+    io: &'a mut Io,
+    epoch: u64,
+    dt: f64,
+    fail: Option<HilError>,
+}
+
+impl FlightPlant<'_> {
+    /// Send `rpm` for one control period (shared by the executor path and the PID-only modes).
+    fn period(&mut self, rpm: &[f64; 4]) -> Result<(), PlantError> {
+        self.io.service(self.hil, None);
+        if self.io.fsm.epoch != self.epoch || !self.io.fsm.sim_ok {
+            return Err(PlantError("interrupted by a mode change".into()));
+        }
+        self.hil.armed = self.io.fsm.armed;
+        self.hil.custom_mode = self.io.fsm.mode.custom_mode();
+        let timeout = Duration::from_secs_f64(self.io.params.get(params::FS_SIM_TMO));
+        if let Err(e) = self.hil.step(rpm, timeout) {
+            self.fail = Some(e);
+            return Err(PlantError(format!("HIL link: {e:?}")));
+        }
+        if let Some(e) = self.hil.estimate() {
+            self.io.fsm.update(&e.pos, &e.vel, self.dt);
+            if self.io.fsm.armed {
+                let (mode, armed) = (self.io.fsm.mode.custom_mode(), self.io.fsm.armed);
+                if let Some(r) = &mut self.io.recorder {
+                    r.period(&e, mode, armed);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Plant for FlightPlant<'_> {
+    fn estimate(&self) -> Estimate {
+        self.hil.estimate().unwrap_or(Estimate {
+            pos: Vector3::zeros(),
+            att: Default::default(),
+            vel: Vector3::zeros(),
+            body_rates: Vector3::zeros(),
+            time: 0.0,
+        })
+    }
+
+    fn actuate(&mut self, rpm: &[f64; 4], trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        self.period(rpm)?;
+        trace.push(self.estimate().pos);
+        Ok(())
+    }
+}
+
+/// The flight stack around one HIL link and one GCS endpoint.
+pub struct Autopilot {
+    hil: HilLink,
+    io: Io,
+    pid: Pid,
+    executor: Executor,
+    observer: Observer,
+    brain: Box<dyn Brain>,
+    dt: f64,
+    /// The epoch whose activity is running (to notice a new one).
+    seen_epoch: Option<u64>,
+    land_target: Vector3<f64>,
+    next_idle: Instant,
+}
+
+impl Autopilot {
+    pub fn new(o: Options) -> Result<Autopilot, String> {
+        let cfg = o.config;
+        let brain = planner::from_arg(&o.policy, cfg.executor.delta_m)?;
+        let full_scale = crate::hilmsg::full_scale_rpm(
+            crate::hilmsg::CF2X_THRUST2WEIGHT,
+            cfg.vehicle.mass,
+            cfg.vehicle.g,
+            cfg.vehicle.kf,
+        );
+        let hil = HilLink::connect(o.sim, full_scale)
+            .map_err(|e| format!("cannot open the HIL link to {}: {e}", o.sim))?;
+        let tlog = match &o.tlog_dir {
+            Some(d) => Some(
+                TlogWriter::create_in(d)
+                    .map_err(|e| format!("cannot create a tlog in {}: {e}", d.display()))?,
+            ),
+            None => None,
+        };
+        let recorder = match &o.record_dir {
+            Some(d) => Some(
+                Recorder::create(d)
+                    .map_err(|e| format!("cannot write records in {}: {e}", d.display()))?,
+            ),
+            None => None,
+        };
+        let gcs = GcsLink::bind(o.gcs_listen, o.gcs.clone(), o.signing_key, tlog)
+            .map_err(|e| format!("cannot bind the GCS port {}: {e}", o.gcs_listen))?;
+        let dt = 1.0 / cfg.executor.control_hz;
+        eprintln!(
+            "autopilot: sim {}, GCS port {} → {}, policy {}{}{}",
+            o.sim,
+            gcs.local_addr().map(|a| a.to_string()).unwrap_or_default(),
+            o.gcs
+                .iter()
+                .map(|a| a.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            brain.name(),
+            if o.signing_key.is_some() {
+                ", signing on"
+            } else {
+                ""
+            },
+            gcs.tlog
+                .as_ref()
+                .map(|t| format!(", tlog {}", t.path().display()))
+                .unwrap_or_default(),
+        );
+        let observer = Observer::new(brain.layout(), Vector3::zeros());
+        Ok(Autopilot {
+            hil,
+            io: Io {
+                gcs,
+                fsm: Fsm::default(),
+                params: Params::default(),
+                rates: Rates::default(),
+                boot: Instant::now(),
+                recorder,
+                reported_drops: (0, 0),
+                last_report: Instant::now(),
+                replies: Vec::new(),
+            },
+            pid: Pid::new(cfg.vehicle.clone(), cfg.pid.clone(), dt),
+            executor: Executor::new(cfg.executor.clone(), Mode::ClosedLoop),
+            observer,
+            brain,
+            dt,
+            seen_epoch: None,
+            land_target: Vector3::zeros(),
+            next_idle: Instant::now(),
+        })
+    }
+
+    /// The GCS socket's address (tests and `sil` learn the port from it).
+    pub fn gcs_addr(&self) -> Option<SocketAddr> {
+        self.io.gcs.local_addr().ok()
+    }
+
+    /// Fly until `stop` is set.
+    pub fn run(&mut self, stop: &AtomicBool) {
+        while !stop.load(Ordering::Relaxed) {
+            if !self.io.fsm.sim_ok {
+                self.reconnect(stop);
+                continue;
+            }
+            self.control_period();
+        }
+        if let Some(r) = &mut self.io.recorder {
+            r.flush();
+        }
+        if let Some(t) = &mut self.io.gcs.tlog {
+            t.flush();
+        }
+    }
+
+    fn reconnect(&mut self, stop: &AtomicBool) {
+        while !stop.load(Ordering::Relaxed) {
+            self.io.service(&self.hil, Some(Duration::from_millis(20)));
+            match self.hil.wait_sample(Duration::from_millis(50)) {
+                Ok(()) => {
+                    if self.hil.samples == 1 {
+                        eprintln!("autopilot: sim link up");
+                    }
+                    self.io.fsm.sim_back(false);
+                    break;
+                }
+                Err(HilError::Restarted) => {
+                    self.io.fsm.sim_back(true);
+                    break;
+                }
+                Err(HilError::Lost) => {}
+            }
+        }
+        self.io.send_notices();
+        self.next_idle = Instant::now();
+    }
+
+    fn fail(&mut self, e: HilError) {
+        match e {
+            HilError::Lost => self.io.fsm.sim_lost(),
+            HilError::Restarted => self.io.fsm.sim_back(true),
+        }
+        self.io.send_notices();
+    }
+
+    fn control_period(&mut self) {
+        let Some(est) = self.hil.estimate() else {
+            self.io.fsm.sim_lost();
+            return;
+        };
+        let activity = self.io.fsm.activity();
+        if self.seen_epoch != Some(self.io.fsm.epoch) {
+            self.seen_epoch = Some(self.io.fsm.epoch);
+            self.land_target = est.pos;
+        }
+        if activity != Activity::Off && self.io.fsm.episode_start {
+            // A flight starts from the ground: a fresh episode, as QuadEnv::reset.
+            self.io.fsm.episode_start = false;
+            self.io.fsm.new_goal = false;
+            self.pid.reset();
+            self.observer.reset();
+            self.brain.reset();
+        }
+        let epoch = self.io.fsm.epoch;
+        let mut plant = FlightPlant {
+            hil: &mut self.hil,
+            io: &mut self.io,
+            epoch,
+            dt: self.dt,
+            fail: None,
+        };
+        match activity {
+            Activity::Off => {
+                // Motors stopped. In lockstep nothing else paces the pair, so follow the wall clock
+                // (and answer the GCS at once while waiting).
+                let period = Duration::from_secs_f64(self.dt);
+                loop {
+                    let left = self.next_idle.saturating_duration_since(Instant::now());
+                    if left.is_zero() || plant.io.fsm.epoch != epoch {
+                        break;
+                    }
+                    plant.io.service(plant.hil, Some(left));
+                }
+                self.next_idle = (self.next_idle + period).max(Instant::now());
+                let _ = plant.period(&[0.0; 4]);
+            }
+            Activity::Hold(p) => {
+                let rpm = self.pid.control(&est, &Target::hold(p));
+                let _ = plant.period(&rpm);
+            }
+            Activity::Land => {
+                let speed = plant.io.params.get(params::LAND_SPEED);
+                self.land_target.z = (self.land_target.z - speed * self.dt).max(-0.2);
+                let target = Target {
+                    pos: self.land_target,
+                    vel: Vector3::new(0.0, 0.0, -speed),
+                    yaw: 0.0,
+                };
+                let rpm = self.pid.control(&est, &target);
+                let _ = plant.period(&rpm);
+            }
+            Activity::Guided(goal) => {
+                let io = &mut *plant.io;
+                if io.fsm.new_goal {
+                    io.fsm.new_goal = false;
+                    self.observer.reset();
+                    self.brain.reset();
+                }
+                let ser_w = io.params.get(params::SER_W);
+                self.observer.goal =
+                    planner::carrot(&est.pos, &goal, io.params.get(params::PLN_CARROT));
+                self.observer.preference = ser_w;
+                self.executor.cfg.v_max = io.params.get(params::V_MAX);
+                let arrival = io.params.get(params::ARR_TOL);
+                let obs = self.observer.observe(&est);
+                let a = self.brain.act(&obs);
+                let raw = a.map(|x| x as f64);
+                let action = Action::from_raw(&raw, &self.executor.cfg);
+                // An interrupted or failed action records nothing; `plant.fail` says why.
+                if let Ok(outcome) = self.executor.execute(&mut plant, &mut self.pid, &action) {
+                    self.observer
+                        .record_action(&outcome.start, &action.delta, &outcome.end);
+                    let io = &mut *plant.io;
+                    let t1 = plant.hil.estimate().map_or(0.0, |e| e.time);
+                    if let Some(r) = &mut io.recorder {
+                        r.rl_step(
+                            est.time,
+                            t1,
+                            &goal,
+                            &a,
+                            &action,
+                            &outcome,
+                            &self.observer.error(),
+                            ser_w,
+                        );
+                    }
+                    let err = (outcome.end - goal).norm();
+                    if err <= arrival {
+                        io.fsm.arrived(err);
+                    }
+                }
+            }
+        }
+        if let Some(e) = plant.fail {
+            self.fail(e);
+        }
+    }
+}
