@@ -106,6 +106,8 @@ pub struct Fsm {
     /// On the ground (at boot, and after a touchdown).
     pub landed: bool,
     pub sim_ok: bool,
+    /// The sim has answered at least once (before that the vehicle is still booting).
+    pub sim_seen: bool,
     pub gcs_failsafe: GcsFailsafe,
     /// Time [s] of the last GCS heartbeat, if one was ever seen.
     pub last_gcs: Option<f64>,
@@ -130,6 +132,7 @@ impl Default for Fsm {
             hold: None,
             landed: true,
             sim_ok: false,
+            sim_seen: false,
             gcs_failsafe: GcsFailsafe::Clear,
             last_gcs: None,
             epoch: 0,
@@ -217,14 +220,6 @@ impl Fsm {
 
     /// NAV_TAKEOFF to `alt` metres above home, straight up from `pos`.
     pub fn takeoff(&mut self, alt: f64, pos: &Vector3<f64>, p: &Params) -> Verdict {
-        if !self.armed {
-            self.say(Severity::Warning, "takeoff refused: not armed");
-            return Verdict::Denied;
-        }
-        if !self.landed {
-            self.say(Severity::Warning, "takeoff refused: already flying");
-            return Verdict::TemporarilyRejected;
-        }
         let ceiling = p.get(params::FENCE_ALT);
         if !alt.is_finite() || alt < 0.1 || alt > ceiling {
             self.say(
@@ -232,6 +227,14 @@ impl Fsm {
                 format!("takeoff refused: altitude must be in [0.1, {ceiling}] m"),
             );
             return Verdict::Denied;
+        }
+        if !self.armed {
+            self.say(Severity::Warning, "takeoff refused: not armed");
+            return Verdict::Denied;
+        }
+        if !self.landed {
+            self.say(Severity::Warning, "takeoff refused: already flying");
+            return Verdict::TemporarilyRejected;
         }
         let target = Vector3::new(pos.x, pos.y, alt);
         if self.mode == FlightMode::Guided {
@@ -424,7 +427,8 @@ impl Fsm {
 
     /// The sim answers again. A restarted sim is a new vehicle at rest: start over on the ground.
     pub fn sim_back(&mut self, restarted: bool) {
-        let first = self.epoch == 0 && !self.sim_ok && self.notices.is_empty();
+        let first = !self.sim_seen;
+        self.sim_seen = true;
         if restarted {
             self.armed = false;
             self.landed = true;
@@ -448,9 +452,9 @@ impl Fsm {
         }
     }
 
-    /// MAV_STATE for the heartbeat: CRITICAL in a failsafe, ACTIVE armed, STANDBY otherwise.
+    /// In a failsafe (MAV_STATE_CRITICAL): the sim link lost after it was up, or the GCS lost.
     pub fn critical(&self) -> bool {
-        !self.sim_ok || self.gcs_failsafe != GcsFailsafe::Clear
+        (self.sim_seen && !self.sim_ok) || self.gcs_failsafe != GcsFailsafe::Clear
     }
 }
 

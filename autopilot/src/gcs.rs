@@ -166,6 +166,7 @@ pub struct Snapshot {
     pub gcs: Counters,
     pub hil: Counters,
     pub sim_ok: bool,
+    pub booting: bool,
 }
 
 impl Snapshot {
@@ -184,6 +185,7 @@ impl Snapshot {
                 _ => None,
             },
             sim_ok: fsm.sim_ok,
+            booting: !fsm.sim_seen,
             ..Default::default()
         }
     }
@@ -210,7 +212,9 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
     if s.custom_mode == FlightMode::Guided.custom_mode() {
         base |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
     }
-    let status = if s.critical {
+    let status = if s.booting {
+        MavState::MAV_STATE_BOOT
+    } else if s.critical {
         MavState::MAV_STATE_CRITICAL
     } else if s.armed {
         MavState::MAV_STATE_ACTIVE

@@ -49,7 +49,7 @@ impl HilConfig {
             seed: 0,
             control_hz: 48.0,
             resend: Duration::from_millis(250),
-            report_every: Duration::from_secs(5),
+            report_every: Duration::from_secs(2),
         }
     }
 }
@@ -130,7 +130,10 @@ impl HilServer {
             out_queue: VecDeque::new(),
             in_queue: VecDeque::new(),
             stats: HilStats::default(),
-            last_report: Instant::now(),
+            // The first drop is reported at once.
+            last_report: Instant::now()
+                .checked_sub(cfg.report_every)
+                .unwrap_or_else(Instant::now),
             reported_drops: 0,
             timeout_set: None,
             world,

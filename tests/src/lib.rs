@@ -254,6 +254,8 @@ pub struct Gcs {
     /// Send heartbeats while waiting (turn off to trigger the GCS-loss failsafe).
     pub heartbeats: bool,
     pub statustexts: Vec<String>,
+    /// COMMAND_ACKs whose command id the dialect cannot name: (command, result).
+    pub raw_acks: Vec<(u16, u8)>,
 }
 
 impl Gcs {
@@ -270,6 +272,7 @@ impl Gcs {
             last_heartbeat: None,
             heartbeats: true,
             statustexts: Vec::new(),
+            raw_acks: Vec::new(),
         }
     }
 
@@ -315,6 +318,10 @@ impl Gcs {
                     if f.header.system_id == 1 && f.header.component_id == 1 {
                         self.autopilot = Some(src);
                     }
+                    if f.msgid == 77 && f.message.is_none() && f.payload.len() >= 3 {
+                        let cmd = u16::from_le_bytes([f.payload[0], f.payload[1]]);
+                        self.raw_acks.push((cmd, f.payload[2]));
+                    }
                     if let Some(m) = f.message {
                         if let MavMessage::STATUSTEXT(t) = &m {
                             self.statustexts
@@ -350,9 +357,10 @@ impl Gcs {
         }
     }
 
-    /// Wait for the autopilot's first heartbeat.
+    /// Wait for the autopilot's first heartbeat after it has found the sim (no longer BOOT).
     pub fn connect(&mut self, timeout: Duration) -> HEARTBEAT_DATA {
-        match self.wait_for(timeout, |m| matches!(m, MavMessage::HEARTBEAT(_))) {
+        let ready = |m: &MavMessage| matches!(m, MavMessage::HEARTBEAT(h) if h.system_status != MavState::MAV_STATE_BOOT);
+        match self.wait_for(timeout, ready) {
             Some(MavMessage::HEARTBEAT(h)) => h,
             _ => panic!("no heartbeat from the autopilot within {timeout:?}"),
         }
