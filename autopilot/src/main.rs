@@ -9,7 +9,9 @@ use sha2::{Digest, Sha256};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+static STOP: AtomicBool = AtomicBool::new(false);
 
 #[derive(Parser, Debug)]
 #[command(
@@ -45,9 +47,19 @@ struct Cli {
     /// Signing key from a passphrase, SHA-256 hashed as MAVProxy's `signing setup` does.
     #[arg(long, value_name = "P")]
     signing_passphrase: Option<String>,
+    /// Lockstep: fly at most this many times real time (default: as fast as the pair goes).
+    #[arg(long, value_name = "X", value_parser = parse_speed)]
+    speed: Option<f64>,
     /// Exit when standard input closes (set by `sil` and the tests).
     #[arg(long, hide = true)]
     die_with_parent: bool,
+}
+
+fn parse_speed(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a positive speed factor")),
+    }
 }
 
 fn parse_gcs(s: &str) -> Result<SocketAddr, String> {
@@ -96,6 +108,7 @@ fn main() -> ExitCode {
         record_dir: cli.record,
         config,
         signing_key,
+        speed: cli.speed,
     };
     let mut ap = match Autopilot::new(opts) {
         Ok(a) => a,
@@ -105,15 +118,18 @@ fn main() -> ExitCode {
         }
     };
     if cli.die_with_parent {
+        // Stdin closing is the parent's "stop": finish the control period, flush the logs, exit.
         std::thread::spawn(|| {
             use std::io::Read;
             let mut sink = [0u8; 64];
             let mut stdin = std::io::stdin();
             while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
+            STOP.store(true, Ordering::Relaxed);
+            std::thread::sleep(std::time::Duration::from_secs(3));
             std::process::exit(0);
         });
     }
-    ap.run(&AtomicBool::new(false));
+    ap.run(&STOP);
     ExitCode::SUCCESS
 }
 
@@ -130,7 +146,14 @@ fn cli_error(e: clap::Error) -> ExitCode {
         return ExitCode::SUCCESS;
     }
     let rendered = e.to_string();
-    let first = rendered.lines().next().unwrap_or("error: bad arguments");
+    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
+    let mut first = lines.next().unwrap_or("error: bad arguments").to_string();
+    // "…required arguments were not provided:" names them on the next line.
+    if first.ends_with(':') {
+        if let Some(next) = lines.next() {
+            first = format!("{first} {next}");
+        }
+    }
     eprintln!("{first} (see `autopilot --help`)");
     ExitCode::from(2)
 }

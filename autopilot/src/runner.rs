@@ -42,6 +42,8 @@ pub struct Options {
     pub record_dir: Option<PathBuf>,
     pub config: Config,
     pub signing_key: Option<[u8; 32]>,
+    /// Lockstep only: fly at most this many times real time (None: as fast as the pair goes).
+    pub speed: Option<f64>,
 }
 
 /// CSV writers for the demo and the equivalence test.
@@ -141,6 +143,9 @@ struct Io {
     reported_drops: (u64, u64),
     last_report: Instant,
     replies: Vec<Reply>,
+    speed: Option<f64>,
+    /// (wall, sim time) the speed limit counts from.
+    pace_anchor: Option<(Instant, f64)>,
 }
 
 impl Io {
@@ -248,8 +253,28 @@ impl FlightPlant<'_> {
                     r.period(&e, mode, armed);
                 }
             }
+            self.pace(e.time);
         }
         Ok(())
+    }
+
+    /// The `--speed` limit: wait (serving the GCS) until the wall clock has caught up.
+    fn pace(&mut self, sim_t: f64) {
+        let Some(speed) = self.io.speed else { return };
+        let now = Instant::now();
+        let (wall0, sim0) = *self.io.pace_anchor.get_or_insert((now, sim_t));
+        let due = wall0 + Duration::from_secs_f64(((sim_t - sim0) / speed).max(0.0));
+        if sim_t < sim0 || now.saturating_duration_since(due) > Duration::from_secs(1) {
+            // Restarted sim or far behind: count from here instead of rushing to catch up.
+            self.io.pace_anchor = Some((now, sim_t));
+            return;
+        }
+        while let Some(left) = due.checked_duration_since(Instant::now()) {
+            if left.is_zero() || self.io.fsm.epoch != self.epoch {
+                break;
+            }
+            self.io.service(self.hil, Some(left));
+        }
     }
 }
 
@@ -348,6 +373,8 @@ impl Autopilot {
                 reported_drops: (0, 0),
                 last_report: Instant::now(),
                 replies: Vec::new(),
+                speed: o.speed,
+                pace_anchor: None,
             },
             pid: Pid::new(cfg.vehicle.clone(), cfg.pid.clone(), dt),
             executor: Executor::new(cfg.executor.clone(), Mode::ClosedLoop),
@@ -451,7 +478,9 @@ impl Autopilot {
                     plant.io.service(plant.hil, Some(left));
                 }
                 self.next_idle = (self.next_idle + period).max(Instant::now());
+                plant.io.pace_anchor = None;
                 let _ = plant.period(&[0.0; 4]);
+                plant.io.pace_anchor = None;
             }
             Activity::Hold(p) => {
                 let rpm = self.pid.control(&est, &Target::hold(p));

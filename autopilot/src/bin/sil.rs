@@ -1,6 +1,721 @@
-//! `sil`: starts `sim` and `autopilot` as two processes wired over UDP (the one-command demo).
+//! `sil`: the SIL in one command. Starts `sim` and `autopilot` (found next to this executable) as
+//! two processes wired over loopback UDP. Without `--demo` it brings them up and says where a
+//! ground station connects; with `--demo` it flies the paper's evaluation itself as a ground
+//! station (arm, GUIDED, (2,0,0) → (0,0,1) under the wind, SER_W changed mid-flight, land) and
+//! writes the tlog, the trajectory CSVs and a summary under `runs/demo-<UTC time>/`.
+//! `sil bench` measures the lockstep real-time factor of the pair.
+//!
+//! Children get a piped stdin and `--die-with-parent`, so whatever ends `sil` (Ctrl-C reaches the
+//! whole process group anyway, SIGTERM or SIGKILL does not) ends them too.
 
-fn main() -> std::process::ExitCode {
-    eprintln!("sil: the two-process SIL demo is not yet available (MAVLink SIL issue); see README");
-    std::process::ExitCode::from(1)
+use autopilot::link::{Decoder, Encoder};
+use clap::{Parser, Subcommand};
+use mavlink::dialects::common::*;
+use nalgebra::Vector3;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "sil",
+    version,
+    about = "Start sim + autopilot as two processes wired over UDP (--demo flies the paper's evaluation)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Cmd>,
+    /// Constant wind MAG,AXES in newtons, e.g. 0.075,xyz.
+    #[arg(long, value_name = "MAG,AXES", allow_hyphen_values = true)]
+    wind: Option<String>,
+    /// Fly the demo and exit.
+    #[arg(long)]
+    demo: bool,
+    /// Planner: p-controller until a trained model ships, then models/NAME.
+    #[arg(long, default_value = "p-controller")]
+    policy: String,
+    /// Where run directories go.
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// Without --demo: run the pair in lockstep (as fast as it goes) instead of real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// Without --demo: where the autopilot sends telemetry (QGroundControl listens on 14550).
+    #[arg(long, default_value = "127.0.0.1:14550")]
+    gcs: SocketAddr,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Lockstep real-time factor of sim + autopilot over loopback UDP.
+    Bench {
+        #[arg(long)]
+        json: bool,
+        /// Wall-clock seconds to measure over.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => return cli_error(e),
+    };
+    if let Some(w) = &cli.wind {
+        if let Err(e) = w.parse::<sim_wind::Spec>() {
+            eprintln!("error: {e} (see `sil --help`)");
+            return ExitCode::from(2);
+        }
+    }
+    let result = match cli.command {
+        Some(Cmd::Bench { json, seconds }) => bench(&cli, json, seconds),
+        None if cli.demo => demo(&cli),
+        None => up(&cli),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sil: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The wind spec is checked here only for its shape (the sim owns its meaning and says more).
+mod sim_wind {
+    pub struct Spec;
+    impl std::str::FromStr for Spec {
+        type Err = String;
+        fn from_str(s: &str) -> Result<Self, String> {
+            let bad = || format!("--wind wants MAG,AXES such as 0.075,xyz, got `{s}`");
+            let (mag, axes) = s.split_once(',').ok_or_else(bad)?;
+            let m: f64 = mag.trim().parse().map_err(|_| bad())?;
+            let axes = axes.trim();
+            if !m.is_finite() || axes.is_empty() || !axes.chars().all(|c| "xyz".contains(c)) {
+                return Err(bad());
+            }
+            Ok(Spec)
+        }
+    }
+}
+
+/// A child process, killed and reaped when dropped.
+struct Kid(Child, &'static str);
+
+impl Drop for Kid {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn spawn(name: &'static str, args: &[String], quiet: bool) -> Result<Kid, String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let dir = exe.parent().ok_or("no directory for the sil executable")?;
+    let path = dir.join(name);
+    if !path.exists() {
+        return Err(format!(
+            "{} not found next to sil (build with `cargo build --release --bins`)",
+            path.display()
+        ));
+    }
+    let child = Command::new(&path)
+        .args(args)
+        .arg("--die-with-parent")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(if quiet {
+            Stdio::null()
+        } else {
+            Stdio::inherit()
+        })
+        .spawn()
+        .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
+    Ok(Kid(child, name))
+}
+
+/// Close the child's stdin (its `--die-with-parent` stop: it flushes its logs and exits), then
+/// kill it if it has not gone within three seconds.
+fn stop_gracefully(kid: &mut Kid) {
+    drop(kid.0.stdin.take());
+    let end = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < end {
+        if let Ok(Some(_)) = kid.0.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = kid.0.kill();
+    let _ = kid.0.wait();
+}
+
+fn free_port() -> Result<u16, String> {
+    UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| format!("no free loopback port: {e}"))
+}
+
+/// Bring the pair up for a ground station and wait.
+fn up(cli: &Cli) -> Result<(), String> {
+    let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
+    let run = cli.runs.join(format!("sil-{stamp}"));
+    let mut sim_args = vec!["--start".to_string(), "0,0,0".into()];
+    if let Some(w) = &cli.wind {
+        sim_args.extend(["--wind".into(), w.clone()]);
+    }
+    if !cli.lockstep {
+        sim_args.push("--realtime".into());
+    }
+    let mut sim = spawn("sim", &sim_args, false)?;
+    let ap_args = vec![
+        "--gcs".to_string(),
+        format!("udpout:{}", cli.gcs),
+        "--policy".into(),
+        cli.policy.clone(),
+        "--tlog".into(),
+        run.display().to_string(),
+        "--record".into(),
+        run.display().to_string(),
+    ];
+    let mut ap = spawn("autopilot", &ap_args, false)?;
+    println!(
+        "SIL up ({}): sim on udp 127.0.0.1:4560, autopilot sends MAVLink to udp {} and answers on udp 127.0.0.1:14580.\n\
+         QGroundControl: listens on 14550 by default, nothing to set up. MAVProxy: mavproxy.py --master=udpin:{}\n\
+         pymavlink: mavutil.mavlink_connection('udpin:{}'). Logs in {}. Planner: {}{}. Ctrl-C stops both.",
+        if cli.lockstep { "lockstep" } else { "real time" },
+        cli.gcs,
+        cli.gcs,
+        cli.gcs,
+        run.display(),
+        cli.policy,
+        if cli.policy == "p-controller" {
+            " (the default until the trained models/default ships)"
+        } else {
+            ""
+        }
+    );
+    loop {
+        for k in [&mut sim, &mut ap] {
+            if let Ok(Some(status)) = k.0.try_wait() {
+                return Err(format!("{} exited ({status}); stopping", k.1));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+/// A small ground station for the demo and the bench.
+struct Station {
+    socket: UdpSocket,
+    autopilot: Option<SocketAddr>,
+    enc: Encoder,
+    dec: Decoder,
+    last_hb: Option<Instant>,
+    texts: Vec<String>,
+    /// (wall time, message) of every decoded message.
+    log: Vec<(Instant, MavMessage)>,
+    /// Print the autopilot's STATUSTEXTs (the demo narrates; the bench keeps stdout for its JSON).
+    echo: bool,
+}
+
+impl Station {
+    fn new() -> Result<Station, String> {
+        let socket = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+        socket
+            .set_read_timeout(Some(Duration::from_millis(20)))
+            .map_err(|e| e.to_string())?;
+        Ok(Station {
+            socket,
+            autopilot: None,
+            enc: Encoder::new(255, 190, None),
+            dec: Decoder::new(false, None),
+            last_hb: None,
+            texts: Vec::new(),
+            log: Vec::new(),
+            echo: true,
+        })
+    }
+
+    fn addr(&self) -> SocketAddr {
+        self.socket
+            .local_addr()
+            .unwrap_or_else(|_| "127.0.0.1:0".parse().expect("literal"))
+    }
+
+    fn send(&mut self, m: &MavMessage) {
+        if let Some(a) = self.autopilot {
+            let mut out = Vec::new();
+            self.enc.encode(m, &mut out);
+            let _ = self.socket.send_to(&out, a);
+        }
+    }
+
+    fn pump(&mut self) {
+        if self
+            .last_hb
+            .is_none_or(|t| t.elapsed() >= Duration::from_millis(500))
+        {
+            self.last_hb = Some(Instant::now());
+            self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_GCS,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            }));
+        }
+        let mut buf = [0u8; 4096];
+        while let Ok((n, src)) = self.socket.recv_from(&mut buf) {
+            let Ok(frames) = self.dec.decode(&buf[..n]) else {
+                continue;
+            };
+            for f in frames {
+                if f.header.system_id == 1 && f.header.component_id == 1 {
+                    self.autopilot = Some(src);
+                }
+                if let Some(m) = f.message {
+                    if let MavMessage::STATUSTEXT(t) = &m {
+                        let text = t.text.to_str().unwrap_or("").to_string();
+                        if self.echo {
+                            println!("  autopilot: {text}");
+                        }
+                        self.texts.push(text);
+                    }
+                    self.log.push((Instant::now(), m));
+                }
+            }
+        }
+    }
+
+    /// Pump until `pred` holds on a new message, up to `timeout`.
+    fn wait<F: FnMut(&MavMessage) -> bool>(
+        &mut self,
+        timeout: Duration,
+        mut pred: F,
+    ) -> Option<MavMessage> {
+        let end = Instant::now() + timeout;
+        let mut seen = self.log.len();
+        while Instant::now() < end {
+            self.pump();
+            while seen < self.log.len() {
+                let m = &self.log[seen].1;
+                seen += 1;
+                if pred(m) {
+                    return Some(m.clone());
+                }
+            }
+        }
+        None
+    }
+
+    fn command(&mut self, command: MavCmd, p: [f32; 7]) -> Result<(), String> {
+        for attempt in 0..5u8 {
+            self.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: p[0],
+                param2: p[1],
+                param3: p[2],
+                param4: p[3],
+                param5: p[4],
+                param6: p[5],
+                param7: p[6],
+                command,
+                target_system: 1,
+                target_component: 1,
+                confirmation: attempt,
+            }));
+            let ack = self.wait(
+                Duration::from_secs(1),
+                |m| matches!(m, MavMessage::COMMAND_ACK(a) if a.command == command),
+            );
+            if let Some(MavMessage::COMMAND_ACK(a)) = ack {
+                return if a.result == MavResult::MAV_RESULT_ACCEPTED {
+                    Ok(())
+                } else {
+                    Err(format!("{command:?} answered {:?}", a.result))
+                };
+            }
+        }
+        Err(format!("{command:?}: no COMMAND_ACK"))
+    }
+
+    fn param_set(&mut self, name: &str, v: f32) -> Result<f32, String> {
+        self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: v,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        }));
+        match self.wait(Duration::from_secs(3), |m| {
+            matches!(m, MavMessage::PARAM_VALUE(p) if p.param_id.to_str().unwrap_or("") == name)
+        }) {
+            Some(MavMessage::PARAM_VALUE(p)) => Ok(p.param_value),
+            _ => Err(format!("no PARAM_VALUE echo for {name}")),
+        }
+    }
+
+    fn goal(&mut self, enu: Vector3<f64>) {
+        let n = autopilot::frames::enu_to_ned(&enu);
+        self.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            SET_POSITION_TARGET_LOCAL_NED_DATA {
+                time_boot_ms: 0,
+                x: n.x as f32,
+                y: n.y as f32,
+                z: n.z as f32,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+                afx: 0.0,
+                afy: 0.0,
+                afz: 0.0,
+                yaw: 0.0,
+                yaw_rate: 0.0,
+                type_mask: PositionTargetTypemask::from_bits_truncate(
+                    autopilot::gcs::POSITION_ONLY_MASK,
+                ),
+                target_system: 1,
+                target_component: 1,
+                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            },
+        ));
+    }
+
+    fn ready(&mut self, timeout: Duration) -> Result<(), String> {
+        self.wait(timeout, |m| {
+            matches!(m, MavMessage::HEARTBEAT(h) if h.system_status != MavState::MAV_STATE_BOOT)
+        })
+        .map(|_| ())
+        .ok_or_else(|| "no heartbeat from the autopilot".to_string())
+    }
+}
+
+/// Start sim + autopilot for a scripted flight; the station is the autopilot's only GCS.
+fn pair(
+    cli: &Cli,
+    run: &Path,
+    wind: &str,
+    quiet: bool,
+    speed: Option<f64>,
+) -> Result<(Kid, Kid, Station), String> {
+    let port = free_port()?;
+    let sim_addr = format!("127.0.0.1:{port}");
+    let sim = spawn(
+        "sim",
+        &[
+            "--listen".into(),
+            sim_addr.clone(),
+            "--wind".into(),
+            wind.into(),
+            "--start".into(),
+            "2,0,0".into(),
+        ],
+        quiet,
+    )?;
+    let station = Station::new()?;
+    let mut args: Vec<String> = speed
+        .map(|s| vec!["--speed".to_string(), s.to_string()])
+        .unwrap_or_default();
+    args.extend([
+        "--sim".into(),
+        sim_addr,
+        "--gcs".into(),
+        format!("udpout:{}", station.addr()),
+        "--gcs-listen".into(),
+        "127.0.0.1:0".into(),
+        "--policy".into(),
+        cli.policy.clone(),
+        "--tlog".into(),
+        run.display().to_string(),
+        "--record".into(),
+        run.display().to_string(),
+    ]);
+    let ap = spawn("autopilot", &args, quiet)?;
+    Ok((sim, ap, station))
+}
+
+const GOAL: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
+
+fn demo(cli: &Cli) -> Result<(), String> {
+    let wind = cli.wind.clone().unwrap_or_else(|| "0.075,xyz".into());
+    let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
+    let run = cli.runs.join(format!("demo-{stamp}"));
+    std::fs::create_dir_all(&run).map_err(|e| format!("cannot create {}: {e}", run.display()))?;
+    println!(
+        "sil demo: wind {wind}, start (2,0,0) on the floor, goal (0,0,1), planner {}{}",
+        cli.policy,
+        if cli.policy == "p-controller" {
+            " (the default until the trained models/default ships)"
+        } else {
+            ""
+        }
+    );
+    // 25× real time: quick, yet slow enough for a ground station to act mid-flight.
+    let (_sim, mut ap, mut gcs) = pair(cli, &run, &wind, true, Some(25.0))?;
+    gcs.ready(Duration::from_secs(20))?;
+    let t0 = Instant::now();
+    gcs.command(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )?;
+    gcs.command(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )?;
+    // From the floor: the planner takes off and flies, as the paper's evaluation episode.
+    gcs.goal(GOAL);
+    let w0 = gcs.param_set("SER_W", 0.5)?;
+    // Change the preference halfway along.
+    let halfway = gcs.wait(
+        Duration::from_secs(60),
+        |m| matches!(m, MavMessage::LOCAL_POSITION_NED(p) if p.y < 1.0),
+    );
+    if halfway.is_none() {
+        return Err("the flight never got halfway".into());
+    }
+    let w1 = gcs.param_set("SER_W", 0.9)?;
+    println!("  SER_W {w0} → {w1} halfway");
+    let reached = |g: &Station| g.texts.iter().any(|t| t.contains("goal reached"));
+    let end = Instant::now() + Duration::from_secs(60);
+    while !reached(&gcs) && Instant::now() < end {
+        gcs.pump();
+    }
+    if !reached(&gcs) {
+        return Err("the goal was not reached within 60 s".into());
+    }
+    // Hover a moment at the goal, then land.
+    let _ = gcs.wait(Duration::from_millis(300), |_| false);
+    gcs.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])?;
+    let disarmed = gcs.wait(Duration::from_secs(60), |m| {
+        matches!(m, MavMessage::HEARTBEAT(h) if !h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))
+    });
+    if disarmed.is_none() {
+        return Err("never landed and disarmed".into());
+    }
+    // A last look at the ground, then stop the autopilot (it flushes its logs on the way out).
+    let _ = gcs.wait(Duration::from_millis(300), |_| false);
+    let wall = t0.elapsed().as_secs_f64();
+    stop_gracefully(&mut ap);
+    summary(&run, wall, w0 as f64, w1 as f64)?;
+    write_trajectory_png(&run);
+    Ok(())
+}
+
+/// The trajectory figure comes from the shared plotting crate once it lands; until then the CSVs
+/// are the record.
+fn write_trajectory_png(run: &Path) {
+    println!(
+        "  trajectory plot: pending the shared plotting crate; data in {}",
+        run.join("trajectory.csv").display()
+    );
+}
+
+fn read_rows(path: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect()
+}
+
+fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Result<(), String> {
+    let rows = read_rows(&run.join("actions.csv"));
+    if rows.is_empty() || rows[0].len() < 27 {
+        return Err("no RL steps were recorded".into());
+    }
+    let end = |r: &Vec<f64>| Vector3::new(r[17], r[18], r[19]);
+    let err = |r: &Vec<f64>| Vector3::new(r[20], r[21], r[22]).norm();
+    let flight: Vec<&Vec<f64>> = rows
+        .iter()
+        .filter(|r| (Vector3::new(r[3], r[4], r[5]) - GOAL).norm() < 1e-6)
+        .collect();
+    let t_start = flight.first().map_or(0.0, |r| r[1]);
+    let arrival = flight
+        .iter()
+        .find(|r| (end(r) - GOAL).norm() <= 0.05)
+        .copied();
+    let last = flight.last().copied().unwrap_or(&rows[rows.len() - 1]);
+    let before: Vec<f64> = flight
+        .iter()
+        .filter(|r| r[26] != ser_w_after)
+        .map(|r| err(r))
+        .collect();
+    let after: Vec<f64> = flight
+        .iter()
+        .filter(|r| r[26] == ser_w_after)
+        .map(|r| err(r))
+        .collect();
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
+    let max = |v: &[f64]| v.iter().cloned().fold(f64::NAN, f64::max);
+    let tlog = std::fs::read_dir(run)
+        .map_err(|e| e.to_string())?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|x| x == "tlog"));
+    let records = tlog
+        .as_ref()
+        .and_then(|p| std::fs::read(p).ok())
+        .and_then(|b| autopilot::tlog::read_records(&b).ok())
+        .map_or(0, |r| r.len());
+    println!("sil demo summary ({})", run.display());
+    match arrival {
+        Some(a) => println!(
+            "  arrival: within 5 cm after {:.1} s of flight ({} RL steps), error {:.1} cm; final error {:.1} cm",
+            a[2] - t_start,
+            flight.iter().position(|r| std::ptr::eq(*r, a)).map_or(0, |i| i + 1),
+            (end(a) - GOAL).norm() * 100.0,
+            (end(last) - GOAL).norm() * 100.0,
+        ),
+        None => println!(
+            "  arrival: not within 5 cm; final error {:.1} cm",
+            (end(last) - GOAL).norm() * 100.0
+        ),
+    }
+    println!(
+        "  action errors |p_t+1 − (p_t + Δ)|: mean {:.1} mm, max {:.1} mm with SER_W {ser_w_before:.2}; mean {:.1} mm, max {:.1} mm with SER_W {ser_w_after:.2}",
+        mean(&before) * 1e3,
+        max(&before) * 1e3,
+        mean(&after) * 1e3,
+        max(&after) * 1e3,
+    );
+    println!(
+        "  {} RL steps, {:.0} s simulated in {:.1} s wall",
+        flight.len(),
+        last[2] - t_start,
+        wall_s,
+    );
+    println!(
+        "  tlog: {} ({records} frames), trajectory: {}, actions: {}",
+        tlog.map_or("none".into(), |p| p.display().to_string()),
+        run.join("trajectory.csv").display(),
+        run.join("actions.csv").display()
+    );
+    Ok(())
+}
+
+fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
+    if !(seconds.is_finite() && seconds > 0.5 && seconds <= 600.0) {
+        return Err("--seconds must be in (0.5, 600]".into());
+    }
+    let wind = cli.wind.clone().unwrap_or_else(|| "0.075,xyz".into());
+    let run = std::env::temp_dir().join(format!("marq-sil-bench-{}", std::process::id()));
+    let (_sim, _ap, mut gcs) = pair(cli, &run, &wind, true, None)?;
+    gcs.echo = false;
+    gcs.ready(Duration::from_secs(20))?;
+    gcs.command(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )?;
+    gcs.command(
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )?;
+    gcs.goal(GOAL);
+    let sim_ms = |m: &MavMessage| match m {
+        MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
+        _ => None,
+    };
+    let first = gcs
+        .wait(Duration::from_secs(10), |m| {
+            sim_ms(m).is_some_and(|t| t > 0)
+        })
+        .and_then(|m| sim_ms(&m))
+        .ok_or("no telemetry")?;
+    let mark = gcs.log.len();
+    let w0 = Instant::now();
+    let _ = gcs.wait(Duration::from_secs_f64(seconds), |_| false);
+    let window = &gcs.log[mark..];
+    let last = window
+        .iter()
+        .rev()
+        .find_map(|(t, m)| sim_ms(m).map(|s| (*t, s)))
+        .ok_or("no telemetry in the window")?;
+    let wall = last.0.duration_since(w0).as_secs_f64().max(1e-3);
+    let sim_s = (last.1.saturating_sub(first)) as f64 / 1000.0;
+    let rtf = sim_s / wall;
+    let span = w0.elapsed().as_secs_f64();
+    let rate = |id: u32| {
+        window
+            .iter()
+            .filter(|(_, m)| mavlink::Message::message_id(m) == id)
+            .count() as f64
+            / span
+    };
+    let names = [
+        ("HEARTBEAT", 0u32),
+        ("SYS_STATUS", 1),
+        ("ATTITUDE", 30),
+        ("LOCAL_POSITION_NED", 32),
+        ("GLOBAL_POSITION_INT", 33),
+        ("POSITION_TARGET_LOCAL_NED", 85),
+        ("EXTENDED_SYS_STATE", 245),
+        ("HOME_POSITION", 242),
+    ];
+    let _ = std::fs::remove_dir_all(&run);
+    if json {
+        let rates: serde_json::Map<String, serde_json::Value> = names
+            .iter()
+            .map(|(n, id)| {
+                (
+                    n.to_string(),
+                    serde_json::json!((rate(*id) * 10.0).round() / 10.0),
+                )
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "real_time_factor": (rtf * 10.0).round() / 10.0,
+                "sim_s": sim_s,
+                "wall_s": (wall * 1000.0).round() / 1000.0,
+                "mode": "lockstep",
+                "control_hz": 48,
+                "physics_hz": 240,
+                "planner": cli.policy,
+                "wind": wind,
+                "telemetry_hz": rates,
+            })
+        );
+    } else {
+        println!(
+            "lockstep sim + autopilot over loopback UDP: {rtf:.0}× real time ({sim_s:.1} s simulated in {wall:.2} s)"
+        );
+        for (n, id) in names {
+            println!("  {n}: {:.1} Hz", rate(id));
+        }
+    }
+    Ok(())
+}
+
+/// clap's own errors are several lines; one line says what is wrong and where to look.
+fn cli_error(e: clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
+        print!("{e}");
+        return ExitCode::SUCCESS;
+    }
+    let rendered = e.to_string();
+    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
+    let mut first = lines.next().unwrap_or("error: bad arguments").to_string();
+    // "…required arguments were not provided:" names them on the next line.
+    if first.ends_with(':') {
+        if let Some(next) = lines.next() {
+            first = format!("{first} {next}");
+        }
+    }
+    eprintln!("{first} (see `sil --help`)");
+    ExitCode::from(2)
 }

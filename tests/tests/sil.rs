@@ -1,0 +1,93 @@
+//! `sil --demo` end to end: the one-command demo flies, lands, writes its run directory and prints
+//! the summary; `sil bench --json` prints a real-time factor; bad input is one line and exit 2.
+
+use marq_e2e::*;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn run_with_timeout(mut cmd: Command, limit: Duration) -> (bool, String, String) {
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn sil");
+    let end = Instant::now() + limit;
+    loop {
+        if let Ok(Some(_)) = child.try_wait() {
+            break;
+        }
+        if Instant::now() > end {
+            let _ = child.kill();
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().expect("sil output");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_demo_flies_lands_and_writes_its_run_directory() {
+    let dir = scratch("sil-demo");
+    let mut cmd = Command::new(bin("sil"));
+    cmd.args(["--wind", "0.075,xyz", "--demo", "--runs"])
+        .arg(&dir);
+    let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(90));
+    assert!(ok, "sil --demo failed\n{out}\n{err}");
+    assert!(out.contains("goal reached"), "{out}");
+    assert!(out.contains("landed, disarmed"), "{out}");
+    assert!(out.contains("arrival: within 5 cm"), "{out}");
+    assert!(out.contains("p-controller"), "{out}");
+    let run = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("demo-"))
+        })
+        .expect("a demo-<time> run directory");
+    let names: Vec<String> = std::fs::read_dir(&run)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
+        .collect();
+    assert!(names.iter().any(|n| n.ends_with(".tlog")), "{names:?}");
+    assert!(read_csv(&run.join("trajectory.csv")).len() > 100);
+    let actions = read_csv(&run.join("actions.csv"));
+    assert!(
+        actions.iter().any(|r| (r[26] - 0.9).abs() < 1e-6),
+        "SER_W changed mid-flight"
+    );
+    assert!(actions.iter().any(|r| (r[26] - 0.5).abs() < 1e-6));
+}
+
+#[test]
+fn bench_prints_a_real_time_factor_and_bad_input_is_one_line() {
+    let mut cmd = Command::new(bin("sil"));
+    cmd.args(["bench", "--json", "--seconds", "1.5"]);
+    let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(60));
+    assert!(ok, "{out}\n{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON object");
+    assert!(v["real_time_factor"].as_f64().unwrap() > 1.0, "{v}");
+    assert_eq!(
+        v["telemetry_hz"]["HEARTBEAT"].as_f64().map(|h| h > 0.0),
+        Some(true)
+    );
+
+    for (exe, args) in [
+        ("sil", vec!["--wind", "fast"]),
+        ("sim", vec!["--start", "1,2"]),
+        ("sim", vec!["--loss", "0.1"]),
+        ("autopilot", vec!["--signing-key", "nothex"]),
+        ("autopilot", vec!["--policy", "models/none"]),
+    ] {
+        let out = Command::new(bin(exe)).args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{exe} {args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{exe} {args:?}: {err}");
+    }
+}
