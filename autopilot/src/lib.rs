@@ -10,6 +10,7 @@ pub mod gcs;
 pub mod hil;
 pub mod hilmsg;
 pub mod link;
+pub mod net;
 pub mod observe;
 pub mod params;
 pub mod pid;

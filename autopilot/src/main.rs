@@ -29,8 +29,9 @@ struct Cli {
     /// Local address of the GCS socket; whoever sends here gets answers (loopback unless told).
     #[arg(long, default_value = "127.0.0.1:14580")]
     gcs_listen: SocketAddr,
-    /// Planner: p-controller (until trained models land) or models/NAME.
-    #[arg(long, default_value = "p-controller")]
+    /// Planner: a model directory (models/NAME), p-controller, or auto = models/default when it
+    /// ships, the p-controller until then.
+    #[arg(long, default_value = "auto")]
     policy: String,
     /// Write a .tlog of the GCS link (both directions) into this directory.
     #[arg(long, value_name = "DIR")]
@@ -91,7 +92,7 @@ fn main() -> ExitCode {
         (None, Some(p)) => Some(Sha256::digest(p.as_bytes()).into()),
         (None, None) => None,
     };
-    if let Err(e) = autopilot::planner::from_arg(&cli.policy, config.executor.delta_m) {
+    if let Err(e) = autopilot::planner::from_arg(&cli.policy, &config.executor) {
         return usage(&e);
     }
     let gcs = if cli.gcs.is_empty() {

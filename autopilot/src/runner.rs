@@ -314,7 +314,7 @@ pub struct Autopilot {
 impl Autopilot {
     pub fn new(o: Options) -> Result<Autopilot, String> {
         let cfg = o.config;
-        let brain = planner::from_arg(&o.policy, cfg.executor.delta_m)?;
+        let brain = planner::from_arg(&o.policy, &cfg.executor)?;
         let full_scale = crate::hilmsg::full_scale_rpm(
             crate::hilmsg::CF2X_THRUST2WEIGHT,
             cfg.vehicle.mass,

@@ -1,6 +1,23 @@
 //! marq's learning and experiments: the training environment, PPO, the paper's agents, evaluation,
 //! Hamilton–Jacobi reachability, and the report.
 
+pub mod adam;
+pub mod agents;
+pub mod bench;
 pub mod env;
+pub mod experiments;
+pub mod figures;
+pub mod init;
+pub mod learner;
+pub mod output;
+pub mod paper;
+pub mod ppo;
+pub mod reach;
+pub mod recurrent_ppo;
+pub mod report;
+pub mod reproduce;
 pub mod sim_plant;
+#[cfg(test)]
+mod test_envs;
 pub mod throughput;
+pub mod train;

@@ -1,6 +1,9 @@
 //! The `policy` command: training, the paper's experiments, reachability and the report.
 
 use clap::{Parser, Subcommand};
+use policy::env::Agent;
+use policy::experiments::random_walk;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(Parser, Debug)]
@@ -16,6 +19,59 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The evaluation grid of table metrics for every trained agent in --models, and the error
+    /// statistics under 0.075 N xyz (docs/data/err-stats/AGENT.json).
+    Eval {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        /// Directory for data (data/).
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Print the per-case metrics as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Regenerate docs/results.md, docs/data/ and docs/figures/ from the shipped models.
+    Report {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+    },
+    /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
+    Train {
+        /// baseline, dist, dist-err, dist-err-u or lstm.
+        #[arg(long)]
+        agent: Agent,
+        /// Environment steps (RL actions) to train for.
+        #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..))]
+        steps: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue from the checkpoint of an interrupted run of the same command.
+        #[arg(long)]
+        resume: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// The random-walk experiment: error statistics of the PID executing uniform random actions.
+    RandomWalk {
+        /// Actions to execute.
+        #[arg(long, default_value_t = 5000)]
+        steps: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Directory for data (data/) and figures (figures/).
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each).
     Bench {
         /// Print one JSON object.
@@ -25,6 +81,8 @@ enum Command {
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
     },
+    /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
+    Reach(Box<policy::reach::cli::ReachArgs>),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +91,22 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
+        Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+        Command::Report { models, out } => report_result(report(&models, &out)),
+        Command::Train {
+            agent,
+            steps,
+            seed,
+            out,
+            resume,
+            quiet,
+        } => train(agent, steps, seed, out, resume, quiet),
+        Command::RandomWalk {
+            steps,
+            seed,
+            out,
+            json,
+        } => report_result(random_walk(steps, seed, &out, json)),
         Command::Bench { json, actions } => {
             let t = policy::throughput::measure(actions);
             if json {
@@ -51,6 +125,13 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        Command::Reach(args) => match policy::reach::cli::run(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("policy reach: {}", e.message);
+                ExitCode::from(e.code)
+            }
+        },
     }
 }
 
@@ -76,4 +157,234 @@ fn cli_error(e: clap::Error) -> ExitCode {
     let first = rendered.lines().next().unwrap_or("error: bad arguments");
     eprintln!("{first} (see `policy --help`)");
     ExitCode::from(2)
+}
+
+fn report_result(r: Result<(), String>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn random_walk(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), String> {
+    if steps < 2 {
+        return Err("--steps must be at least 2 to estimate a covariance".into());
+    }
+    let r = random_walk::run(&random_walk::Config {
+        steps,
+        seed,
+        ..Default::default()
+    });
+    let data = out.join("data");
+    policy::output::write_json(&data.join("random-walk.json"), &r)?;
+    policy::output::write_csv(
+        &data.join("random-walk-errors.csv"),
+        &["step", "x_e", "y_e", "z_e", "magnitude_error"],
+        r.errors
+            .iter()
+            .zip(&r.magnitude_errors)
+            .enumerate()
+            .map(|(i, (e, m))| {
+                vec![
+                    i.to_string(),
+                    e.x.to_string(),
+                    e.y.to_string(),
+                    e.z.to_string(),
+                    m.to_string(),
+                ]
+            }),
+    )?;
+    policy::figures::random_walk(&r, &out.join("figures"))?;
+    if json {
+        println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+    } else {
+        let c = &r.stats.cov;
+        println!("random walk: {} actions, seed {}", r.steps, r.seed);
+        println!(
+            "mean e      [{:+.5} {:+.5} {:+.5}] m",
+            r.stats.mean[0], r.stats.mean[1], r.stats.mean[2]
+        );
+        for (i, row) in c.iter().enumerate() {
+            println!(
+                "cov {}      [{:.6} {:.6} {:.6}]",
+                ["x", "y", "z"][i],
+                row[0],
+                row[1],
+                row[2]
+            );
+        }
+        println!(
+            "E|e| (MC from N(mu, Sigma)) {:.5} m   (paper: 0.08168)",
+            r.expected_norm_mc
+        );
+        println!("mean |e| (empirical)        {:.5} m", r.mean_norm_empirical);
+        println!(
+            "mean |a|-|executed|         {:.5} m; max |e| {:.4} m",
+            r.mean_magnitude_error, r.max_norm
+        );
+        println!(
+            "wrote {}/data/random-walk.json, random-walk-errors.csv, figures/r_walk_*.png",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
+/// or failed run never leaves a half-written model where the autopilot would load it.
+fn train(
+    agent: Agent,
+    steps: u64,
+    seed: u64,
+    out: Option<PathBuf>,
+    resume: bool,
+    quiet: bool,
+) -> ExitCode {
+    let out = out.unwrap_or_else(|| {
+        let name = if seed == 0 {
+            agent.name().to_string()
+        } else {
+            format!("{}-seed{seed}", agent.name())
+        };
+        PathBuf::from("models").join(name)
+    });
+    let staging = PathBuf::from(format!("{}.partial", out.display()));
+    if let Err(e) = std::fs::create_dir_all(&staging) {
+        eprintln!(
+            "error: cannot write {}: {e}; choose a writable --out",
+            staging.display()
+        );
+        return ExitCode::from(2);
+    }
+    if resume && !staging.join(policy::train::CHECKPOINT_STATE).exists() {
+        eprintln!(
+            "error: nothing to resume in {}; run without --resume",
+            staging.display()
+        );
+        return ExitCode::from(2);
+    }
+    let cfg = policy::agents::train_config(agent, steps, seed, staging.clone(), resume, !quiet);
+    let envs = policy::agents::envs(agent, seed);
+    let report = match policy::train::train(&cfg, envs) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!(
+                "error: training {} failed: {e} (partial run kept in {} for --resume)",
+                agent.name(),
+                staging.display()
+            );
+            return ExitCode::from(1);
+        }
+    };
+    let curve = staging.join(policy::train::CURVE_FILE);
+    if let Err(e) =
+        policy::figures::training_curve(&curve, &staging.join("curve.png"), agent.name())
+    {
+        eprintln!("warning: {e}");
+    }
+    // The checkpoint only serves --resume of an unfinished run; the shipped model is card + weights.
+    for f in [
+        policy::train::CHECKPOINT_STATE,
+        policy::train::CHECKPOINT_TENSORS,
+    ] {
+        let _ = std::fs::remove_file(staging.join(f));
+    }
+    if out.exists() {
+        if let Err(e) = std::fs::remove_dir_all(&out) {
+            eprintln!(
+                "error: cannot replace {}: {e} (new model in {})",
+                out.display(),
+                staging.display()
+            );
+            return ExitCode::from(1);
+        }
+    }
+    if let Err(e) = std::fs::rename(&staging, &out) {
+        eprintln!(
+            "error: cannot move {} to {}: {e}",
+            staging.display(),
+            out.display()
+        );
+        return ExitCode::from(1);
+    }
+    println!(
+        "trained {} for {} steps in {:.1} s ({:.0} steps/s); final mean return {}; model in {}",
+        agent.name(),
+        report.steps,
+        report.wall_s,
+        report.steps as f64 / report.wall_s.max(1e-9),
+        report
+            .final_mean_return
+            .map(|r| format!("{r:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        out.display()
+    );
+    ExitCode::SUCCESS
+}
+
+fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+    let agents = policy::reproduce::evaluate(models)?;
+    if agents.is_empty() {
+        return Err(format!(
+            "no trained agents in {}; train one with `policy train --agent dist-err`",
+            models.display()
+        ));
+    }
+    let inputs = policy::report::Inputs {
+        random_walk: random_walk::run(&random_walk::Config {
+            steps: 2,
+            mc_samples: 1,
+            ..Default::default()
+        }),
+        agents,
+        sections: vec![],
+        command: "policy eval".into(),
+    };
+    policy::reproduce::write_eval(&inputs.agents, &inputs, out)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&inputs.agents).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<11} {:<4} {:>7} {:>9} {:>9} {:>9} {:>8} {:>5}",
+        "agent", "dir", "N", "reward", "distance", "smooth", "ascent", "conv"
+    );
+    for a in &inputs.agents {
+        let run = &a.runs[0];
+        for e in run {
+            println!(
+                "{:<11} {:<4} {:>+7.3} {:>9.2} {:>9.3} {:>9.4} {:>8.3} {:>5}",
+                a.agent,
+                e.direction.name(),
+                e.magnitude,
+                e.reward,
+                e.distance_travelled,
+                e.smoothness,
+                e.ascent_step,
+                if e.converged { "yes" } else { "no" }
+            );
+        }
+    }
+    println!(
+        "(seed 0 shown; all seeds in {}/data/metrics.csv)",
+        out.display()
+    );
+    Ok(())
+}
+
+fn report(models: &Path, out: &Path) -> Result<(), String> {
+    let t0 = std::time::Instant::now();
+    policy::reproduce::report(models, out, vec![])?;
+    println!(
+        "wrote {}/results.md, data/ and figures/ in {:.1} s",
+        out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }

@@ -126,6 +126,8 @@ pub struct SilOpts {
     pub loss: Option<f64>,
     pub latency_ms: Option<u64>,
     pub signing_key: Option<[u8; 32]>,
+    /// `--policy` for the autopilot; the p-controller unless a test says otherwise.
+    pub policy: Option<String>,
     pub sim_args: Vec<String>,
     pub autopilot_args: Vec<String>,
 }
@@ -188,6 +190,8 @@ impl Sil {
             "--record".into(),
             dir.display().to_string(),
         ];
+        ap_args.push("--policy".into());
+        ap_args.push(o.policy.clone().unwrap_or_else(|| "p-controller".into()));
         if let Some(k) = o.signing_key {
             ap_args.push("--signing-key".into());
             ap_args.push(k.iter().map(|b| format!("{b:02x}")).collect());

@@ -32,8 +32,9 @@ struct Cli {
     /// Fly the demo and exit.
     #[arg(long)]
     demo: bool,
-    /// Planner: p-controller until a trained model ships, then models/NAME.
-    #[arg(long, default_value = "p-controller")]
+    /// Planner: a model directory (models/NAME), p-controller, or auto = models/default when it
+    /// ships, the p-controller until then.
+    #[arg(long, default_value = "auto")]
     policy: String,
     /// Where run directories go.
     #[arg(long, default_value = "runs")]
@@ -98,6 +99,26 @@ mod sim_wind {
             }
             Ok(Spec)
         }
+    }
+}
+
+/// What `--policy` flies, in words for the summary line.
+fn planner_line(policy: &str) -> String {
+    match policy {
+        "auto"
+            if Path::new(autopilot::planner::DEFAULT_MODEL)
+                .join("card.json")
+                .exists() =>
+        {
+            format!(
+                "{} (the shipped default)",
+                autopilot::planner::DEFAULT_MODEL
+            )
+        }
+        "auto" | "p-controller" => {
+            "p-controller (the default until the trained models/default ships)".into()
+        }
+        other => other.to_string(),
     }
 }
 
@@ -184,18 +205,13 @@ fn up(cli: &Cli) -> Result<(), String> {
     println!(
         "SIL up ({}): sim on udp 127.0.0.1:4560, autopilot sends MAVLink to udp {} and answers on udp 127.0.0.1:14580.\n\
          QGroundControl: listens on 14550 by default, nothing to set up. MAVProxy: mavproxy.py --master=udpin:{}\n\
-         pymavlink: mavutil.mavlink_connection('udpin:{}'). Logs in {}. Planner: {}{}. Ctrl-C stops both.",
+         pymavlink: mavutil.mavlink_connection('udpin:{}'). Logs in {}. Planner: {}. Ctrl-C stops both.",
         if cli.lockstep { "lockstep" } else { "real time" },
         cli.gcs,
         cli.gcs,
         cli.gcs,
         run.display(),
-        cli.policy,
-        if cli.policy == "p-controller" {
-            " (the default until the trained models/default ships)"
-        } else {
-            ""
-        }
+        planner_line(&cli.policy),
     );
     loop {
         for k in [&mut sim, &mut ap] {
@@ -445,13 +461,8 @@ fn demo(cli: &Cli) -> Result<(), String> {
     let run = cli.runs.join(format!("demo-{stamp}"));
     std::fs::create_dir_all(&run).map_err(|e| format!("cannot create {}: {e}", run.display()))?;
     println!(
-        "sil demo: wind {wind}, start (2,0,0) on the floor, goal (0,0,1), planner {}{}",
-        cli.policy,
-        if cli.policy == "p-controller" {
-            " (the default until the trained models/default ships)"
-        } else {
-            ""
-        }
+        "sil demo: wind {wind}, start (2,0,0) on the floor, goal (0,0,1), planner {}",
+        planner_line(&cli.policy)
     );
     // 25× real time: quick, yet slow enough for a ground station to act mid-flight.
     let (_sim, mut ap, mut gcs) = pair(cli, &run, &wind, true, Some(25.0))?;
@@ -478,13 +489,25 @@ fn demo(cli: &Cli) -> Result<(), String> {
     }
     let w1 = gcs.param_set("SER_W", 0.9)?;
     println!("  SER_W {w0} → {w1} halfway");
+    // Until the autopilot reports arrival, or 150 s of simulated flight (a policy that settles
+    // short of the tolerance still lands and gets its error reported).
     let reached = |g: &Station| g.texts.iter().any(|t| t.contains("goal reached"));
+    let sim_ms = |g: &Station| {
+        g.log.iter().rev().find_map(|(_, m)| match m {
+            MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
+            _ => None,
+        })
+    };
+    let t_goal = sim_ms(&gcs).unwrap_or(0);
     let end = Instant::now() + Duration::from_secs(60);
-    while !reached(&gcs) && Instant::now() < end {
+    while !reached(&gcs)
+        && Instant::now() < end
+        && sim_ms(&gcs).is_none_or(|t| t < t_goal + 150_000)
+    {
         gcs.pump();
     }
     if !reached(&gcs) {
-        return Err("the goal was not reached within 60 s".into());
+        println!("  not within the arrival tolerance after 150 s of flight: landing anyway");
     }
     // Hover a moment at the goal, then land.
     let _ = gcs.wait(Duration::from_millis(300), |_| false);
@@ -504,13 +527,28 @@ fn demo(cli: &Cli) -> Result<(), String> {
     Ok(())
 }
 
-/// The trajectory figure comes from the shared plotting crate once it lands; until then the CSVs
-/// are the record.
+/// `trajectory.png`: the flight seen from the side (z over x) and from above (y over x), with the
+/// start and the goal, from `trajectory.csv`.
 fn write_trajectory_png(run: &Path) {
-    println!(
-        "  trajectory plot: pending the shared plotting crate; data in {}",
-        run.join("trajectory.csv").display()
-    );
+    let rows = read_rows(&run.join("trajectory.csv"));
+    let side: Vec<(f64, f64)> = rows.iter().map(|r| (r[1], r[3])).collect();
+    let top: Vec<(f64, f64)> = rows.iter().map(|r| (r[1], r[2])).collect();
+    let series = [
+        marq_plot::Series::line("z (side view)", side),
+        marq_plot::Series::line("y (top view)", top),
+        marq_plot::Series::dots("start (2, 0, 0)", vec![(2.0, 0.0)]),
+        marq_plot::Series::dots("goal (0, 0, 1)", vec![(GOAL.x, GOAL.z)]),
+    ];
+    let labels = marq_plot::Labels {
+        title: "sil demo: flight from (2,0,0) to (0,0,1)",
+        x: "x [m]",
+        y: "z or y [m]",
+    };
+    let path = run.join("trajectory.png");
+    match marq_plot::chart_in(&path, &labels, &series, Some(((-0.5, 2.5), (-0.5, 1.6)))) {
+        Ok(()) => println!("  trajectory plot: {}", path.display()),
+        Err(e) => println!("  trajectory plot: not written ({e})"),
+    }
 }
 
 fn read_rows(path: &Path) -> Vec<Vec<f64>> {
