@@ -10,11 +10,12 @@
 //!    at 0.35× (inside the stability limit), under the training wind magnitude;
 //! 2. the wire: with the shipped default gains and the demo wind 0.075,xyz, against an in-process
 //!    episode whose plant passes every sample and command through the same `hilmsg` encoding, to
-//!    1 µm: the two processes fly exactly what the code says, float32 included.
+//!    1 µm: the two processes fly exactly what the code says, float32 included; and the same with
+//!    a shipped trained model (`models/dist-err`) as the planner.
 
 use autopilot::config::Config;
 use autopilot::hilmsg;
-use autopilot::planner::{carrot, Brain, PController, DEFAULT_CARROT_M};
+use autopilot::planner::{carrot, Brain, NetBrain, PController, DEFAULT_CARROT_M};
 use autopilot::{Action, Estimate, Executor, Layout, Mode, Observer, Pid, Plant, PlantError};
 use marq_e2e::*;
 use mavlink::dialects::common::{MavMessage, MavResult};
@@ -29,7 +30,13 @@ const GOAL: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
 
 /// Fly `steps` RL steps through the two processes from rest at (2,0,0) to (0,0,1); the ends of
 /// the actions.
-fn fly_sil(tag: &str, wind: &str, config: Option<&Config>, steps: usize) -> Vec<Vector3<f64>> {
+fn fly_sil(
+    tag: &str,
+    wind: &str,
+    config: Option<&Config>,
+    policy: Option<&str>,
+    steps: usize,
+) -> Vec<Vector3<f64>> {
     let mut ap_args = Vec::new();
     if let Some(c) = config {
         let path = scratch(&format!("{tag}-config")).join("config.json");
@@ -42,6 +49,7 @@ fn fly_sil(tag: &str, wind: &str, config: Option<&Config>, steps: usize) -> Vec<
             wind: Some(wind.into()),
             start: Some("2,0,0".into()),
             autopilot_args: ap_args,
+            policy: policy.map(str::to_string),
             ..Default::default()
         },
     );
@@ -119,7 +127,7 @@ fn a_flight_over_udp_matches_the_in_process_quadenv_episode_within_1_cm() {
         "the episode arrives"
     );
 
-    let got = fly_sil("equivalence", "0.05,x", Some(&config), STEPS);
+    let got = fly_sil("equivalence", "0.05,x", Some(&config), None, STEPS);
     compare("QuadEnv vs UDP", &got, &expected, 0.01);
 }
 
@@ -167,9 +175,8 @@ impl Plant for WirePlant {
     }
 }
 
-#[test]
-fn the_wire_is_exact_with_the_shipped_gains_and_the_demo_wind() {
-    const STEPS: usize = 50;
+/// The in-process flight through the wire codec, with any brain.
+fn fly_wire(brain: &mut dyn Brain, layout: Layout, steps: usize) -> Vec<Vector3<f64>> {
     let config = Config::default();
     let wind = Vector3::new(0.075, 0.075, 0.075);
     let params = Params::cf2x();
@@ -182,18 +189,52 @@ fn the_wire_is_exact_with_the_shipped_gains_and_the_demo_wind() {
     let dt = 1.0 / config.executor.control_hz;
     let mut pid = Pid::new(config.vehicle.clone(), config.pid.clone(), dt);
     let mut executor = Executor::new(config.executor.clone(), Mode::ClosedLoop);
-    let mut observer = Observer::new(Layout::Extended, GOAL);
-    let mut brain = PController::new(config.executor.delta_m);
-    let mut expected = Vec::new();
-    for _ in 0..STEPS {
+    let mut observer = Observer::new(layout, GOAL);
+    brain.reset();
+    let mut out = Vec::new();
+    for _ in 0..steps {
         let est = plant.estimate();
         observer.goal = carrot(&est.pos, &GOAL, DEFAULT_CARROT_M);
         let a = brain.act(&observer.observe(&est));
         let action = Action::from_raw(&a.map(|x| x as f64), &config.executor);
-        let out = executor.execute(&mut plant, &mut pid, &action).unwrap();
-        observer.record_action(&out.start, &action.delta, &out.end);
-        expected.push(out.end);
+        let o = executor.execute(&mut plant, &mut pid, &action).unwrap();
+        observer.record_action(&o.start, &action.delta, &o.end);
+        out.push(o.end);
     }
-    let got = fly_sil("wire", "0.075,xyz", None, STEPS);
-    compare("wire replica vs UDP", &got, &expected, 1e-6);
+    out
+}
+
+#[test]
+fn the_wire_is_exact_with_the_shipped_gains_and_the_demo_wind() {
+    const STEPS: usize = 50;
+    let expected = fly_wire(&mut PController::new(0.05), Layout::Extended, STEPS);
+    let got = fly_sil("wire", "0.075,xyz", None, None, STEPS);
+    compare("wire replica vs UDP (p-controller)", &got, &expected, 1e-6);
+}
+
+/// We fly what we trained: a shipped model through the two processes, exactly as in process.
+#[test]
+fn a_trained_policy_flies_the_same_over_udp() {
+    const STEPS: usize = 40;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/dist-err");
+    if !dir.join("card.json").exists() {
+        eprintln!("no trained model shipped yet: skipped");
+        return;
+    }
+    let mut brain = NetBrain::load(&dir, &Config::default().executor).unwrap();
+    let layout = brain.layout();
+    let expected = fly_wire(&mut brain, layout, STEPS);
+    let got = fly_sil(
+        "wire-net",
+        "0.075,xyz",
+        None,
+        Some(&dir.display().to_string()),
+        STEPS,
+    );
+    compare(
+        "wire replica vs UDP (models/dist-err)",
+        &got,
+        &expected,
+        1e-6,
+    );
 }
