@@ -132,9 +132,29 @@ impl Drop for Kid {
     }
 }
 
+/// Under `cargo run --bin sil` only the autopilot package is built; build (or refresh) the `sim`
+/// binary of the same profile once, so the README's first command works from a fresh clone.
+fn build_sim_under_cargo(dir: &Path) {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let Ok(cargo) = std::env::var("CARGO") else {
+            return;
+        };
+        let mut cmd = Command::new(cargo);
+        cmd.args(["build", "-q", "-p", "sim", "--bin", "sim"]);
+        if dir.file_name().is_some_and(|n| n == "release") {
+            cmd.arg("--release");
+        }
+        let _ = cmd.stdin(Stdio::null()).status();
+    });
+}
+
 fn spawn(name: &'static str, args: &[String], quiet: bool) -> Result<Kid, String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let dir = exe.parent().ok_or("no directory for the sil executable")?;
+    if name == "sim" {
+        build_sim_under_cargo(dir);
+    }
     let path = dir.join(name);
     if !path.exists() {
         return Err(format!(
