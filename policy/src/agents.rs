@@ -1,13 +1,15 @@
 //! The named agents as training runs: which learner, which environment, what goes on the model card.
 //! `policy train --agent NAME` is `train_config` + `envs` + `train::train`.
 
-use crate::env::{Agent, EnvConfig, QuadEnv};
+use crate::dynamics::LearnedDynamics;
+use crate::env::{Agent, EnvConfig, IdealModel, QuadEnv};
 use crate::ppo::{env_seed, PpoConfig};
 use crate::recurrent_ppo::RecurrentConfig;
 use crate::train::{Algo, TrainConfig};
 use autopilot::net::card::{ActionScaling, Arch, RewardWeights};
 use autopilot::net::ModelCard;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Environments per learner: 8 × 256 = SB3's 2048-step rollout for the MLP agents, 8 × 128 for the
 /// LSTM (sb3-contrib's 128 steps per env).
@@ -62,16 +64,32 @@ pub fn train_config(
     }
 }
 
+/// Where `policy fit-model` writes the learned ideal dynamics that dist-err-learned uses.
+pub const DYNAMICS_DIR: &str = "models/dynamics";
+
+/// The ideal-dynamics model an agent needs, loaded from `models/dynamics` (None for the others).
+pub fn ideal_for(agent: Agent, models: &Path) -> Result<Option<Arc<dyn IdealModel>>, String> {
+    if !agent.learned_ideal() {
+        return Ok(None);
+    }
+    let dir = models.join("dynamics");
+    let m = LearnedDynamics::load(&dir)?;
+    Ok(Some(Arc::new(m)))
+}
+
 /// The learner's environments: the paper's training setting, each env's wind schedule started at a
 /// different phase (seeded) so the batch sees every disturbance at once.
-pub fn envs(agent: Agent, seed: u64) -> Vec<QuadEnv> {
-    (0..N_ENVS)
+pub fn envs(agent: Agent, seed: u64) -> Result<Vec<QuadEnv>, String> {
+    let ideal = ideal_for(agent, Path::new("models"))?;
+    Ok((0..N_ENVS)
         .map(|i| {
-            let mut env = QuadEnv::new(EnvConfig::training(agent));
+            let mut cfg = EnvConfig::training(agent);
+            cfg.ideal = ideal.clone();
+            let mut env = QuadEnv::new(cfg);
             env.set_wind_phase(env_seed(seed, i) % 140);
             env
         })
-        .collect()
+        .collect())
 }
 
 /// The commit the trainer was built from, for the model card: `MARQ_GIT_COMMIT` when a script froze

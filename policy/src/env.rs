@@ -49,15 +49,19 @@ pub enum Agent {
     DistErrU,
     /// dist-err's setting with an LSTM policy.
     Lstm,
+    /// dist-err with the action error measured against a learned model of the ideal dynamics
+    /// (section "Connection to Model-based RL"; the model: `policy fit-model`).
+    DistErrLearned,
 }
 
 impl Agent {
-    pub const ALL: [Agent; 5] = [
+    pub const ALL: [Agent; 6] = [
         Agent::Baseline,
         Agent::Dist,
         Agent::DistErr,
         Agent::DistErrU,
         Agent::Lstm,
+        Agent::DistErrLearned,
     ];
 
     pub fn name(self) -> &'static str {
@@ -67,13 +71,16 @@ impl Agent {
             Agent::DistErr => "dist-err",
             Agent::DistErrU => "dist-err-u",
             Agent::Lstm => "lstm",
+            Agent::DistErrLearned => "dist-err-learned",
         }
     }
 
     pub fn layout(self) -> Layout {
         match self {
             Agent::Baseline | Agent::Dist => Layout::Kinematic,
-            Agent::DistErr | Agent::DistErrU | Agent::Lstm => Layout::Extended,
+            Agent::DistErr | Agent::DistErrU | Agent::Lstm | Agent::DistErrLearned => {
+                Layout::Extended
+            }
         }
     }
 
@@ -81,7 +88,7 @@ impl Agent {
     pub fn weights(self) -> RewardWeights {
         match self {
             Agent::Baseline | Agent::Dist => RewardWeights::NAV,
-            Agent::DistErr | Agent::Lstm => RewardWeights {
+            Agent::DistErr | Agent::Lstm | Agent::DistErrLearned => RewardWeights {
                 nav: 1.0,
                 err: 0.5,
                 action: 0.0,
@@ -104,6 +111,11 @@ impl Agent {
 
     pub fn recurrent(self) -> bool {
         self == Agent::Lstm
+    }
+
+    /// Whether the agent's error state needs the learned ideal-dynamics model.
+    pub fn learned_ideal(self) -> bool {
+        self == Agent::DistErrLearned
     }
 }
 

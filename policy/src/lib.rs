@@ -4,6 +4,7 @@
 pub mod adam;
 pub mod agents;
 pub mod bench;
+pub mod dynamics;
 pub mod env;
 pub mod experiments;
 pub mod figures;

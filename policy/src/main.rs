@@ -19,6 +19,19 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Fit the learned ideal dynamics f̂(s, a) → Δp on windless random-walk data (for dist-err-learned).
+    FitModel {
+        /// Random-walk actions to collect.
+        #[arg(long, default_value_t = 20_000, value_parser = clap::value_parser!(u64).range(100..))]
+        steps: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "models/dynamics")]
+        out: PathBuf,
+        /// Print the fit report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// The evaluation grid of table metrics for every trained agent in --models, and the error
     /// statistics under 0.075 N xyz (docs/data/err-stats/AGENT.json).
     Eval {
@@ -91,6 +104,12 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
+        Command::FitModel {
+            steps,
+            seed,
+            out,
+            json,
+        } => report_result(fit_model(steps as usize, seed, &out, json)),
         Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
         Command::Report { models, out } => report_result(report(&models, &out)),
         Command::Train {
@@ -267,7 +286,13 @@ fn train(
         return ExitCode::from(2);
     }
     let cfg = policy::agents::train_config(agent, steps, seed, staging.clone(), resume, !quiet);
-    let envs = policy::agents::envs(agent, seed);
+    let envs = match policy::agents::envs(agent, seed) {
+        Ok(e) => e,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let report = match policy::train::train(&cfg, envs) {
         Ok(r) => r,
         Err(e) => {
@@ -386,5 +411,63 @@ fn report(models: &Path, out: &Path) -> Result<(), String> {
         out.display(),
         t0.elapsed().as_secs_f64()
     );
+    Ok(())
+}
+
+fn fit_model(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), String> {
+    use policy::dynamics::{self, DynamicsCard, FitConfig};
+    let t0 = std::time::Instant::now();
+    let data = dynamics::collect(steps, seed);
+    let cfg = FitConfig {
+        seed,
+        ..FitConfig::default()
+    };
+    let (model, fit) = dynamics::fit(&data, &cfg)?;
+    let mut inputs: Vec<String> = autopilot::Layout::Kinematic
+        .names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    inputs.extend(["a_dx", "a_dy", "a_dz", "a_speed"].map(String::from));
+    let card = DynamicsCard {
+        kind: "ideal-dynamics".into(),
+        in_dim: dynamics::IN_DIM,
+        out_dim: dynamics::OUT_DIM,
+        inputs,
+        outputs: vec!["dx".into(), "dy".into(), "dz".into()],
+        hidden: cfg.hidden.clone(),
+        dataset:
+            "random walk, no wind, uniform actions (speed included), start hovering at (0,0,1)"
+                .into(),
+        dataset_steps: steps,
+        seed,
+        fit: fit.clone(),
+        git_commit: policy::agents::git_commit(),
+    };
+    model.save(out, &card)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&card).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "fitted f(s, a) -> dp on {} windless transitions ({} train / {} test) in {:.1} s",
+            data.len(),
+            fit.n_train,
+            fit.n_test,
+            t0.elapsed().as_secs_f64()
+        );
+        println!(
+            "test RMSE {:.4} m (x {:.4}, y {:.4}, z {:.4}); the closed form 0.05*a: {:.4} m; train {:.4} m",
+            fit.test_rmse_m,
+            fit.test_rmse_axes_m[0],
+            fit.test_rmse_axes_m[1],
+            fit.test_rmse_axes_m[2],
+            fit.test_rmse_closed_form_m,
+            fit.train_rmse_m
+        );
+        println!("model in {}", out.display());
+    }
     Ok(())
 }

@@ -38,6 +38,7 @@ pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
         if dirs.is_empty() {
             continue;
         }
+        let ideal = crate::agents::ideal_for(agent, models)?;
         let per_seed: Vec<Result<SeedResult, String>> = dirs
             .par_iter()
             .map(|d| {
@@ -53,8 +54,8 @@ pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
                         agent.name()
                     ));
                 }
-                let grid = eval::grid(agent, &mut p);
-                let ep = eval::episode(agent, &mut p, Direction::Xyz, 0.075);
+                let grid = eval::grid_with(agent, &mut p, ideal.clone());
+                let ep = eval::episode_with(agent, &mut p, Direction::Xyz, 0.075, ideal.clone());
                 let stats = eval::error_stats(agent.name(), &ep);
                 let t = Training {
                     seed: card.seed,

@@ -4,11 +4,12 @@
 //! converged, and the action-error curves (figs rew_*, t_*, ae_*). Also the action-error statistics
 //! under the 0.075 N xyz wind (tables err1_base, err2_dist_err) that the reachability analysis reads.
 
-use crate::env::{Agent, Env, EnvConfig, QuadEnv};
+use crate::env::{Agent, Env, EnvConfig, IdealModel, QuadEnv};
 use crate::experiments::metrics;
 use crate::experiments::stats::Gaussian3;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// A deterministic policy: observation in, raw action in [-1, 1]⁴ out.
 pub trait Actor {
@@ -83,7 +84,19 @@ pub fn episode(
     direction: Direction,
     magnitude: f64,
 ) -> Episode {
-    let cfg = EnvConfig::evaluation(agent, direction.force(magnitude));
+    episode_with(agent, actor, direction, magnitude, None)
+}
+
+/// Fly one evaluation episode with the action error measured against `ideal` (dist-err-learned).
+pub fn episode_with(
+    agent: Agent,
+    actor: &mut dyn Actor,
+    direction: Direction,
+    magnitude: f64,
+    ideal: Option<Arc<dyn IdealModel>>,
+) -> Episode {
+    let mut cfg = EnvConfig::evaluation(agent, direction.force(magnitude));
+    cfg.ideal = ideal;
     let goal = cfg.goal;
     let dt = cfg.physics.dt();
     let steps = cfg.episode_steps as usize;
@@ -136,10 +149,19 @@ pub fn episode(
 
 /// The whole grid for one actor: 3 directions × 5 magnitudes.
 pub fn grid(agent: Agent, actor: &mut dyn Actor) -> Vec<Episode> {
+    grid_with(agent, actor, None)
+}
+
+/// `grid` with a learned ideal-dynamics model for the error state.
+pub fn grid_with(
+    agent: Agent,
+    actor: &mut dyn Actor,
+    ideal: Option<Arc<dyn IdealModel>>,
+) -> Vec<Episode> {
     Direction::ALL
         .iter()
         .flat_map(|&d| d.magnitudes().map(|m| (d, m)))
-        .map(|(d, m)| episode(agent, actor, d, m))
+        .map(|(d, m)| episode_with(agent, actor, d, m, ideal.clone()))
         .collect()
 }
 

@@ -1,0 +1,416 @@
+//! Learned ideal dynamics (the paper's "Connection to Model-based RL"): a dataset D of
+//! (s_t, a_t, p_{t+1} − p_t) flown under ideal conditions (no wind) by the random-walk driver, a small
+//! tanh MLP f̂(s, a) → Δp fitted to it by least squares with a held-out split, its metadata card, and
+//! the `IdealModel` the environment measures action errors against (agent `dist-err-learned`).
+//!
+//! Only the three vital states (the position change) are predicted, as the paper suggests.
+
+use crate::adam::Adam;
+use crate::env::IdealModel;
+use crate::experiments::random_walk;
+use autopilot::net::io::{get_mlp, put_mlp, write_atomic};
+use autopilot::net::{Mlp, MlpWork, Tensors};
+use nalgebra::Vector3;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use sim::Wind;
+use std::path::Path;
+
+/// Inputs: the 12-d kinematic observation then the raw action.
+pub const IN_DIM: usize = 16;
+pub const OUT_DIM: usize = 3;
+const PREFIX: &str = "dynamics";
+
+/// The dataset D: rows of inputs (`IN_DIM`) and targets (Δp, metres).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Dataset {
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+}
+
+impl Dataset {
+    pub fn len(&self) -> usize {
+        self.y.len() / OUT_DIM
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.y.is_empty()
+    }
+
+    fn push(&mut self, input: &[f32], target: &[f32]) {
+        self.x.extend_from_slice(input);
+        self.y.extend_from_slice(target);
+    }
+}
+
+/// Fly `steps` uniformly random actions (all four components, speed included) with no wind and
+/// record (s_t, a_t, p_{t+1} − p_t).
+pub fn collect(steps: usize, seed: u64) -> Dataset {
+    let walk = random_walk::run(&random_walk::Config {
+        steps,
+        seed,
+        speed_raw: None,
+        wind: Some(Wind::Calm),
+        mc_samples: 1,
+        ..random_walk::Config::default()
+    });
+    let mut d = Dataset::default();
+    for s in &walk.samples {
+        let input: Vec<f32> = s.obs.iter().chain(s.action.iter()).copied().collect();
+        let target = [
+            s.displacement.x as f32,
+            s.displacement.y as f32,
+            s.displacement.z as f32,
+        ];
+        d.push(&input, &target);
+    }
+    d
+}
+
+/// How f̂ is fitted.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FitConfig {
+    pub hidden: Vec<usize>,
+    pub epochs: usize,
+    pub batch: usize,
+    pub learning_rate: f32,
+    /// Fraction of D held out for the test error.
+    pub holdout: f64,
+    pub seed: u64,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            hidden: vec![64, 64],
+            epochs: 150,
+            batch: 256,
+            learning_rate: 1e-3,
+            holdout: 0.2,
+            seed: 0,
+        }
+    }
+}
+
+/// How well f̂ fits, in metres.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct FitReport {
+    pub n_train: usize,
+    pub n_test: usize,
+    pub train_rmse_m: f64,
+    pub test_rmse_m: f64,
+    /// RMSE of the paper's closed-form ideal, Δp = 0.05·a[0:3], on the same test rows.
+    pub test_rmse_closed_form_m: f64,
+    /// Per-axis test RMSE.
+    pub test_rmse_axes_m: [f64; 3],
+    pub epochs: usize,
+}
+
+/// f̂ with its input standardisation and output scale.
+#[derive(Clone, Debug)]
+pub struct LearnedDynamics {
+    pub mlp: Mlp,
+    pub in_mean: Vec<f32>,
+    pub in_std: Vec<f32>,
+    /// Targets are learned as Δp / out_scale.
+    pub out_scale: f32,
+}
+
+impl LearnedDynamics {
+    fn standardise(&self, x: &[f32], out: &mut Vec<f32>) {
+        out.clear();
+        for row in x.chunks_exact(IN_DIM) {
+            out.extend(
+                row.iter()
+                    .enumerate()
+                    .map(|(k, v)| (v - self.in_mean[k]) / self.in_std[k]),
+            );
+        }
+    }
+
+    /// Predicted Δp for each input row.
+    pub fn predict(&self, x: &[f32]) -> Vec<f32> {
+        let mut z = Vec::with_capacity(x.len());
+        self.standardise(x, &mut z);
+        let mut ws = MlpWork::default();
+        let n = x.len() / IN_DIM;
+        self.mlp
+            .forward(&z, n, &mut ws)
+            .iter()
+            .map(|v| v * self.out_scale)
+            .collect()
+    }
+
+    /// Write `card.json` (metadata, fit report) and `model.safetensors` into `dir`.
+    pub fn save(&self, dir: &Path, card: &DynamicsCard) -> Result<(), String> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        let mut t = Tensors::new();
+        put_mlp(&mut t, PREFIX, &self.mlp);
+        t.insert("norm.mean", vec![IN_DIM], self.in_mean.clone());
+        t.insert("norm.std", vec![IN_DIM], self.in_std.clone());
+        t.insert("norm.out_scale", vec![1], vec![self.out_scale]);
+        t.save(&dir.join("model.safetensors"))
+            .map_err(|e| e.to_string())?;
+        let json = serde_json::to_string_pretty(card).map_err(|e| e.to_string())? + "\n";
+        write_atomic(&dir.join("card.json"), json.as_bytes()).map_err(|e| e.to_string())
+    }
+
+    /// Load a model written by `save`, checking its card and shapes.
+    pub fn load(dir: &Path) -> Result<LearnedDynamics, String> {
+        let card_path = dir.join("card.json");
+        let text = std::fs::read_to_string(&card_path).map_err(|e| {
+            format!(
+                "cannot read {}: {e}; fit one with `policy fit-model`",
+                card_path.display()
+            )
+        })?;
+        let card: DynamicsCard =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", card_path.display()))?;
+        if card.kind != "ideal-dynamics" || card.in_dim != IN_DIM || card.out_dim != OUT_DIM {
+            return Err(format!(
+                "{}: not an ideal-dynamics model of {IN_DIM} → {OUT_DIM}",
+                card_path.display()
+            ));
+        }
+        let t = Tensors::load(&dir.join("model.safetensors")).map_err(|e| e.to_string())?;
+        let sizes = [&[IN_DIM][..], &card.hidden, &[OUT_DIM]].concat();
+        let mlp = get_mlp(&t, PREFIX, &sizes).map_err(|e| e.to_string())?;
+        let get = |name: &str, n: usize| {
+            t.expect(name, &[n])
+                .map(|v| v.to_vec())
+                .map_err(|e| e.to_string())
+        };
+        Ok(LearnedDynamics {
+            mlp,
+            in_mean: get("norm.mean", IN_DIM)?,
+            in_std: get("norm.std", IN_DIM)?,
+            out_scale: get("norm.out_scale", 1)?[0],
+        })
+    }
+}
+
+impl IdealModel for LearnedDynamics {
+    fn displacement(&self, kinematic_obs: &[f32], action: &[f32; 4]) -> Vector3<f64> {
+        let input: Vec<f32> = kinematic_obs
+            .iter()
+            .take(12)
+            .chain(action.iter())
+            .copied()
+            .collect();
+        if input.len() != IN_DIM {
+            return Vector3::new(action[0] as f64, action[1] as f64, action[2] as f64) * 0.05;
+        }
+        let p = self.predict(&input);
+        Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+    }
+}
+
+/// The metadata card of a fitted model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DynamicsCard {
+    pub kind: String,
+    pub in_dim: usize,
+    pub out_dim: usize,
+    pub inputs: Vec<String>,
+    pub outputs: Vec<String>,
+    pub hidden: Vec<usize>,
+    pub dataset: String,
+    pub dataset_steps: usize,
+    pub seed: u64,
+    pub fit: FitReport,
+    pub git_commit: String,
+}
+
+/// Fit f̂ to `data` by minibatch Adam on the mean squared error; the last `holdout` fraction of a
+/// seeded shuffle is the test set.
+pub fn fit(data: &Dataset, cfg: &FitConfig) -> Result<(LearnedDynamics, FitReport), String> {
+    let n = data.len();
+    if n < 10 {
+        return Err(format!(
+            "{n} samples are too few to fit a model; collect more (--steps)"
+        ));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.shuffle(&mut rng);
+    let n_test = ((n as f64 * cfg.holdout).round() as usize).clamp(1, n - 1);
+    let (test, train) = order.split_at(n_test);
+
+    // Per-input mean and standard deviation over the training rows.
+    let rows = || train.iter().map(|&i| &data.x[i * IN_DIM..(i + 1) * IN_DIM]);
+    let m = train.len() as f32;
+    let mut in_mean = vec![0.0f32; IN_DIM];
+    for row in rows() {
+        in_mean.iter_mut().zip(row).for_each(|(a, v)| *a += v / m);
+    }
+    let mut in_var = [0.0f32; IN_DIM];
+    for row in rows() {
+        in_var
+            .iter_mut()
+            .zip(row)
+            .zip(&in_mean)
+            .for_each(|((a, v), mu)| *a += (v - mu).powi(2) / m);
+    }
+    // Constant inputs (yaw stays 0 in the walk, say) get unit scale instead of a division by zero.
+    let in_std: Vec<f32> = in_var
+        .iter()
+        .map(|v| if v.sqrt() > 1e-6 { v.sqrt() } else { 1.0 })
+        .collect();
+    let out_scale = 0.05;
+    let sizes = [&[IN_DIM][..], &cfg.hidden, &[OUT_DIM]].concat();
+    let mut mlp = Mlp::new(&sizes);
+    crate::init::init_mlp(&mut mlp, std::f32::consts::SQRT_2, 1.0, &mut rng);
+    let mut model = LearnedDynamics {
+        mlp,
+        in_mean,
+        in_std,
+        out_scale,
+    };
+
+    let mut adam = Adam::new(&[model.mlp.n_params()], cfg.learning_rate);
+    let mut grad = vec![0.0f32; model.mlp.n_params()];
+    let mut ws = MlpWork::default();
+    let (mut xb, mut zb, mut yb, mut dout) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut idx: Vec<usize> = train.to_vec();
+    for _ in 0..cfg.epochs {
+        idx.shuffle(&mut rng);
+        for chunk in idx.chunks(cfg.batch.max(1)) {
+            xb.clear();
+            yb.clear();
+            for &i in chunk {
+                xb.extend_from_slice(&data.x[i * IN_DIM..(i + 1) * IN_DIM]);
+                yb.extend(
+                    data.y[i * OUT_DIM..(i + 1) * OUT_DIM]
+                        .iter()
+                        .map(|v| v / out_scale),
+                );
+            }
+            model.standardise(&xb, &mut zb);
+            let out = model.mlp.forward(&zb, chunk.len(), &mut ws);
+            let scale = 2.0 / (chunk.len() * OUT_DIM) as f32;
+            dout.clear();
+            dout.extend(out.iter().zip(&yb).map(|(o, y)| scale * (o - y)));
+            grad.fill(0.0);
+            model.mlp.backward(&zb, &mut ws, &dout, &mut grad, None);
+            adam.step(&mut [model.mlp.params_mut()], &[&grad]);
+        }
+    }
+
+    let rmse = |rows: &[usize], pred: &dyn Fn(&[f32]) -> Vec<f32>| -> ([f64; 3], f64) {
+        let mut x = Vec::with_capacity(rows.len() * IN_DIM);
+        for &i in rows {
+            x.extend_from_slice(&data.x[i * IN_DIM..(i + 1) * IN_DIM]);
+        }
+        let p = pred(&x);
+        let mut se = [0.0f64; 3];
+        for (r, &i) in rows.iter().enumerate() {
+            for k in 0..OUT_DIM {
+                se[k] += ((p[r * OUT_DIM + k] - data.y[i * OUT_DIM + k]) as f64).powi(2);
+            }
+        }
+        let axes = se.map(|s| (s / rows.len() as f64).sqrt());
+        let all = (se.iter().sum::<f64>() / (rows.len() * OUT_DIM) as f64).sqrt();
+        (axes, all)
+    };
+    let learned = |x: &[f32]| model.predict(x);
+    let closed_form = |x: &[f32]| -> Vec<f32> {
+        x.chunks_exact(IN_DIM)
+            .flat_map(|r| [r[12] * 0.05, r[13] * 0.05, r[14] * 0.05])
+            .collect()
+    };
+    let (_, train_rmse) = rmse(train, &learned);
+    let (axes, test_rmse) = rmse(test, &learned);
+    let (_, cf) = rmse(test, &closed_form);
+    let report = FitReport {
+        n_train: train.len(),
+        n_test: test.len(),
+        train_rmse_m: train_rmse,
+        test_rmse_m: test_rmse,
+        test_rmse_closed_form_m: cf,
+        test_rmse_axes_m: axes,
+        epochs: cfg.epochs,
+    };
+    Ok((model, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A known smooth map of the 16 inputs to Δp.
+    fn synthetic(n: usize, seed: u64) -> Dataset {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut d = Dataset::default();
+        for _ in 0..n {
+            let x: Vec<f32> = (0..IN_DIM)
+                .map(|_| rand::Rng::random_range(&mut rng, -1.0f32..1.0))
+                .collect();
+            let y = [
+                0.05 * x[12] + 0.02 * (2.0 * x[0]).sin(),
+                0.05 * x[13] - 0.01 * x[1] * x[15],
+                0.05 * x[14] + 0.03 * x[15].tanh(),
+            ];
+            d.push(&x, &y);
+        }
+        d
+    }
+
+    #[test]
+    fn fits_a_known_synthetic_map_and_beats_the_closed_form() {
+        let data = synthetic(4000, 1);
+        let cfg = FitConfig::default();
+        let (model, rep) = fit(&data, &cfg).unwrap();
+        assert_eq!(rep.n_train + rep.n_test, 4000);
+        // Targets have spread ≈ 0.035 m; the fit must explain nearly all of it.
+        assert!(rep.test_rmse_m < 0.004, "{rep:?}");
+        assert!(
+            rep.test_rmse_m < 0.25 * rep.test_rmse_closed_form_m,
+            "{rep:?}"
+        );
+        // Round trip through the files gives the same predictions.
+        let dir = std::env::temp_dir().join(format!("marq-dyn-{}", std::process::id()));
+        let card = DynamicsCard {
+            kind: "ideal-dynamics".into(),
+            in_dim: IN_DIM,
+            out_dim: OUT_DIM,
+            inputs: vec![],
+            outputs: vec![],
+            hidden: cfg.hidden.clone(),
+            dataset: "synthetic".into(),
+            dataset_steps: 4000,
+            seed: 1,
+            fit: rep.clone(),
+            git_commit: String::new(),
+        };
+        model.save(&dir, &card).unwrap();
+        let back = LearnedDynamics::load(&dir).unwrap();
+        let x = &data.x[..IN_DIM * 5];
+        assert_eq!(model.predict(x), back.predict(x));
+        // The env's view: kinematic obs + action → Δp.
+        let d = back.displacement(
+            &data.x[..12],
+            &[data.x[12], data.x[13], data.x[14], data.x[15]],
+        );
+        assert!((d.x as f32 - model.predict(&data.x[..IN_DIM])[0]).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        assert!(fit(&Dataset::default(), &FitConfig::default())
+            .unwrap_err()
+            .contains("too few"));
+        let e = LearnedDynamics::load(Path::new("/nonexistent/dyn")).unwrap_err();
+        assert!(e.contains("policy fit-model"), "{e}");
+    }
+
+    #[test]
+    fn collects_windless_transitions() {
+        let d = collect(50, 3);
+        assert_eq!(d.len(), 50);
+        assert_eq!(d.x.len(), 50 * IN_DIM);
+        assert!(d.y.iter().all(|v| v.abs() < 0.5));
+    }
+}
