@@ -327,6 +327,7 @@ class Vehicle:
         name = COMMAND_NAMES.get(command, str(command))
         deadline = time.monotonic() + timeout
         confirmation = 0
+        last_refusal = None
         texts_before = self.statustext_count
         while time.monotonic() < deadline:
             self.conn.mav.command_long_send(self.target_system, self.target_component, command,
@@ -343,12 +344,23 @@ class Vehicle:
                         continue
                     if m.result == mavlink.MAV_RESULT_ACCEPTED:
                         return m.result
+                    if m.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                        # "Not now" (e.g. the sim link is still coming up): ask again shortly.
+                        last_refusal = m.result
+                        self.pump(min(0.5, max(0.0, deadline - time.monotonic())))
+                        resend_at = time.monotonic()
+                        break
                     # The autopilot says why in a STATUSTEXT next to the ACK; give it a moment.
                     self.pump(0.1)
                     new = self.texts_since(texts_before)
                     why = f" ({new[-1]})" if new else ""
                     raise MarqError(f"{name} refused: {RESULTS.get(m.result, m.result)}{why}")
             confirmation = min(confirmation + 1, 255)
+        if last_refusal is not None:
+            new = self.texts_since(texts_before)
+            why = f" ({new[-1]})" if new else ""
+            raise MarqError(f"{name} refused: {RESULTS.get(last_refusal, last_refusal)} for "
+                            f"{timeout:g} s{why}")
         raise MarqError(f"no COMMAND_ACK for {name} within {timeout:g} s")
 
     def set_mode(self, mode: str) -> None:
@@ -357,18 +369,13 @@ class Vehicle:
             raise MarqError(f"unknown mode {mode} (marq flies {', '.join(MODES)})", code=2)
         if self.mode == mode:
             return
+        # The ACK is the answer (the next heartbeat, up to a second later, will show the mode too).
         self.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MODES[mode])
-        # The ACK is the answer; the next heartbeat shows it (wait so later checks see the new mode).
-        self.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == MODES[mode],
-                      self.timeout, f"the vehicle to report mode {mode}")
 
     def arm(self) -> None:
         if self.armed:
             return
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        self.wait_for(lambda m: m.get_type() == "HEARTBEAT"
-                      and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
-                      self.timeout, "the vehicle to report armed")
 
     def land(self) -> None:
         self.command(mavlink.MAV_CMD_NAV_LAND)
@@ -447,7 +454,8 @@ class Vehicle:
                     t = m.get_type()
                     if t == "POSITION_TARGET_LOCAL_NED" and distance((m.x, m.y, m.z), goal) < 1e-3:
                         return True
-                    if t == "STATUSTEXT" and "refused" in m.text and "goal" in m.text:
+                    if t == "STATUSTEXT" and "refused" in m.text and (
+                            "goal" in m.text or "setpoint" in m.text):
                         raise MarqError(f"goal refused by the vehicle: {m.text}")
         return False
 

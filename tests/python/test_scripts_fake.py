@@ -55,11 +55,24 @@ def test_goto_no_prepare_refuses_an_unready_vehicle(port):
 
 
 def test_goto_reports_a_refused_arm_with_the_vehicle_reason(port):
-    with FakeVehicle(port, refuse_commands={mavlink.MAV_CMD_COMPONENT_ARM_DISARM: 1}) as fv:
+    with FakeVehicle(port, refuse_commands={mavlink.MAV_CMD_COMPONENT_ARM_DISARM: 2}) as fv:
         r = run_script("goto.py", "0", "0", "-1", "--connect", url(port), "--timeout", "5")
         assert fv.goal is None
+        arms = [c for c, _ in fv.commands if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM]
     line = one_line_error(r)
-    assert "ARM_DISARM refused: TEMPORARILY_REJECTED" in line and "refused by the fake" in line
+    assert "ARM_DISARM refused: DENIED (command 400 refused by the fake)" in line
+    assert len(arms) == 1  # a denial is final: not asked again
+
+
+def test_temporarily_rejected_is_retried_until_the_timeout(port):
+    with FakeVehicle(port, refuse_commands={mavlink.MAV_CMD_COMPONENT_ARM_DISARM: 1}) as fv:
+        t0 = time.monotonic()
+        r = run_script("goto.py", "0", "0", "-1", "--connect", url(port), "--timeout", "2")
+        took = time.monotonic() - t0
+        arms = [c for c, _ in fv.commands if c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM]
+    line = one_line_error(r)
+    assert "ARM_DISARM refused: TEMPORARILY_REJECTED for 2 s (command 400 refused by the fake)" in line
+    assert len(arms) >= 2 and took < 2 + 5
 
 
 def test_goto_reports_a_refused_mode_change(port):
