@@ -67,6 +67,9 @@ COMMAND_NAMES = {
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: "SET_MESSAGE_INTERVAL",
     mavlink.MAV_CMD_REQUEST_MESSAGE: "REQUEST_MESSAGE",
 }
+# Messages only a vehicle sends: seeing one means a vehicle is there, before its heartbeat comes.
+VEHICLE_TELEMETRY = {"LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS",
+                     "EXTENDED_SYS_STATE", "POSITION_TARGET_LOCAL_NED"}
 # A vehicle silent this long is gone (QGroundControl says "communication lost" after 3.5 s).
 LINK_LOST_S = 5.0
 
@@ -201,6 +204,7 @@ class Vehicle:
         self.statustext: deque = deque(maxlen=50)
         self.statustext_count = 0  # STATUSTEXTs seen so far, to pick out those after a request
         self._next_gcs_heartbeat = 0.0
+        self._candidate = None  # (sys, comp) of a vehicle seen streaming before its heartbeat
 
     # -- plumbing
 
@@ -236,6 +240,8 @@ class Vehicle:
                 self.heartbeat = m
                 self.last_heartbeat = time.monotonic()
             return
+        if self.target_system == 0 and t in VEHICLE_TELEMETRY and self._candidate is None:
+            self._candidate = (m.get_srcSystem(), m.get_srcComponent())
         if self.target_system and m.get_srcSystem() != self.target_system:
             return
         if t == "LOCAL_POSITION_NED":
@@ -291,7 +297,14 @@ class Vehicle:
         timeout = self.timeout if timeout is None else timeout
         self.send_gcs_heartbeat()  # the autopilot answers whoever talks to it
         deadline = time.monotonic() + timeout
+        asked = False
         while self.heartbeat is None:
+            if self._candidate is not None and not asked:
+                # Heartbeats come once a second, telemetry ten times: once a vehicle shows up, ask
+                # it for its heartbeat now (MAV_CMD_REQUEST_MESSAGE) rather than wait up to a second.
+                self.conn.mav.command_long_send(*self._candidate, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                mavlink.MAVLINK_MSG_ID_HEARTBEAT, 0, 0, 0, 0, 0, 0)
+                asked = True
             if time.monotonic() >= deadline:
                 raise MarqError(f"no vehicle: no heartbeat on {self.url} within {timeout:g} s")
             self.pump(min(0.2, max(0.0, deadline - time.monotonic())))
@@ -456,7 +469,7 @@ class Vehicle:
                         return True
                     if t == "STATUSTEXT" and "refused" in m.text and (
                             "goal" in m.text or "setpoint" in m.text):
-                        raise MarqError(f"goal refused by the vehicle: {m.text}")
+                        raise MarqError(f"vehicle: {m.text}")
         return False
 
     def wait_arrival(self, goal: tuple[float, float, float], tolerance: float, settle: float,
@@ -466,6 +479,7 @@ class Vehicle:
         Returns the final distance [m]; raises MarqError on timeout with the closest approach."""
         deadline = time.monotonic() + timeout
         inside_since = None
+        inside_wall = 0.0
         best = math.inf
         while True:
             remaining = deadline - time.monotonic()
@@ -483,7 +497,11 @@ class Vehicle:
                     continue
                 if inside_since is None:
                     inside_since = m.time_boot_ms
-                if (m.time_boot_ms - inside_since) / 1000.0 >= settle:
+                    inside_wall = time.monotonic()
+                # Vehicle time normally; the wall clock as a fallback should the vehicle's clock
+                # stall (a u32 of milliseconds saturates after 49.7 days of lockstep sim time).
+                if ((m.time_boot_ms - inside_since) / 1000.0 >= settle
+                        or time.monotonic() - inside_wall >= settle):
                     return d
 
 

@@ -90,6 +90,10 @@ class FakeVehicle:
                     self._ack(m.command, mavlink.MAV_RESULT_DENIED)
                     return
                 self.mode = int(m.param2)
+            elif m.command == mavlink.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == 0:
+                self._ack(m.command, mavlink.MAV_RESULT_ACCEPTED)
+                self._heartbeat()
+                return
             elif m.command == mavlink.MAV_CMD_NAV_LAND:
                 self.mode = 9
                 self.goal = [self.pos[0], self.pos[1], 0.0]

@@ -1,0 +1,233 @@
+"""End to end over real processes and real UDP: the `sim` and `autopilot` binaries from
+target/release (built by `cargo build --release --bins`, which scripts/test.sh runs first), flown
+through the gcs-scripts as a user would.
+
+Each test gets its own SIL on its own free ports: sim's HIL server, the autopilot's GCS socket, and
+three GCS endpoints (`--gcs udpout:127.0.0.1:P`), so that a command script, a logger and the test's
+own monitor can listen at once, each on its `udpin:127.0.0.1:P`. Missing or broken binaries make
+these tests fail, not skip. MARQ_BIN_DIR points them at binaries elsewhere (default target/release).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import marqlink
+from conftest import RELEASE, SCRIPTS, Procs, free_udp_port, one_line_error, run_script
+
+BIN = Path(os.environ.get("MARQ_BIN_DIR", RELEASE))
+
+
+class Sil:
+    """sim + autopilot, wired on free loopback ports, stopped by the `procs` finaliser."""
+
+    def __init__(self, procs: Procs, tmp: Path, start: str = "0,0,0", endpoints: int = 3,
+                 realtime: bool = False):
+        for b in ("sim", "autopilot"):
+            if not (BIN / b).is_file():
+                pytest.fail(f"{BIN / b} is missing: build it with `cargo build --release --bins`")
+        self.procs = procs
+        self.hil = free_udp_port()
+        self.listen = free_udp_port()
+        self.ports = [free_udp_port() for _ in range(endpoints)]
+        self.tlog_dir = tmp / "autopilot-tlog"
+        # --die-with-parent: both binaries exit when their stdin (a pipe from us) closes, so even a
+        # SIGKILLed pytest leaves no orphans; the finaliser stops them properly anyway.
+        self.sim = procs.start("sim", [str(BIN / "sim"), "--listen", f"127.0.0.1:{self.hil}",
+                                       "--start", start, "--die-with-parent"]
+                               + (["--realtime"] if realtime else []))
+        argv = [str(BIN / "autopilot"), "--sim", f"127.0.0.1:{self.hil}",
+                "--gcs-listen", f"127.0.0.1:{self.listen}", "--tlog", str(self.tlog_dir),
+                "--die-with-parent"]
+        for p in self.ports:
+            argv += ["--gcs", f"udpout:127.0.0.1:{p}"]
+        self.autopilot = procs.start("autopilot", argv)
+
+    def url(self, i: int) -> str:
+        return f"udpin:127.0.0.1:{self.ports[i]}"
+
+    def check_alive(self) -> None:
+        for name, p in (("sim", self.sim), ("autopilot", self.autopilot)):
+            if p.poll() is not None:
+                pytest.fail(f"{name} exited with {p.returncode}:\n{self.procs.logs()}")
+
+    def autopilot_tlog(self) -> Path:
+        logs = sorted(self.tlog_dir.glob("*.tlog"))
+        assert len(logs) == 1, f"expected one autopilot tlog in {self.tlog_dir}, got {logs}"
+        return logs[0]
+
+
+def _sil(procs, tmp_path, **kw) -> Sil:
+    s = Sil(procs, tmp_path, **kw)
+    time.sleep(0.2)  # catch a binary that refuses its arguments at once, with its own message
+    s.check_alive()
+    return s
+
+
+@pytest.fixture
+def sil(procs, tmp_path):
+    """Lockstep (the default): in flight the pair runs some thousand times faster than real time."""
+    return _sil(procs, tmp_path)
+
+
+@pytest.fixture
+def sil_realtime(procs, tmp_path):
+    """`sim --realtime`: a flight lasts seconds of wall time, so a person (or a test) can act in it."""
+    return _sil(procs, tmp_path, realtime=True)
+
+
+def script(sil: Sil, name: str, *args, i: int = 0, timeout: float = 120):
+    r = run_script(name, *args, "--connect", sil.url(i), "--timeout", "20", timeout=timeout)
+    sil.check_alive()
+    return r
+
+
+def reached_errors_cm(out: str) -> list[float]:
+    return [float(x) for x in re.findall(r"reached: .*error ([\d.]+) cm", out)]
+
+
+def pump_while(monitor: marqlink.Vehicle, proc: subprocess.Popen, timeout: float) -> int:
+    """Keep the in-process monitor reading while a script runs; return the script's exit code."""
+    deadline = time.monotonic() + timeout
+    while proc.poll() is None:
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(f"script did not finish within {timeout} s")
+        monitor.pump(0.05)
+    return proc.returncode
+
+
+# ------------------------------------------------------------------------------------------- tests
+
+
+def test_goto_reaches_the_goal_within_10_cm(sil):
+    r = script(sil, "goto.py", "--enu", "0", "0", "1", "--tolerance", "0.1")
+    assert r.returncode == 0, r.stderr + sil.procs.logs()
+    errs = reached_errors_cm(r.stdout)
+    assert len(errs) == 1 and errs[0] <= 10.0, r.stdout
+    # NED on the command line means the same goal: 1 m up is z = -1.
+    r = script(sil, "goto.py", "0.3", "0", "-1", "--tolerance", "0.1")
+    assert r.returncode == 0, r.stderr + sil.procs.logs()
+    assert reached_errors_cm(r.stdout)[0] <= 10.0
+
+
+def test_ser_w_changed_mid_flight_and_echoed(sil_realtime, tmp_path):
+    # In lockstep a whole flight takes a fraction of a second of wall time: to change the weight
+    # *during* one, fly in real time.
+    sil = sil_realtime
+    monitor = marqlink.connect(sil.url(2), timeout=20)
+    try:
+        start_w = monitor.get_param("SER_W")
+        flight = subprocess.Popen(
+            [sys.executable, str(SCRIPTS / "goto.py"), "--enu", "0", "0", "0.3", "--tolerance", "0.1",
+             "--connect", sil.url(0), "--timeout", "20"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        sil.procs.procs.append(("goto", flight, tmp_path / "goto.none"))
+        # Mid-flight: the vehicle is armed, off the floor and still far from the goal.
+        goal = marqlink.enu_to_ned(0, 0, 0.3)
+        monitor.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED" and -m.z > 0.04,
+                         60, "the vehicle airborne")
+        setter = subprocess.Popen(
+            [sys.executable, str(SCRIPTS / "set_weight.py"), "0.9", "--connect", sil.url(1),
+             "--timeout", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert pump_while(monitor, setter, 60) == 0, setter.stderr.read()
+        out = setter.stdout.read()
+        assert "SER_W = 0.9: echoed" in out, out
+        # The echo reached every GCS, the monitor too, while the vehicle was still on its way.
+        assert flight.poll() is None, "the flight ended before the weight was set"
+        assert monitor.params["SER_W"] == pytest.approx(0.9) != start_w
+        assert monitor.armed and -monitor.position.z > 0.03
+        assert marqlink.distance(monitor.position_ned(), goal) > 0.1, monitor.position_ned()
+        # A refused value: non-zero exit, the vehicle keeps 0.9.
+        r = script(sil, "set_weight.py", "1.5", i=1)
+        assert "SER_W=1.5 refused: the vehicle kept 0.9" in one_line_error(r)
+        assert pump_while(monitor, flight, 120) == 0, flight.stderr.read() + sil.procs.logs()
+        assert reached_errors_cm(flight.stdout.read())[0] <= 10.0
+        assert monitor.get_param("SER_W") == pytest.approx(0.9)
+    finally:
+        monitor.close()
+
+
+def test_three_waypoint_mission_with_a_weight_change(sil, tmp_path):
+    f = tmp_path / "mission.yaml"
+    f.write_text(
+        "frame: enu\n"
+        "tolerance: 0.1\n"
+        "steps:\n"
+        "  - goto: [0, 0, 1]\n"
+        "  - ser_w: 0.2\n"
+        "  - goto: [0.5, 0, 1]\n"
+        "  - ser_w: 0.8\n"
+        "  - name: corner\n"
+        "    goto: [0.5, 0.5, 0.8]\n")
+    r = script(sil, "mission.py", f, timeout=240)
+    assert r.returncode == 0, r.stderr + sil.procs.logs()
+    out = r.stdout
+    errs = reached_errors_cm(out)
+    assert len(errs) == 3 and max(errs) <= 10.0, out
+    assert "waypoint 1 (1/3 waypoints) reached" in out and "corner (3/3 waypoints) reached" in out
+    assert out.index("SER_W = 0.2 (echoed)") < out.index("waypoint 2 (2/3")
+    assert "mission complete: 3 waypoints reached" in out
+
+
+def test_tlogs_of_autopilot_and_telemetry_log_agree(sil, tmp_path):
+    gcs_tlog = tmp_path / "gcs.tlog"
+    logger = sil.procs.script("telemetry_log.py", "--connect", sil.url(1), "--out", gcs_tlog,
+                              "--rate", "2", "--timeout", "20")
+    r = script(sil, "goto.py", "--enu", "0.3", "0", "0.8", "--tolerance", "0.1")
+    assert r.returncode == 0, r.stderr + sil.procs.logs()
+    r = script(sil, "set_weight.py", "0.7")
+    assert r.returncode == 0, r.stderr
+    assert Procs.stop(logger) == 0, sil.procs.log("telemetry_log")
+    time.sleep(1.0)  # the autopilot flushes its tlog twice a second; let it cover the logger's span
+    Procs.stop(sil.autopilot)
+    ap = marqlink.read_tlog(str(sil.autopilot_tlog()))
+    gc = marqlink.read_tlog(str(gcs_tlog))
+    assert gc, "telemetry_log wrote nothing"
+    printed = sil.procs.log("telemetry_log")
+    assert re.search(r"pos NED .* att rpy .* deg\s+GUIDED armed\s+SER_W 0\.700", printed), printed
+
+    def frames(msgs, src):
+        return [bytes(m.get_msgbuf()) for m in msgs if m.get_srcSystem() == src]
+
+    # Every vehicle frame telemetry_log received is in the autopilot's log, byte for byte (the
+    # autopilot sends one frame to every endpoint and logs it once), and in the same order.
+    ap_vehicle = frames(ap, 1)
+    gc_vehicle = frames(gc, 1)
+    index = {f: i for i, f in enumerate(ap_vehicle)}
+    missing = [f for f in gc_vehicle if f not in index]
+    assert not missing, f"{len(missing)} of {len(gc_vehicle)} frames missing from the autopilot tlog"
+    positions = [i for i in (index[f] for f in gc_vehicle)]
+    assert positions == sorted(positions)
+    # Over the overlapping span the autopilot logged nothing the logger did not get (UDP on
+    # loopback loses nothing at these rates): the same positions, the same messages.
+    span = ap_vehicle[positions[0]:positions[-1] + 1]
+    assert len(span) - len(gc_vehicle) <= 0.01 * len(span) + 1
+    ap_pos = [(m.time_boot_ms, m.x, m.y, m.z) for m in ap if m.get_type() == "LOCAL_POSITION_NED"]
+    gc_pos = [(m.time_boot_ms, m.x, m.y, m.z) for m in gc if m.get_type() == "LOCAL_POSITION_NED"]
+    assert len(gc_pos) >= 5 and set(gc_pos) <= set(ap_pos)
+    # The logger's own frames (its heartbeats, SER_W requests) reached the autopilot and its log.
+    gc_own = frames(gc, marqlink.GCS_SYSTEM)
+    assert gc_own and sum(f in set(frames(ap, marqlink.GCS_SYSTEM)) for f in gc_own) >= len(gc_own) - 2
+    # Timestamps of the same frame agree to well within a second (same clock, loopback).
+    ap_t = {bytes(m.get_msgbuf()): m._timestamp for m in ap if m.get_srcSystem() == 1}
+    lag = [m._timestamp - ap_t[bytes(m.get_msgbuf())] for m in gc if m.get_srcSystem() == 1]
+    assert max(abs(x) for x in lag) < 0.5
+    # The SER_W change is in both.
+    for msgs in (ap, gc):
+        assert any(m.get_type() == "PARAM_VALUE" and m.param_id == "SER_W"
+                   and m.param_value == pytest.approx(0.7) for m in msgs)
+    # And both plot.
+    for path in (gcs_tlog, sil.autopilot_tlog()):
+        out = tmp_path / (path.stem + ".png")
+        r = run_script("plot_tlog.py", path, "-o", out, "--enu", timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert out.read_bytes()[:4] == b"\x89PNG"
+        assert "goals" in r.stdout
