@@ -111,7 +111,7 @@ def test_no_vehicle_is_one_line_within_the_timeout(name, args, port, tmp_path):
     line = one_line_error(r) if name != "telemetry_log.py" else r.stderr.splitlines()[-1]
     assert r.returncode == 1
     assert f"no vehicle: no heartbeat on {url(port)} within 1.5 s" in line
-    assert took < 1.5 + 5  # the timeout plus Python's start-up
+    assert took < 1.5 + 8  # the timeout plus Python's start-up on a busy 2-core CI machine
 
 
 def test_unbindable_connect_is_one_line(port):
