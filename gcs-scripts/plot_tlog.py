@@ -22,9 +22,14 @@ import marqlink
 from marqlink import MarqError
 
 
+GUIDED = marqlink.MODES["GUIDED"]
+ARMED = marqlink.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
 def extract(path: str) -> dict:
-    """The series to plot, as numpy arrays (positions NED): t, pos (n×3), goal_t, goal (k×3),
-    ser_w_t, ser_w, dist (distance to the goal active at each position, NaN before any goal)."""
+    """The series to plot, as numpy arrays (positions NED): wall and boot times, pos (n×3), goal_wall,
+    goal (k×3), ser_w_wall, ser_w, dist (distance to the goal active at each position; NaN before any
+    goal and whenever the vehicle's heartbeat says it is not flying GUIDED, armed)."""
     import numpy as np
 
     msgs = marqlink.read_tlog(path, types=["HEARTBEAT", "LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED",
@@ -56,6 +61,18 @@ def extract(path: str) -> dict:
         idx = np.searchsorted(np.array(gw), wall, side="right") - 1
         ga = np.array(g)
         ok = idx >= 0
+        # A goal only means something while the vehicle flies to it: armed in GUIDED (its target
+        # stays on the wire after a landing, say). Logs without vehicle heartbeats keep every sample.
+        hb = [(m._timestamp, m.custom_mode == GUIDED and bool(m.base_mode & ARMED)) for m in msgs
+              if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == vehicle]
+        if hb:
+            # Heartbeats come once a second: a sample between two of them counts only if both say
+            # GUIDED and armed (in lockstep a whole landing fits between two heartbeats).
+            ht = np.array([t for t, _ in hb])
+            guided = np.array([f for _, f in hb])
+            before = np.searchsorted(ht, wall, side="right") - 1
+            after = np.minimum(before + 1, len(hb) - 1)
+            ok &= (before < 0) | (guided[np.maximum(before, 0)] & guided[after])
         dist[ok] = np.linalg.norm(p[ok] - ga[idx[ok]], axis=1)
     return {
         "wall": wall, "boot": boot, "pos": p,
@@ -168,10 +185,10 @@ def main() -> int:
 
     d = extract(a.file)
     out = a.out or os.path.splitext(a.file)[0] + ".png"
-    final = d["dist"][-1]
+    finite = d["dist"][d["dist"] == d["dist"]]  # drop NaN
     title = f"{os.path.basename(a.file)}: {len(d['pos'])} positions, {len(d['goal'])} goals"
-    if final == final:  # not NaN
-        title += f", final distance {final * 100:.1f} cm"
+    if len(finite):
+        title += f", last distance to a goal {finite[-1] * 100:.1f} cm"
     plot(d, out, a.enu, a.time, title, a.tolerance)
     print(f"wrote {out} ({title.split(': ', 1)[1]})", file=sys.stdout)
     return 0
