@@ -103,14 +103,18 @@ def test_plot_extract_computes_distance_to_the_active_goal(tmp_path):
         mav.local_position_ned_encode(20, 0, 0, -0.5, 0, 0, 0),
         mav.param_value_encode(b"SER_W", 0.25, 9, 10, 0),
         mav.local_position_ned_encode(40, 0, 0, -1.0, 0, 0, 0),
+        mav.heartbeat_encode(2, 0, 129, 4, 4),
+        mav.heartbeat_encode(2, 0, 1, 9, 3),  # landed: LAND, disarmed
+        mav.local_position_ned_encode(60, 0, 0, 0, 0, 0, 0),
     ]
     path = tmp_path / "p.tlog"
     path.write_bytes(b"".join(marqlink.encode_record(t0 + 10_000 * i, m.pack(mav))
                               for i, m in enumerate(recs)))
     d = plot_tlog.extract(str(path))
-    assert len(d["pos"]) == 3 and d["goal"].tolist() == [[0, 0, -1]]
+    assert len(d["pos"]) == 4 and d["goal"].tolist() == [[0, 0, -1]]
     assert math.isnan(d["dist"][0])  # before any goal
-    assert d["dist"][1:].tolist() == pytest.approx([0.5, 0.0])
+    assert d["dist"][1:3].tolist() == pytest.approx([0.5, 0.0])
+    assert math.isnan(d["dist"][3])  # on the ground again, the old goal means nothing
     assert d["ser_w"].tolist() == [0.25]
     out = tmp_path / "p.png"
     plot_tlog.plot(d, str(out), enu=True, clock="vehicle", title="t", tolerance=0.1)
