@@ -83,19 +83,24 @@ class Procs:
         self.procs.append((name, p, log))
         return p
 
+    def adopt(self, name: str, p: subprocess.Popen) -> subprocess.Popen:
+        """Stop a process started elsewhere (e.g. with its output piped) with the others."""
+        self.procs.append((name, p, self.tmp / f"{name}.piped"))
+        return p
+
     def script(self, name: str, *args: str) -> subprocess.Popen:
         return self.start(Path(name).stem, [sys.executable, "-u", str(SCRIPTS / name), *map(str, args)])
 
     def log(self, name: str) -> str:
         for n, _, path in self.procs:
-            if n == name:
+            if n == name and path.exists():
                 return path.read_text(errors="replace")
         return ""
 
     def logs(self) -> str:
         out = []
         for n, p, path in self.procs:
-            text = path.read_text(errors="replace")[-3000:]
+            text = path.read_text(errors="replace")[-3000:] if path.exists() else "(output piped)"
             out.append(f"--- {n} (exit {p.poll()}) ---\n{text}")
         return "\n".join(out)
 

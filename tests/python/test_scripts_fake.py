@@ -114,10 +114,13 @@ def test_no_vehicle_is_one_line_within_the_timeout(name, args, port, tmp_path):
     assert took < 1.5 + 8  # the timeout plus Python's start-up on a busy 2-core CI machine
 
 
-def test_unbindable_connect_is_one_line(port):
-    with FakeVehicle(port):
-        r = run_script("set_weight.py", "0.5", "--connect", "udpin:203.0.113.1:14550", "--timeout", "1")
-    assert "cannot open udpin:203.0.113.1:14550" in one_line_error(r)
+def test_a_port_in_use_is_one_line(port):
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as held:
+        held.bind(("127.0.0.1", port))
+        r = run_script("set_weight.py", "0.5", "--connect", url(port), "--timeout", "1")
+    assert f"cannot open {url(port)}: Address already in use" in one_line_error(r)
 
 
 def test_set_weight_waits_for_the_echo(port):

@@ -129,14 +129,16 @@ def test_ser_w_changed_mid_flight_and_echoed(sil_realtime, tmp_path):
             [sys.executable, str(SCRIPTS / "goto.py"), "--enu", "0", "0", "0.3", "--tolerance", "0.1",
              "--connect", sil.url(0), "--timeout", "20"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-        sil.procs.procs.append(("goto", flight, tmp_path / "goto.none"))
+        sil.procs.adopt("goto", flight)
         # Mid-flight: the vehicle is armed, off the floor and still far from the goal.
         goal = marqlink.enu_to_ned(0, 0, 0.3)
         monitor.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED" and -m.z > 0.04,
                          60, "the vehicle airborne")
         setter = subprocess.Popen(
             [sys.executable, str(SCRIPTS / "set_weight.py"), "0.9", "--connect", sil.url(1),
-             "--timeout", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             "--timeout", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            start_new_session=True)
+        sil.procs.adopt("set_weight", setter)
         assert pump_while(monitor, setter, 60) == 0, setter.stderr.read()
         out = setter.stdout.read()
         assert "SER_W = 0.9: echoed" in out, out
