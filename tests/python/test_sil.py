@@ -2,8 +2,8 @@
 target/release (built by `cargo build --release --bins`, which scripts/test.sh runs first), flown
 through the gcs-scripts as a user would.
 
-Each test gets its own SIL on its own free ports: sim's HIL server, the autopilot's GCS socket, and
-three GCS endpoints (`--gcs udpout:127.0.0.1:P`), so that a command script, a logger and the test's
+Each test gets its own SIL on its own free ports: sim's HIL server, the autopilot's GCS socket (an
+ephemeral one), and three GCS endpoints (`--gcs udpout:127.0.0.1:P`), so that a command script, a logger and the test's
 own monitor can listen at once, each on its `udpin:127.0.0.1:P`. Missing or broken binaries make
 these tests fail, not skip. MARQ_BIN_DIR points them at binaries elsewhere (default target/release).
 """
@@ -35,7 +35,6 @@ class Sil:
                 pytest.fail(f"{BIN / b} is missing: build it with `cargo build --release --bins`")
         self.procs = procs
         self.hil = free_udp_port()
-        self.listen = free_udp_port()
         self.ports = [free_udp_port() for _ in range(endpoints)]
         self.tlog_dir = tmp / "autopilot-tlog"
         # --die-with-parent: both binaries exit when their stdin (a pipe from us) closes, so even a
@@ -44,7 +43,8 @@ class Sil:
                                        "--start", start, "--die-with-parent"]
                                + (["--realtime"] if realtime else []))
         argv = [str(BIN / "autopilot"), "--sim", f"127.0.0.1:{self.hil}",
-                "--gcs-listen", f"127.0.0.1:{self.listen}", "--tlog", str(self.tlog_dir),
+                # Its own GCS socket on an ephemeral port: two SILs on one machine must not collide.
+                "--gcs-listen", "127.0.0.1:0", "--tlog", str(self.tlog_dir),
                 "--die-with-parent"]
         for p in self.ports:
             argv += ["--gcs", f"udpout:127.0.0.1:{p}"]
