@@ -16,9 +16,14 @@ Example (the paper's evaluation target, 1 m above home):
 """
 
 import argparse
+import sys
 
-import marqlink
-from marqlink import MarqError
+try:  # Ctrl-C while pymavlink loads is a clean exit too, not a traceback
+    import marqlink
+    from marqlink import MarqError
+except KeyboardInterrupt:
+    print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 
 def main() -> int:

@@ -31,9 +31,22 @@ import time
 from collections import deque
 from typing import Callable, Iterable, Optional
 
+# A Ctrl-C while pymavlink loads would be swallowed by one of its bare `except:` clauses (the script
+# would carry on): hold it until the import is done, then raise it.
+_held_sigint: list = []
+try:
+    _sigint = signal.signal(signal.SIGINT, lambda signum, frame: _held_sigint.append(signum))
+except ValueError:  # not the main thread: nothing to hold
+    _sigint = None
+
 # pymavlink picks the wire version when it is imported: without this its first frames are MAVLink 1.
 os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil  # noqa: E402  (must follow the environment variable)
+
+if _sigint is not None:
+    signal.signal(signal.SIGINT, _sigint)
+    if _held_sigint:
+        raise KeyboardInterrupt
 
 mavlink = mavutil.mavlink
 

@@ -31,9 +31,14 @@ import argparse
 import json
 import math
 import os
+import sys
 
-import marqlink
-from marqlink import MarqError
+try:  # Ctrl-C while pymavlink loads is a clean exit too, not a traceback
+    import marqlink
+    from marqlink import MarqError
+except KeyboardInterrupt:
+    print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 ACTIONS = ("goto", "ser_w", "param", "land")
 STEP_KEYS = set(ACTIONS) | {"tolerance", "name"}

@@ -15,8 +15,13 @@ Example:
 """
 
 import argparse
+import sys
 
-import marqlink
+try:  # Ctrl-C while pymavlink loads is a clean exit too, not a traceback
+    import marqlink
+except KeyboardInterrupt:
+    print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 
 def main() -> int:

@@ -20,7 +20,11 @@ import math
 import sys
 import time
 
-import marqlink
+try:  # Ctrl-C while pymavlink loads is a clean exit too, not a traceback
+    import marqlink
+except KeyboardInterrupt:
+    print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 
 def main() -> int:

@@ -4,7 +4,7 @@ It speaks the same contract as the autopilot (system 1/1, ArduCopter modes, COMM
 command, PARAM_VALUE echo, POSITION_TARGET_LOCAL_NED echo of goals) from a `udpout` socket towards
 the script's `udpin` port, and flies a point mass straight to its goal at 1 m/s of its own clock,
 which runs 5x faster than the wall clock (as a lockstep sim does). Knobs let a test make it refuse
-commands or parameters, or fall silent.
+commands or parameters, or fall silent (after a time, or after the first goal).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ PARAM_RANGES = {"SER_W": (0.0, 1.0), "ARR_TOL": (0.005, 1.0)}
 class FakeVehicle:
     def __init__(self, port: int, *, refuse_commands: dict | None = None, refuse_params=(),
                  heartbeat_hz: float = 5.0, speed: float = 1.0, time_scale: float = 5.0,
-                 silent_after: float | None = None):
+                 silent_after: float | None = None, silent_after_goal: float | None = None):
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
                                                source_component=1, dialect="common")
         self.refuse_commands = refuse_commands or {}
@@ -35,6 +35,8 @@ class FakeVehicle:
         self.speed = speed
         self.time_scale = time_scale
         self.silent_after = silent_after
+        self.silent_after_goal = silent_after_goal  # seconds after the first goal: fall silent
+        self._goal_at = None
         self.armed = False
         self.mode = 0
         self.pos = [0.0, 0.0, 0.0]  # NED
@@ -119,6 +121,8 @@ class FakeVehicle:
                 self._statustext("goal refused: not armed")
             else:
                 self.goal = [m.x, m.y, m.z]
+                if self._goal_at is None:
+                    self._goal_at = time.monotonic()
 
     def _step(self, dt: float) -> None:
         if self.goal is None or not self.armed:
@@ -157,7 +161,10 @@ class FakeVehicle:
         last = self.sim_time()
         while not self._stop.is_set():
             now = time.monotonic()
-            if self.silent_after is not None and now - self._t0 > self.silent_after:
+            silent = self.silent_after is not None and now - self._t0 > self.silent_after
+            silent |= (self.silent_after_goal is not None and self._goal_at is not None
+                       and now - self._goal_at > self.silent_after_goal)
+            if silent:
                 self._stop.wait(0.05)
                 continue
             while True:

@@ -89,7 +89,7 @@ def test_goto_times_out_with_the_closest_approach(port):
 
 
 def test_goto_notices_a_vehicle_that_goes_silent(port):
-    with FakeVehicle(port, speed=0.01, silent_after=1.5):
+    with FakeVehicle(port, speed=0.01, silent_after_goal=0.5):
         t0 = time.monotonic()
         r = run_script("goto.py", "0", "0", "-3", "--connect", url(port), "--timeout", "5",
                        "--arrival-timeout", "60")
@@ -236,12 +236,15 @@ def test_plot_tlog_errors_are_one_line(tmp_path):
 
 
 def test_ctrl_c_is_one_line_and_exit_130(port):
-    with FakeVehicle(port):
+    with FakeVehicle(port) as fv:
         p = subprocess.Popen([sys.executable, str(SCRIPTS / "goto.py"), "0", "0", "-5",
                               "--connect", url(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True)
         try:
-            time.sleep(1.5)
+            # Interrupt it once it is flying (the fake has its goal), as a user would.
+            deadline = time.monotonic() + 20
+            while fv.goal is None and time.monotonic() < deadline:
+                time.sleep(0.05)
             p.send_signal(2)  # SIGINT, as Ctrl-C
             _, err = p.communicate(timeout=10)
         finally:
