@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 import marqlink
-from conftest import RELEASE, SCRIPTS, Procs, free_udp_port, one_line_error, run_script
+from conftest import RELEASE, SCRIPTS, Procs, free_udp_port, one_line_error, run_script, wait_until
 
 BIN = Path(os.environ.get("MARQ_BIN_DIR", RELEASE))
 
@@ -187,14 +187,16 @@ def test_tlogs_of_autopilot_and_telemetry_log_agree(sil, tmp_path):
     assert r.returncode == 0, r.stderr + sil.procs.logs()
     r = script(sil, "set_weight.py", "0.7")
     assert r.returncode == 0, r.stderr
+    # The logger prints twice a second: let it show the new weight before stopping it.
+    pattern = re.compile(r"pos NED .* att rpy .* deg\s+GUIDED armed\s+SER_W 0\.700")
+    wait_until(lambda: pattern.search(sil.procs.log("telemetry_log")), 10,
+               "the logger to print SER_W 0.700")
     assert Procs.stop(logger) == 0, sil.procs.log("telemetry_log")
     time.sleep(1.0)  # the autopilot flushes its tlog twice a second; let it cover the logger's span
     Procs.stop(sil.autopilot)
     ap = marqlink.read_tlog(str(sil.autopilot_tlog()))
     gc = marqlink.read_tlog(str(gcs_tlog))
     assert gc, "telemetry_log wrote nothing"
-    printed = sil.procs.log("telemetry_log")
-    assert re.search(r"pos NED .* att rpy .* deg\s+GUIDED armed\s+SER_W 0\.700", printed), printed
 
     def frames(msgs, src):
         return [bytes(m.get_msgbuf()) for m in msgs if m.get_srcSystem() == src]
