@@ -3,8 +3,8 @@ target/release (built by `cargo build --release --bins`, which scripts/test.sh r
 through the gcs-scripts as a user would.
 
 Each test gets its own SIL on its own free ports: sim's HIL server, the autopilot's GCS socket (an
-ephemeral one), and three GCS endpoints (`--gcs udpout:127.0.0.1:P`), so that a command script, a logger and the test's
-own monitor can listen at once, each on its `udpin:127.0.0.1:P`. Missing or broken binaries make
+ephemeral one), and three GCS endpoints (`--gcs udpout:127.0.0.1:P`), so that a command script, a
+logger and the test's own monitor can listen at once, each on its `udpin:127.0.0.1:P`. Missing or broken binaries make
 these tests fail, not skip. MARQ_BIN_DIR points them at binaries elsewhere (default target/release).
 """
 
@@ -208,7 +208,7 @@ def test_tlogs_of_autopilot_and_telemetry_log_agree(sil, tmp_path):
     index = {f: i for i, f in enumerate(ap_vehicle)}
     missing = [f for f in gc_vehicle if f not in index]
     assert not missing, f"{len(missing)} of {len(gc_vehicle)} frames missing from the autopilot tlog"
-    positions = [i for i in (index[f] for f in gc_vehicle)]
+    positions = [index[f] for f in gc_vehicle]
     assert positions == sorted(positions)
     # Over the overlapping span the autopilot logged nothing the logger did not get (UDP on
     # loopback loses nothing at these rates): the same positions, the same messages.
