@@ -1,6 +1,7 @@
 //! The `policy` command: training, the paper's experiments, reachability and the report.
 
 use clap::{Parser, Subcommand};
+use policy::env::Agent;
 use policy::experiments::random_walk;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -18,6 +19,45 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The evaluation grid of table metrics for every trained agent in --models, and the error
+    /// statistics under 0.075 N xyz (docs/data/err-stats/AGENT.json).
+    Eval {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        /// Directory for data (data/).
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Print the per-case metrics as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Regenerate docs/results.md, docs/data/ and docs/figures/ from the shipped models.
+    Report {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+    },
+    /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
+    Train {
+        /// baseline, dist, dist-err, dist-err-u or lstm.
+        #[arg(long)]
+        agent: Agent,
+        /// Environment steps (RL actions) to train for.
+        #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..))]
+        steps: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue from the checkpoint of an interrupted run of the same command.
+        #[arg(long)]
+        resume: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// The random-walk experiment: error statistics of the PID executing uniform random actions.
     RandomWalk {
         /// Actions to execute.
@@ -41,6 +81,8 @@ enum Command {
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
     },
+    /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
+    Reach(Box<policy::reach::cli::ReachArgs>),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +91,16 @@ fn main() -> ExitCode {
         Err(e) => return cli_error(e),
     };
     match cli.command {
+        Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+        Command::Report { models, out } => report_result(report(&models, &out)),
+        Command::Train {
+            agent,
+            steps,
+            seed,
+            out,
+            resume,
+            quiet,
+        } => train(agent, steps, seed, out, resume, quiet),
         Command::RandomWalk {
             steps,
             seed,
@@ -73,6 +125,13 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        Command::Reach(args) => match policy::reach::cli::run(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("policy reach: {}", e.message);
+                ExitCode::from(e.code)
+            }
+        },
     }
 }
 
@@ -171,5 +230,161 @@ fn random_walk(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), St
             out.display()
         );
     }
+    Ok(())
+}
+
+/// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
+/// or failed run never leaves a half-written model where the autopilot would load it.
+fn train(
+    agent: Agent,
+    steps: u64,
+    seed: u64,
+    out: Option<PathBuf>,
+    resume: bool,
+    quiet: bool,
+) -> ExitCode {
+    let out = out.unwrap_or_else(|| {
+        let name = if seed == 0 {
+            agent.name().to_string()
+        } else {
+            format!("{}-seed{seed}", agent.name())
+        };
+        PathBuf::from("models").join(name)
+    });
+    let staging = PathBuf::from(format!("{}.partial", out.display()));
+    if let Err(e) = std::fs::create_dir_all(&staging) {
+        eprintln!(
+            "error: cannot write {}: {e}; choose a writable --out",
+            staging.display()
+        );
+        return ExitCode::from(2);
+    }
+    if resume && !staging.join(policy::train::CHECKPOINT_STATE).exists() {
+        eprintln!(
+            "error: nothing to resume in {}; run without --resume",
+            staging.display()
+        );
+        return ExitCode::from(2);
+    }
+    let cfg = policy::agents::train_config(agent, steps, seed, staging.clone(), resume, !quiet);
+    let envs = policy::agents::envs(agent, seed);
+    let report = match policy::train::train(&cfg, envs) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!(
+                "error: training {} failed: {e} (partial run kept in {} for --resume)",
+                agent.name(),
+                staging.display()
+            );
+            return ExitCode::from(1);
+        }
+    };
+    let curve = staging.join(policy::train::CURVE_FILE);
+    if let Err(e) =
+        policy::figures::training_curve(&curve, &staging.join("curve.png"), agent.name())
+    {
+        eprintln!("warning: {e}");
+    }
+    // The checkpoint only serves --resume of an unfinished run; the shipped model is card + weights.
+    for f in [
+        policy::train::CHECKPOINT_STATE,
+        policy::train::CHECKPOINT_TENSORS,
+    ] {
+        let _ = std::fs::remove_file(staging.join(f));
+    }
+    if out.exists() {
+        if let Err(e) = std::fs::remove_dir_all(&out) {
+            eprintln!(
+                "error: cannot replace {}: {e} (new model in {})",
+                out.display(),
+                staging.display()
+            );
+            return ExitCode::from(1);
+        }
+    }
+    if let Err(e) = std::fs::rename(&staging, &out) {
+        eprintln!(
+            "error: cannot move {} to {}: {e}",
+            staging.display(),
+            out.display()
+        );
+        return ExitCode::from(1);
+    }
+    println!(
+        "trained {} for {} steps in {:.1} s ({:.0} steps/s); final mean return {}; model in {}",
+        agent.name(),
+        report.steps,
+        report.wall_s,
+        report.steps as f64 / report.wall_s.max(1e-9),
+        report
+            .final_mean_return
+            .map(|r| format!("{r:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        out.display()
+    );
+    ExitCode::SUCCESS
+}
+
+fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+    let agents = policy::reproduce::evaluate(models)?;
+    if agents.is_empty() {
+        return Err(format!(
+            "no trained agents in {}; train one with `policy train --agent dist-err`",
+            models.display()
+        ));
+    }
+    let inputs = policy::report::Inputs {
+        random_walk: random_walk::run(&random_walk::Config {
+            steps: 2,
+            mc_samples: 1,
+            ..Default::default()
+        }),
+        agents,
+        sections: vec![],
+        command: "policy eval".into(),
+    };
+    policy::reproduce::write_eval(&inputs.agents, &inputs, out)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&inputs.agents).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<11} {:<4} {:>7} {:>9} {:>9} {:>9} {:>8} {:>5}",
+        "agent", "dir", "N", "reward", "distance", "smooth", "ascent", "conv"
+    );
+    for a in &inputs.agents {
+        let run = &a.runs[0];
+        for e in run {
+            println!(
+                "{:<11} {:<4} {:>+7.3} {:>9.2} {:>9.3} {:>9.4} {:>8.3} {:>5}",
+                a.agent,
+                e.direction.name(),
+                e.magnitude,
+                e.reward,
+                e.distance_travelled,
+                e.smoothness,
+                e.ascent_step,
+                if e.converged { "yes" } else { "no" }
+            );
+        }
+    }
+    println!(
+        "(seed 0 shown; all seeds in {}/data/metrics.csv)",
+        out.display()
+    );
+    Ok(())
+}
+
+fn report(models: &Path, out: &Path) -> Result<(), String> {
+    let t0 = std::time::Instant::now();
+    policy::reproduce::report(models, out, vec![])?;
+    println!(
+        "wrote {}/results.md, data/ and figures/ in {:.1} s",
+        out.display(),
+        t0.elapsed().as_secs_f64()
+    );
     Ok(())
 }

@@ -1,0 +1,546 @@
+//! Dense f32 kernels shared by the MLP and the LSTM: row-major matrix products (sgemm from
+//! `matrixmultiply` for real batches, hand-written row kernels for the 1–8-row products of a
+//! recurrent step, where sgemm's packing of the weight matrix would cost more than the product)
+//! and the activations. Every kernel's summation order depends only on the shapes, so results are
+//! bit-for-bit reproducible whatever thread calls them and whichever SIMD width the CPU has.
+
+/// Below this many rows (and from this inner size up) a product is a handful of long dot products
+/// and packing the weights for sgemm would cost more than the product itself.
+const SMALL_M: usize = 8;
+const SMALL_M_MIN_K: usize = 32;
+
+/// `out[m×n] (+)= x[m×k] · w[n×k]ᵀ` — a layer's forward pass with PyTorch's `[out, in]` weights.
+pub fn matmul_abt(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    debug_assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
+    if m <= SMALL_M && k >= SMALL_M_MIN_K {
+        rows_dot(x, w, out, m, k, n, acc);
+        return;
+    }
+    // SAFETY: the slices cover the strided ranges asserted above; sgemm only reads a/b, writes c.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            x.as_ptr(),
+            k as isize,
+            1,
+            w.as_ptr(),
+            1,
+            k as isize,
+            if acc { 1.0 } else { 0.0 },
+            out.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// `out[m×n] (+)= a[m×k] · b[k×n]` — back-propagation of a delta through a layer's weights.
+pub fn matmul_ab(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    debug_assert!(a.len() >= m * k && b.len() >= k * n && out.len() >= m * n);
+    if m <= SMALL_M && k >= SMALL_M_MIN_K {
+        rows_axpy(a, b, out, m, k, n, acc);
+        return;
+    }
+    // SAFETY: as in `matmul_abt`.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            k as isize,
+            1,
+            b.as_ptr(),
+            n as isize,
+            1,
+            if acc { 1.0 } else { 0.0 },
+            out.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// `out[m×n] (+)= a[k×m]ᵀ · b[k×n]` — a weight gradient, dW = δᵀ·input, summed over the batch `k`.
+pub fn matmul_atb(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    debug_assert!(a.len() >= k * m && b.len() >= k * n && out.len() >= m * n);
+    // SAFETY: as in `matmul_abt`.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            1,
+            m as isize,
+            b.as_ptr(),
+            n as isize,
+            1,
+            if acc { 1.0 } else { 0.0 },
+            out.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// Σ x² in f64 with eight independent lanes (vectorises; the order depends only on the length).
+pub fn sum_sq(v: &[f32]) -> f64 {
+    let mut s = [0f64; 8];
+    let c = v.chunks_exact(8);
+    let rest = c.remainder();
+    for x in c {
+        for l in 0..8 {
+            s[l] += x[l] as f64 * x[l] as f64;
+        }
+    }
+    let mut t = ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]));
+    for x in rest {
+        t += *x as f64 * *x as f64;
+    }
+    t
+}
+
+/// Column sums of `a[m×n]` added into `out[n]` (bias gradients), rows in order.
+pub fn add_col_sums(a: &[f32], out: &mut [f32], m: usize, n: usize) {
+    for row in a[..m * n].chunks_exact(n) {
+        for (o, v) in out.iter_mut().zip(row) {
+            *o += v;
+        }
+    }
+}
+
+/// Adds `b[n]` to every row of `a[m×n]`.
+pub fn add_row_bias(a: &mut [f32], b: &[f32], m: usize, n: usize) {
+    for row in a[..m * n].chunks_exact_mut(n) {
+        for (o, v) in row.iter_mut().zip(b) {
+            *o += v;
+        }
+    }
+}
+
+/// tanh as a clamped odd rational function (the 13/6 approximant Eigen and XLA use): branch
+/// free, so loops over it vectorise, ≈ 4× cheaper than `f32::tanh` and within 1e-6 of it.
+/// Training and inference both call this one, so they agree exactly.
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // the published coefficients, verbatim
+pub fn tanh(x: f32) -> f32 {
+    let x = x.clamp(-7.905_311, 7.905_311);
+    let x2 = x * x;
+    let mut p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
+    p = p * x2 + -8.604_672e-11;
+    p = p * x2 + 5.122_297e-8;
+    p = p * x2 + 1.485_722_4e-5;
+    p = p * x2 + 6.372_619_3e-4;
+    p = p * x2 + 4.893_524_6e-3;
+    p *= x;
+    let mut q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
+    q = q * x2 + 2.268_434_6e-3;
+    q = q * x2 + 4.893_525_2e-3;
+    (p / q).clamp(-1.0, 1.0)
+}
+
+/// σ(x) = ½ + ½·tanh(x/2), through the same vectorisable tanh.
+#[inline(always)]
+pub fn sigmoid(x: f32) -> f32 {
+    0.5 + 0.5 * tanh(0.5 * x)
+}
+
+/// `tanh` over a slice; dispatches to an AVX2 build of the same loop where available.
+pub fn tanh_slice(v: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        unsafe { tanh_slice_avx2(v) };
+        return;
+    }
+    v.iter_mut().for_each(|x| *x = tanh(*x));
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn tanh_slice_avx2(v: &mut [f32]) {
+    v.iter_mut().for_each(|x| *x = tanh(*x));
+}
+
+fn rows_dot(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
+        unsafe { simd::rows_dot(x, w, out, m, k, n, acc) };
+        return;
+    }
+    for j in 0..n {
+        for i in 0..m {
+            let d = dot(&x[i * k..(i + 1) * k], &w[j * k..(j + 1) * k]);
+            let o = &mut out[i * n + j];
+            *o = if acc { *o + d } else { d };
+        }
+    }
+}
+
+/// The portable twin of the AVX2 dot: eight lane accumulators fed by fused multiply-adds over
+/// chunks of eight, the same pairwise lane reduction, then the tail — the same operations in
+/// the same order, hence the same bits.
+#[inline(always)]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut s = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            s[l] = x[l].mul_add(y[l], s[l]);
+        }
+    }
+    let mut t = reduce8(&s);
+    for (x, y) in ra.iter().zip(rb) {
+        t = x.mul_add(*y, t);
+    }
+    t
+}
+
+#[inline(always)]
+fn reduce8(s: &[f32; 8]) -> f32 {
+    ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]))
+}
+
+fn rows_axpy(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+    assert!(a.len() >= m * k && b.len() >= k * n && out.len() >= m * n);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
+        unsafe { simd::rows_axpy(a, b, out, m, k, n, acc) };
+        return;
+    }
+    if !acc {
+        out[..m * n].fill(0.0);
+    }
+    for i in 0..m {
+        let o = &mut out[i * n..(i + 1) * n];
+        for (p, &s) in a[i * k..(i + 1) * k].iter().enumerate() {
+            for (ov, bv) in o.iter_mut().zip(&b[p * n..(p + 1) * n]) {
+                *ov = s.mul_add(*bv, *ov);
+            }
+        }
+    }
+}
+
+/// Register-blocked AVX2/FMA versions of the two small-m kernels. Blocking only changes which
+/// products share registers, never the order of the operations on one output element.
+#[cfg(target_arch = "x86_64")]
+mod simd {
+    use super::reduce8;
+    use std::arch::x86_64::*;
+
+    /// `IB` rows of x against `JB` rows of w: IB·JB independent accumulator chains.
+    #[inline(always)]
+    unsafe fn dot_block<const IB: usize, const JB: usize>(
+        x: *const f32,
+        w: *const f32,
+        k: usize,
+        out: &mut [[f32; 8]; 8],
+    ) {
+        let mut a = [[_mm256_setzero_ps(); JB]; IB];
+        let mut p = 0;
+        while p + 8 <= k {
+            let mut wv = [_mm256_setzero_ps(); JB];
+            for jj in 0..JB {
+                wv[jj] = _mm256_loadu_ps(w.add(jj * k + p));
+            }
+            for ii in 0..IB {
+                let xv = _mm256_loadu_ps(x.add(ii * k + p));
+                for jj in 0..JB {
+                    a[ii][jj] = _mm256_fmadd_ps(xv, wv[jj], a[ii][jj]);
+                }
+            }
+            p += 8;
+        }
+        for ii in 0..IB {
+            for jj in 0..JB {
+                _mm256_storeu_ps(out[ii * JB + jj].as_mut_ptr(), a[ii][jj]);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn rows_dot(
+        x: &[f32],
+        w: &[f32],
+        out: &mut [f32],
+        m: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let k8 = k / 8 * 8;
+        let mut lanes = [[0f32; 8]; 8];
+        let mut j = 0;
+        while j < n {
+            let jb = (n - j).min(4);
+            let mut i = 0;
+            while i < m {
+                let ib = (m - i).min(2);
+                let (xp, wp) = (x.as_ptr().add(i * k), w.as_ptr().add(j * k));
+                match (ib, jb) {
+                    (2, 4) => dot_block::<2, 4>(xp, wp, k, &mut lanes),
+                    (2, 3) => dot_block::<2, 3>(xp, wp, k, &mut lanes),
+                    (2, 2) => dot_block::<2, 2>(xp, wp, k, &mut lanes),
+                    (2, _) => dot_block::<2, 1>(xp, wp, k, &mut lanes),
+                    (_, 4) => dot_block::<1, 4>(xp, wp, k, &mut lanes),
+                    (_, 3) => dot_block::<1, 3>(xp, wp, k, &mut lanes),
+                    (_, 2) => dot_block::<1, 2>(xp, wp, k, &mut lanes),
+                    _ => dot_block::<1, 1>(xp, wp, k, &mut lanes),
+                }
+                for ii in 0..ib {
+                    for jj in 0..jb {
+                        let (r, c) = (i + ii, j + jj);
+                        let mut t = reduce8(&lanes[ii * jb + jj]);
+                        for q in k8..k {
+                            t = x[r * k + q].mul_add(w[c * k + q], t);
+                        }
+                        let o = &mut out[r * n + c];
+                        *o = if acc { *o + t } else { t };
+                    }
+                }
+                i += ib;
+            }
+            j += jb;
+        }
+    }
+
+    /// `IB` output rows × 32 columns held in registers over the whole k loop.
+    #[inline(always)]
+    unsafe fn axpy_block<const IB: usize>(
+        a: *const f32,
+        b: *const f32,
+        o: *mut f32,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let mut r = [[_mm256_setzero_ps(); 4]; IB];
+        if acc {
+            for ii in 0..IB {
+                for q in 0..4 {
+                    r[ii][q] = _mm256_loadu_ps(o.add(ii * n + 8 * q));
+                }
+            }
+        }
+        for p in 0..k {
+            let bp = b.add(p * n);
+            let bv = [
+                _mm256_loadu_ps(bp),
+                _mm256_loadu_ps(bp.add(8)),
+                _mm256_loadu_ps(bp.add(16)),
+                _mm256_loadu_ps(bp.add(24)),
+            ];
+            for ii in 0..IB {
+                let s = _mm256_set1_ps(*a.add(ii * k + p));
+                for q in 0..4 {
+                    r[ii][q] = _mm256_fmadd_ps(s, bv[q], r[ii][q]);
+                }
+            }
+        }
+        for ii in 0..IB {
+            for q in 0..4 {
+                _mm256_storeu_ps(o.add(ii * n + 8 * q), r[ii][q]);
+            }
+        }
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn rows_axpy(
+        a: &[f32],
+        b: &[f32],
+        out: &mut [f32],
+        m: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        let n32 = n / 32 * 32;
+        let mut i = 0;
+        while i < m {
+            let ib = (m - i).min(2);
+            let mut c = 0;
+            while c < n32 {
+                let (ap, bp, op) = (
+                    a.as_ptr().add(i * k),
+                    b.as_ptr().add(c),
+                    out.as_mut_ptr().add(i * n + c),
+                );
+                if ib == 2 {
+                    axpy_block::<2>(ap, bp, op, k, n, acc);
+                } else {
+                    axpy_block::<1>(ap, bp, op, k, n, acc);
+                }
+                c += 32;
+            }
+            for ii in i..i + ib {
+                for c in n32..n {
+                    let mut t = if acc { out[ii * n + c] } else { 0.0 };
+                    for p in 0..k {
+                        t = a[ii * k + p].mul_add(b[p * n + c], t);
+                    }
+                    out[ii * n + c] = t;
+                }
+            }
+            i += ib;
+        }
+    }
+}
+
+/// The portable kernels, for checking that the SIMD ones give the same bits.
+#[cfg(test)]
+#[allow(clippy::too_many_arguments)]
+fn portable(
+    dot_kernel: bool,
+    a: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    acc: bool,
+) {
+    if dot_kernel {
+        for j in 0..n {
+            for i in 0..m {
+                let d = dot(&a[i * k..(i + 1) * k], &b[j * k..(j + 1) * k]);
+                let o = &mut out[i * n + j];
+                *o = if acc { *o + d } else { d };
+            }
+        }
+    } else {
+        if !acc {
+            out[..m * n].fill(0.0);
+        }
+        for i in 0..m {
+            for p in 0..k {
+                for c in 0..n {
+                    out[i * n + c] = a[i * k + p].mul_add(b[p * n + c], out[i * n + c]);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn naive_abt(x: &[f32], w: &[f32], m: usize, k: usize, n: usize) -> Vec<f32> {
+        let mut o = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                o[i * n + j] = (0..k)
+                    .map(|p| x[i * k + p] as f64 * w[j * k + p] as f64)
+                    .sum::<f64>() as f32;
+            }
+        }
+        o
+    }
+
+    fn data(len: usize, s: u32) -> Vec<f32> {
+        (0..len)
+            .map(|i| {
+                (((i as u32).wrapping_mul(2654435761).wrapping_add(s) >> 8) % 1000) as f32 / 500.0
+                    - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fast_tanh_and_sigmoid_are_accurate() {
+        let mut worst = 0.0f32;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            worst = worst.max((tanh(x) - x.tanh()).abs());
+            assert!((sigmoid(x) - 1.0 / (1.0 + (-x).exp())).abs() < 2e-6);
+        }
+        assert!(worst < 2e-6, "{worst}");
+        assert_eq!(tanh(100.0), 1.0);
+        assert_eq!(tanh(-1e30), -1.0);
+        assert!(tanh(f32::NAN).is_nan() || tanh(f32::NAN).abs() <= 1.0);
+        let mut v: Vec<f32> = (0..37).map(|i| i as f32 * 0.1 - 1.8).collect();
+        let r: Vec<f32> = v.iter().map(|&x| tanh(x)).collect();
+        tanh_slice(&mut v);
+        assert_eq!(v, r);
+    }
+
+    #[test]
+    fn simd_kernels_give_the_portable_bits() {
+        for &(m, k, n) in &[
+            (1, 256, 1024),
+            (3, 13, 7),
+            (5, 64, 35),
+            (8, 9, 33),
+            (2, 1024, 256),
+            (7, 40, 70),
+        ] {
+            let a = data(m * k, 3);
+            let bd = data(n * k, 4);
+            let mut o1 = data(m * n, 5);
+            let mut o2 = o1.clone();
+            rows_dot(&a, &bd, &mut o1, m, k, n, true);
+            portable(true, &a, &bd, &mut o2, m, k, n, true);
+            assert_eq!(o1, o2, "dot {m}x{k}x{n}");
+            rows_axpy(&a, &bd, &mut o1, m, k, n, false);
+            portable(false, &a, &bd, &mut o2, m, k, n, false);
+            assert_eq!(o1, o2, "axpy {m}x{k}x{n}");
+            rows_axpy(&a, &bd, &mut o1, m, k, n, true);
+            portable(false, &a, &bd, &mut o2, m, k, n, true);
+            assert_eq!(o1, o2, "axpy acc {m}x{k}x{n}");
+        }
+    }
+
+    #[test]
+    fn products_match_naive_for_small_and_large_batches() {
+        for &(m, k, n) in &[
+            (1, 13, 7),
+            (3, 256, 64),
+            (8, 9, 5),
+            (9, 17, 33),
+            (64, 15, 64),
+        ] {
+            let x = data(m * k, 1);
+            let w = data(n * k, 2);
+            let mut o = vec![0.0; m * n];
+            matmul_abt(&x, &w, &mut o, m, k, n, false);
+            let r = naive_abt(&x, &w, m, k, n);
+            for (a, b) in o.iter().zip(&r) {
+                assert!((a - b).abs() < 1e-4, "abt {m}x{k}x{n}");
+            }
+            // a·b with b = wᵀ laid out [k×n]
+            let mut wt = vec![0.0; k * n];
+            for j in 0..n {
+                for p in 0..k {
+                    wt[p * n + j] = w[j * k + p];
+                }
+            }
+            let mut o2 = vec![1.0; m * n];
+            matmul_ab(&x, &wt, &mut o2, m, k, n, false);
+            for (a, b) in o2.iter().zip(&r) {
+                assert!((a - b).abs() < 1e-4, "ab {m}x{k}x{n}");
+            }
+            // aᵀ·b with a = xᵀ laid out [k×m]
+            let mut xt = vec![0.0; k * m];
+            for i in 0..m {
+                for p in 0..k {
+                    xt[p * m + i] = x[i * k + p];
+                }
+            }
+            let mut o3 = vec![0.5; m * n];
+            matmul_atb(&xt, &wt, &mut o3, m, k, n, true);
+            for (a, b) in o3.iter().zip(&r) {
+                assert!((a - 0.5 - b).abs() < 1e-4, "atb {m}x{k}x{n}");
+            }
+        }
+    }
+}
