@@ -23,6 +23,9 @@ import marqlink
 from conftest import RELEASE, SCRIPTS, Procs, free_udp_port, one_line_error, run_script, wait_until
 
 BIN = Path(os.environ.get("MARQ_BIN_DIR", RELEASE))
+# These tests are about the ground-control path, not the policy's accuracy: fly the deterministic
+# go-to planner unless told otherwise (MARQ_POLICY=models/NAME flies a trained one).
+POLICY = os.environ.get("MARQ_POLICY", "p-controller")
 
 
 class Sil:
@@ -45,7 +48,7 @@ class Sil:
         argv = [str(BIN / "autopilot"), "--sim", f"127.0.0.1:{self.hil}",
                 # Its own GCS socket on an ephemeral port: two SILs on one machine must not collide.
                 "--gcs-listen", "127.0.0.1:0", "--tlog", str(self.tlog_dir),
-                "--die-with-parent"]
+                "--policy", POLICY, "--die-with-parent"]
         for p in self.ports:
             argv += ["--gcs", f"udpout:127.0.0.1:{p}"]
         self.autopilot = procs.start("autopilot", argv)
