@@ -160,7 +160,7 @@ def test_ser_w_changed_mid_flight_and_echoed(sil_realtime, tmp_path):
         monitor.close()
 
 
-def test_three_waypoint_mission_with_a_weight_change(sil, tmp_path):
+def test_three_waypoint_mission_with_weight_changes_and_a_landing(sil, tmp_path):
     f = tmp_path / "mission.yaml"
     f.write_text(
         "frame: enu\n"
@@ -171,7 +171,8 @@ def test_three_waypoint_mission_with_a_weight_change(sil, tmp_path):
         "  - goto: [0.5, 0, 1]\n"
         "  - ser_w: 0.8\n"
         "  - name: corner\n"
-        "    goto: [0.5, 0.5, 0.8]\n")
+        "    goto: [0.5, 0.5, 0.8]\n"
+        "  - land: true\n")
     r = script(sil, "mission.py", f, timeout=240)
     assert r.returncode == 0, r.stderr + sil.procs.logs()
     out = r.stdout
@@ -179,6 +180,7 @@ def test_three_waypoint_mission_with_a_weight_change(sil, tmp_path):
     assert len(errs) == 3 and max(errs) <= 10.0, out
     assert "waypoint 1 (1/3 waypoints) reached" in out and "corner (3/3 waypoints) reached" in out
     assert out.index("SER_W = 0.2 (echoed)") < out.index("waypoint 2 (2/3")
+    assert "landed and disarmed" in out
     assert "mission complete: 3 waypoints reached" in out
 
 
