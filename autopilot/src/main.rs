@@ -111,6 +111,12 @@ fn main() -> ExitCode {
         signing_key,
         speed: cli.speed,
     };
+    let hz = opts.config.executor.control_hz;
+    if !(hz.is_finite() && hz > 0.0 && hz <= 1000.0) {
+        return usage(&format!(
+            "control_hz {hz} in the config is not a control rate"
+        ));
+    }
     let mut ap = match Autopilot::new(opts) {
         Ok(a) => a,
         Err(e) => {

@@ -314,6 +314,12 @@ pub struct Autopilot {
 impl Autopilot {
     pub fn new(o: Options) -> Result<Autopilot, String> {
         let cfg = o.config;
+        let hz = cfg.executor.control_hz;
+        if !(hz.is_finite() && hz > 0.0 && hz <= 1000.0) {
+            return Err(format!(
+                "control_hz {hz} is not a control rate (the sim runs 48 Hz)"
+            ));
+        }
         let brain = planner::from_arg(&o.policy, &cfg.executor)?;
         let full_scale = crate::hilmsg::full_scale_rpm(
             crate::hilmsg::CF2X_THRUST2WEIGHT,

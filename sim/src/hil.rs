@@ -363,3 +363,76 @@ impl HilServer {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Params, Wind};
+    use mavlink::dialects::common::*;
+    use std::sync::Arc;
+
+    fn sample_time(sock: &UdpSocket, dec: &mut Decoder) -> Option<u64> {
+        let mut buf = [0u8; 4096];
+        let (n, _) = sock.recv_from(&mut buf).ok()?;
+        dec.decode(&buf[..n])
+            .ok()?
+            .into_iter()
+            .find_map(|f| match f.message {
+                Some(MavMessage::HIL_SENSOR(s)) => Some(s.time_usec),
+                _ => None,
+            })
+    }
+
+    #[test]
+    fn lockstep_advances_only_on_a_fresh_answer_and_counts_garbage() {
+        let mut cfg = HilConfig::new("127.0.0.1:0".parse().unwrap());
+        cfg.resend = Duration::from_millis(40);
+        let world = World::new(Params::cf2x(), Vector3::new(2.0, 0.0, 0.0), Wind::Calm);
+        let mut server = HilServer::bind(cfg, world).unwrap();
+        let addr = server.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::spawn(move || server.run(&flag));
+
+        let ap = UdpSocket::bind("127.0.0.1:0").unwrap();
+        ap.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let mut enc = Encoder::new(1, 1, None);
+        let mut dec = Decoder::new(false, None);
+        let send = |enc: &mut Encoder, m: MavMessage| {
+            let mut out = Vec::new();
+            enc.encode(&m, &mut out);
+            ap.send_to(&out, addr).unwrap();
+        };
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        send(&mut enc, hb);
+        assert_eq!(
+            sample_time(&ap, &mut dec),
+            Some(0),
+            "the first sample at t = 0"
+        );
+        // Unanswered: the same sample comes again, time does not move.
+        assert_eq!(sample_time(&ap, &mut dec), Some(0));
+        let answer = |t: u64| hilmsg::actuator_message(t, &[0.0; 4], 21_702.6, false);
+        send(&mut enc, answer(0));
+        let mut next = sample_time(&ap, &mut dec);
+        while next == Some(0) {
+            next = sample_time(&ap, &mut dec);
+        }
+        assert_eq!(next, Some(20_833), "one control period = 5 steps at 240 Hz");
+        // A stale answer (for t = 0) does not advance; garbage is counted.
+        send(&mut enc, answer(0));
+        ap.send_to(b"not mavlink", addr).unwrap();
+        assert_eq!(sample_time(&ap, &mut dec), Some(20_833));
+        stop.store(true, Ordering::Relaxed);
+        let stats = handle.join().unwrap();
+        assert_eq!(stats.control_periods, 1);
+        assert_eq!(stats.counters.garbage, 1);
+    }
+}
