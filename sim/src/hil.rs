@@ -37,6 +37,8 @@ pub struct HilConfig {
     pub resend: Duration,
     /// Report dropped-datagram counts on stderr at most this often.
     pub report_every: Duration,
+    /// Control periods per RL step, for step-indexed wind schedules (96 = the executor's 2 s).
+    pub periods_per_rl_step: u64,
 }
 
 impl HilConfig {
@@ -50,6 +52,7 @@ impl HilConfig {
             control_hz: 48.0,
             resend: Duration::from_millis(250),
             report_every: Duration::from_secs(2),
+            periods_per_rl_step: 96,
         }
     }
 }
@@ -180,6 +183,8 @@ impl HilServer {
             self.world.step(&self.rpm);
         }
         self.stats.control_periods += 1;
+        // The sim cannot see RL steps; step-indexed schedules advance with simulated time.
+        self.world.rl_step = self.stats.control_periods / self.cfg.periods_per_rl_step.max(1);
     }
 
     fn send_now(&mut self, data: &[u8]) {

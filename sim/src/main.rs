@@ -22,6 +22,12 @@ struct Cli {
     /// Constant wind MAG,AXES in newtons, e.g. 0.075,xyz (0.075 N along x, y and z).
     #[arg(long, value_name = "MAG,AXES", allow_hyphen_values = true)]
     wind: Option<WindSpec>,
+    /// A wind schedule instead of a constant wind: paper-training (the training cycle, every 20 RL
+    /// steps), paper-shuffled (the same vectors in seeded random order), random-steps[:PERIOD]
+    /// (a new seeded random force up to 0.05 N per axis every PERIOD s, default 2). RL steps count
+    /// as 2 s of simulated time each, the executor's full action.
+    #[arg(long, value_name = "NAME", conflicts_with = "wind", value_parser = parse_wind_model)]
+    wind_model: Option<String>,
     /// UDP address the HIL server binds (loopback unless told otherwise).
     #[arg(long, default_value = "127.0.0.1:4560")]
     listen: SocketAddr,
@@ -43,6 +49,32 @@ struct Cli {
     /// Exit when standard input closes (set by `sil` and the tests so no sim outlives its parent).
     #[arg(long, hide = true)]
     die_with_parent: bool,
+}
+
+fn parse_wind_model(s: &str) -> Result<String, String> {
+    let ok = match s.split_once(':') {
+        None => matches!(s, "paper-training" | "paper-shuffled" | "random-steps"),
+        Some(("random-steps", p)) => p.parse::<f64>().is_ok_and(|x| x.is_finite() && x > 0.0),
+        Some(_) => false,
+    };
+    if ok {
+        Ok(s.to_string())
+    } else {
+        Err(format!(
+            "unknown wind model `{s}`: paper-training, paper-shuffled or random-steps[:PERIOD]"
+        ))
+    }
+}
+
+fn wind_model(name: &str, seed: u64) -> Wind {
+    match name.split_once(':') {
+        Some((_, p)) => Wind::random_steps(seed, p.parse().unwrap_or(2.0)),
+        None => match name {
+            "paper-training" => Wind::paper_training(),
+            "paper-shuffled" => Wind::paper_training_shuffled(seed),
+            _ => Wind::random_steps(seed, 2.0),
+        },
+    }
 }
 
 fn parse_probability(s: &str) -> Result<f64, String> {
@@ -127,7 +159,10 @@ fn serve(cli: Cli) -> ExitCode {
             }
             Wind::Constant(w.force())
         }
-        None => Wind::Calm,
+        None => match &cli.wind_model {
+            Some(m) => wind_model(m, cli.seed),
+            None => Wind::Calm,
+        },
     };
     let mut cfg = HilConfig::new(cli.listen);
     cfg.realtime = cli.realtime;

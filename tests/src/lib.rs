@@ -105,6 +105,20 @@ impl Proc {
         self.stderr.lock().map(|s| s.clone()).unwrap_or_default()
     }
 
+    /// Close stdin (the `--die-with-parent` stop: the process flushes its logs and exits), then
+    /// kill it if it is still there after three seconds.
+    pub fn stop(&mut self) {
+        drop(self.child.stdin.take());
+        let end = Instant::now() + Duration::from_secs(3);
+        while Instant::now() < end {
+            if !self.alive() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        self.kill();
+    }
+
     pub fn kill(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
@@ -233,7 +247,9 @@ pub fn read_csv(path: &Path) -> Vec<Vec<f64>> {
     let Ok(text) = std::fs::read_to_string(path) else {
         return Vec::new();
     };
-    let lines: Vec<&str> = text.lines().skip(1).collect();
+    // Only whole lines: the writer may be mid-line (a cut "0.8" would still parse, as 0).
+    let whole = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    let lines: Vec<&str> = whole.lines().skip(1).collect();
     let width = text.lines().next().map_or(0, |h| h.split(',').count());
     lines
         .iter()

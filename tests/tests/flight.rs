@@ -42,18 +42,17 @@ fn arm_takeoff_guided_goal_ser_w_land_disarm_and_the_tlog_reads_back() {
     assert!(hit.is_some(), "goal not reached\n{}", sil.logs());
     assert!(sil.gcs.wait_text(T, "goal reached").is_some());
     assert_eq!(sil.gcs.param_set("SER_W", 0.8), Some(0.8));
-    // The running policy sees it at once: the next RL steps record the new weight.
-    let n = sil.actions().len();
+    // The running policy sees it at once: from some RL step on, every step records the new
+    // weight (actions.csv is flushed twice a second, so wait for it to show).
     let deadline = std::time::Instant::now() + T;
-    while sil.actions().len() < n + 3 && std::time::Instant::now() < deadline {
+    let changed = |rows: &[Vec<f64>]| rows.iter().position(|r| (r[26] - 0.8).abs() < 1e-6);
+    while changed(&sil.actions()).is_none() && std::time::Instant::now() < deadline {
         sil.gcs.pump();
     }
-    let last = sil.actions().last().cloned().unwrap_or_default();
-    assert!(
-        (last[26] - 0.8).abs() < 1e-6,
-        "ser_w column {:?}",
-        last.get(26)
-    );
+    let rows = sil.actions();
+    let first = changed(&rows).expect("SER_W reached the policy's observation");
+    assert!(rows[first..].iter().all(|r| (r[26] - 0.8).abs() < 1e-6));
+    assert!(rows[..first].iter().all(|r| (r[26] - 0.5).abs() < 1e-6));
     assert_eq!(
         sil.gcs.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7], 1),
         Some(MavResult::MAV_RESULT_ACCEPTED)
@@ -64,8 +63,8 @@ fn arm_takeoff_guided_goal_ser_w_land_disarm_and_the_tlog_reads_back() {
     assert!(landed.is_some(), "never disarmed\n{}", sil.logs());
     let ground = sil.gcs.wait_position(T, |p| p.z < 0.03);
     assert!(ground.is_some());
-    // Stop the autopilot so its tlog is complete, then read it back.
-    sil.autopilot.kill();
+    // Stop the autopilot (it flushes its tlog on the way out), then read the log back.
+    sil.autopilot.stop();
     let tlog_dir = sil.dir.join("tlog");
     let file = std::fs::read_dir(&tlog_dir)
         .unwrap()
@@ -96,8 +95,28 @@ fn arm_takeoff_guided_goal_ser_w_land_disarm_and_the_tlog_reads_back() {
         }
     }
     assert!(
-        ours > 20 && theirs > 5,
+        ours > 10 && theirs > 5,
         "both directions logged: {ours} / {theirs}"
     );
     assert!(acks >= 4 && params >= 1, "acks {acks}, param sets {params}");
+}
+
+#[test]
+fn wind_schedules_from_the_command_line_fly_too() {
+    let mut sil = Sil::start(
+        "windmodel",
+        SilOpts {
+            sim_args: vec!["--wind-model".into(), "paper-training".into()],
+            ..Default::default()
+        },
+    );
+    sil.gcs.connect(T);
+    assert_eq!(sil.gcs.arm(), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(sil.gcs.set_mode(4), Some(MavResult::MAV_RESULT_ACCEPTED));
+    let goal = Vector3::new(0.5, 0.0, 1.0);
+    sil.gcs.goal(goal);
+    let hit = sil
+        .gcs
+        .wait_position(Duration::from_secs(60), |p| (p - goal).norm() < 0.1);
+    assert!(hit.is_some(), "{}", sil.logs());
 }

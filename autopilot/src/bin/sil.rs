@@ -571,16 +571,21 @@ fn write_trajectory_png(run: &Path) {
     }
 }
 
+/// Numeric rows of a CSV (only whole lines with the header's width).
 fn read_rows(path: &Path) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(path)
-        .unwrap_or_default()
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let width = text.lines().next().map_or(0, |h| h.split(',').count());
+    // Only whole lines of the header's width: a line cut mid-number would still parse.
+    let whole = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    whole
         .lines()
         .skip(1)
         .map(|l| {
             l.split(',')
                 .map(|c| c.parse().unwrap_or(f64::NAN))
-                .collect()
+                .collect::<Vec<f64>>()
         })
+        .filter(|r| r.len() == width)
         .collect()
 }
 
