@@ -2,6 +2,11 @@
 //! (15→64→64→4 actor + critic, batch 64: forward, backward, clipping, Adam), ms per recurrent
 //! PPO minibatch update (2 × LSTM-256 + [64, 64] heads, 128 steps of BPTT), and short end-to-end
 //! runs against a synthetic 15-d env that costs `env_us` per step, projected to 1M steps.
+//!
+//! Why no autodiff crate: the project's notes (shared/reference/rl.md §5.1) measured one
+//! 15→64→64→4 MLP step (forward, backward, Adam) at ≈ 150 µs hand-written on nalgebra against
+//! ≈ 280 µs for candle 0.11 (1 thread); the kernels here do actor and critic together in
+//! ≈ 70–90 µs on a lightly loaded box, with every gradient checked against finite differences.
 
 use crate::env::{Env, Step};
 use crate::learner::Learner;

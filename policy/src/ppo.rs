@@ -891,10 +891,6 @@ impl<E: Env> Ppo<E> {
         st.explained_variance = self.buf.explained_variance();
         st
     }
-
-    pub fn venv_mean_return(&self) -> Option<f64> {
-        self.venv.mean_return()
-    }
 }
 
 impl<E: Env> Learner for Ppo<E> {
