@@ -88,18 +88,16 @@ impl Branch {
         }
     }
 
-    /// Runs the padded sequences from `h0`/`c0` and the head on the real steps; returns the head
+    /// Runs the packed sequences from `h0`/`c0` and the head on every step; returns the head
     /// output `[len×out]` in minibatch order.
     fn forward(&mut self, seq: &Sequences, h0: &[f32], c0: &[f32]) -> &[f32] {
         let hd = self.lstm.hidden_dim();
         let hs = self.lstm.forward_seq(
             &seq.xs,
-            seq.t_max,
-            seq.n_seq,
+            &seq.batch_sizes,
             h0,
             c0,
             &seq.starts,
-            Some(&seq.active),
             &mut self.seq_ws,
         );
         self.h_real.clear();
@@ -124,8 +122,7 @@ impl Branch {
             &mut self.g_head,
             Some(&mut self.dh_real),
         );
-        self.dhs.clear();
-        self.dhs.resize(seq.t_max * seq.n_seq * hd, 0.0);
+        self.dhs.resize(m * hd, 0.0);
         for (k, &r) in seq.rows.iter().enumerate() {
             self.dhs[r * hd..(r + 1) * hd].copy_from_slice(&self.dh_real[k * hd..(k + 1) * hd]);
         }
@@ -139,24 +136,25 @@ impl Branch {
     }
 }
 
-/// A minibatch as padded sequences, time-major.
+/// A minibatch as sequences in the packed layout of [`Lstm::forward_seq`] (the equivalent of
+/// sb3-contrib's zero-padded batch with masks, without computing the padding).
 #[derive(Clone, Debug, Default)]
 pub struct Sequences {
     pub t_max: usize,
     pub n_seq: usize,
-    /// `[t_max×n_seq×obs_dim]`, zero at padded steps.
+    /// Sequences still running at step t (they are sorted longest first).
+    pub batch_sizes: Vec<usize>,
+    /// Observations, packed `[len×obs_dim]`.
     pub xs: Vec<f32>,
-    /// Episode start entering step t of sequence s (`[t_max×n_seq]`).
+    /// Episode start entering each packed row.
     pub starts: Vec<bool>,
     /// Stored initial states `[n_seq×H]` of actor and critic.
     pub actor_h0: Vec<f32>,
     pub actor_c0: Vec<f32>,
     pub critic_h0: Vec<f32>,
     pub critic_c0: Vec<f32>,
-    /// Position t·n_seq + s of each real sample, in minibatch order.
+    /// Packed row of each sample, in minibatch order.
     pub rows: Vec<usize>,
-    /// Sequences still running at step t (they are sorted longest first).
-    pub active: Vec<usize>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -597,14 +595,21 @@ impl<E: Env> RecurrentPpo<E> {
         sq.t_max = t_max;
         sq.n_seq = n_seq;
         sq.xs.clear();
-        sq.xs.resize(t_max * n_seq * od, 0.0);
+        sq.xs.resize(ids.len() * od, 0.0);
         sq.starts.clear();
-        sq.starts.resize(t_max * n_seq, false);
+        sq.starts.resize(ids.len(), false);
         sq.rows.clear();
         sq.rows.resize(ids.len(), 0);
-        sq.active.clear();
-        sq.active
+        sq.batch_sizes.clear();
+        sq.batch_sizes
             .extend((0..t_max).map(|t| seqs.iter().take_while(|s| s.1 > t).count()));
+        // First packed row of each step.
+        let mut offsets = Vec::with_capacity(t_max);
+        let mut acc = 0;
+        for &b in &sq.batch_sizes {
+            offsets.push(acc);
+            acc += b;
+        }
         for v in [
             &mut sq.actor_h0,
             &mut sq.actor_c0,
@@ -623,10 +628,10 @@ impl<E: Env> RecurrentPpo<E> {
                 .extend_from_slice(&self.stored.ch[p0 * hd..(p0 + 1) * hd]);
             sq.critic_c0
                 .extend_from_slice(&self.stored.cc[p0 * hd..(p0 + 1) * hd]);
-            sq.starts[s] = self.buf.episode_start[p0];
+            sq.starts[offsets[0] + s] = self.buf.episode_start[p0];
             for t in 0..len {
                 let pp = pos(ids[first + t]);
-                let r = t * n_seq + s;
+                let r = offsets[t] + s;
                 sq.xs[r * od..(r + 1) * od].copy_from_slice(&self.buf.obs[pp * od..(pp + 1) * od]);
                 sq.rows[first + t] = r;
             }

@@ -1,9 +1,10 @@
 //! One-layer LSTM with PyTorch's parameterisation and gate order (i, f, g, o):
 //! `weight_ih [4H×in]`, `weight_hh [4H×H]`, `bias_ih [4H]`, `bias_hh [4H]`, stored in that order
 //! in one flat vector. Two uses: [`Lstm::step`] advances a batch of independent states by one time
-//! step (flight and rollouts); [`Lstm::forward_seq`] / [`Lstm::backward_seq`] run a padded,
-//! time-major batch of sequences and back-propagate through time, with episode-start masks that
-//! zero the state entering a step (and stop the gradient there).
+//! step (flight and rollouts); [`Lstm::forward_seq`] / [`Lstm::backward_seq`] run a batch of
+//! sequences in PyTorch's packed layout (padding costs nothing) and back-propagate through
+//! time, with episode-start masks that zero the state entering a step (and stop the gradient
+//! there).
 
 use super::ops::{self, sigmoid};
 
@@ -23,18 +24,19 @@ pub struct LstmStepWork {
 /// Everything [`Lstm::forward_seq`] keeps for [`Lstm::backward_seq`]; grows once, then reused.
 #[derive(Clone, Debug, Default)]
 pub struct LstmSeqWork {
-    t_len: usize,
+    /// Rows (sequence steps) and sequences of the last forward pass.
+    rows: usize,
     n: usize,
-    /// Real sequences per step.
-    active: Vec<usize>,
-    /// Gate activations i, f, g, o per step: `[T×N×4H]`.
+    /// First row of each step, and the total at the end.
+    offsets: Vec<usize>,
+    /// Gate activations i, f, g, o per row: `[R×4H]`.
     gates: Vec<f32>,
-    /// State entering each step after masking: `[T×N×H]`.
+    /// State entering each row after masking: `[R×H]`.
     h_prev: Vec<f32>,
     c_prev: Vec<f32>,
-    /// tanh(c_t): `[T×N×H]`.
+    /// tanh(c_t): `[R×H]`.
     tanh_c: Vec<f32>,
-    /// Outputs h_t: `[T×N×H]`.
+    /// Outputs h_t: `[R×H]`.
     hs: Vec<f32>,
     dgates: Vec<f32>,
     dh: Vec<f32>,
@@ -186,38 +188,45 @@ impl Lstm {
         Self::cell(self.hidden, &mut ws.gates, c, h, None, n);
     }
 
-    /// Runs `n` sequences of `t_len` steps, time-major `xs [T×N×in]`, from initial states
-    /// `h0`, `c0` `[N×H]`. `starts[t·N + s]` zeroes the state entering step t of sequence s.
-    /// `active[t]`, if given, says only the first `active[t]` sequences are real at step t
-    /// (sequences sorted by decreasing length, as PyTorch packs them): the padded tail is
-    /// skipped and its outputs are left unspecified. Returns the outputs `[T×N×H]` (kept in
-    /// `ws` for the backward pass).
-    #[allow(clippy::too_many_arguments)]
+    /// Runs a batch of sequences in PyTorch's packed layout: `batch_sizes[t]` sequences are
+    /// still running at step t (non-increasing: sequences sorted longest first), and step t's
+    /// rows follow step t−1's, so `xs` is `[R×in]` with R = Σ batch_sizes and row
+    /// `off(t) + s` holds sequence s at step t. Padded equal-length sequences are the case
+    /// `batch_sizes = [N; T]` (time-major `[T×N×in]`). `h0`, `c0` are `[N×H]` with
+    /// N = `batch_sizes[0]`; `starts[r]` zeroes the state entering row r. Returns the outputs
+    /// h `[R×H]`, kept in `ws` for [`Lstm::backward_seq`].
     pub fn forward_seq<'w>(
         &self,
         xs: &[f32],
-        t_len: usize,
-        n: usize,
+        batch_sizes: &[usize],
         h0: &[f32],
         c0: &[f32],
         starts: &[bool],
-        active: Option<&[usize]>,
         ws: &'w mut LstmSeqWork,
     ) -> &'w [f32] {
         let hd = self.hidden;
         let g = 4 * hd;
-        ws.t_len = t_len;
+        let n = batch_sizes.first().copied().unwrap_or(0);
+        debug_assert!(
+            batch_sizes.windows(2).all(|w| w[1] <= w[0]),
+            "batch sizes must not grow"
+        );
+        ws.offsets.clear();
+        ws.offsets.push(0);
+        for &b in batch_sizes {
+            let last = *ws.offsets.last().unwrap();
+            ws.offsets.push(last + b.min(n));
+        }
+        let rows = *ws.offsets.last().unwrap();
+        ws.rows = rows;
         ws.n = n;
-        ws.active.clear();
-        ws.active
-            .extend((0..t_len).map(|t| active.map_or(n, |a| a[t].min(n))));
         for (v, len) in [
-            (&mut ws.gates, t_len * n * g),
-            (&mut ws.h_prev, t_len * n * hd),
-            (&mut ws.c_prev, t_len * n * hd),
-            (&mut ws.tanh_c, t_len * n * hd),
-            (&mut ws.hs, t_len * n * hd),
-            (&mut ws.dgates, t_len * n * g),
+            (&mut ws.gates, rows * g),
+            (&mut ws.h_prev, rows * hd),
+            (&mut ws.c_prev, rows * hd),
+            (&mut ws.tanh_c, rows * hd),
+            (&mut ws.hs, rows * hd),
+            (&mut ws.dgates, rows * g),
             (&mut ws.h, n * hd),
             (&mut ws.c, n * hd),
             (&mut ws.dh, n * hd),
@@ -228,8 +237,7 @@ impl Lstm {
         ws.h[..n * hd].copy_from_slice(&h0[..n * hd]);
         ws.c[..n * hd].copy_from_slice(&c0[..n * hd]);
         // The input projection of all steps at once is one well-shaped sgemm.
-        let [ih, _, bih, bhh] = self.offsets();
-        let rows = t_len * n;
+        let [ih, hh, bih, bhh] = self.offsets();
         let gates = &mut ws.gates[..rows * g];
         for row in gates.chunks_exact_mut(g) {
             for ((o, a), b) in row
@@ -240,44 +248,38 @@ impl Lstm {
                 *o = a + b;
             }
         }
-        ops::matmul_abt(
-            xs,
-            &self.params[ih..ih + g * self.input],
-            gates,
-            rows,
-            self.input,
-            g,
-            true,
-        );
-        let w_hh = &self.params[ih + g * self.input..bih];
-        for t in 0..t_len {
-            for s in 0..n {
-                if starts[t * n + s] {
+        ops::matmul_abt(xs, &self.params[ih..hh], gates, rows, self.input, g, true);
+        let w_hh = &self.params[hh..bih];
+        for t in 0..batch_sizes.len() {
+            let (r0, r1) = (ws.offsets[t], ws.offsets[t + 1]);
+            let a = r1 - r0;
+            for s in 0..a {
+                if starts[r0 + s] {
                     ws.h[s * hd..(s + 1) * hd].fill(0.0);
                     ws.c[s * hd..(s + 1) * hd].fill(0.0);
                 }
             }
-            let sl = t * n * hd..(t + 1) * n * hd;
-            ws.h_prev[sl.clone()].copy_from_slice(&ws.h[..n * hd]);
-            ws.c_prev[sl.clone()].copy_from_slice(&ws.c[..n * hd]);
-            let gt = &mut ws.gates[t * n * g..(t + 1) * n * g];
-            ops::matmul_abt(&ws.h_prev[sl.clone()], w_hh, gt, n, hd, g, true);
+            let sl = r0 * hd..r1 * hd;
+            ws.h_prev[sl.clone()].copy_from_slice(&ws.h[..a * hd]);
+            ws.c_prev[sl.clone()].copy_from_slice(&ws.c[..a * hd]);
+            let gt = &mut ws.gates[r0 * g..r1 * g];
+            ops::matmul_abt(&ws.h_prev[sl.clone()], w_hh, gt, a, hd, g, true);
             Self::cell(
                 hd,
                 gt,
-                &mut ws.c[..n * hd],
-                &mut ws.h[..n * hd],
+                &mut ws.c[..a * hd],
+                &mut ws.h[..a * hd],
                 Some(&mut ws.tanh_c[sl.clone()]),
-                n,
+                a,
             );
-            ws.hs[sl].copy_from_slice(&ws.h[..n * hd]);
+            ws.hs[sl].copy_from_slice(&ws.h[..a * hd]);
         }
-        &ws.hs[..t_len * n * hd]
+        &ws.hs[..rows * hd]
     }
 
     /// Back-propagation through time for the last [`Lstm::forward_seq`] on the same `xs`:
-    /// `dhs [T×N×H]` is ∂L/∂h_t (zero at padded steps). Adds ∂L/∂params into `grad`.
-    /// The gradient into the initial states is dropped (they are stored rollout states).
+    /// `dhs [R×H]` is ∂L/∂h per row. Adds ∂L/∂params into `grad`. The gradient into the
+    /// initial states is dropped (they are stored rollout states).
     pub fn backward_seq(
         &self,
         xs: &[f32],
@@ -288,7 +290,7 @@ impl Lstm {
     ) {
         let hd = self.hidden;
         let g = 4 * hd;
-        let (t_len, n) = (ws.t_len, ws.n);
+        let (rows, n) = (ws.rows, ws.n);
         let [ih, hh, bih, bhh] = self.offsets();
         let w_hh = &self.params[hh..bih];
         let LstmSeqWork {
@@ -299,19 +301,18 @@ impl Lstm {
             dgates,
             dh,
             dc,
-            active,
+            offsets,
             ..
         } = ws;
+        // Rows that join as t decreases (shorter sequences) start from zero: they were never
+        // written at later steps.
         dh[..n * hd].fill(0.0);
         dc[..n * hd].fill(0.0);
-        for t in (0..t_len).rev() {
-            let a = active[t];
-            // Padded rows get zero gate gradients, so the batched weight gradients ignore them
-            // (their cached activations are stale).
-            dgates[(t * n + a) * g..(t + 1) * n * g].fill(0.0);
-            h_prev[(t * n + a) * hd..(t + 1) * n * hd].fill(0.0);
+        for t in (0..offsets.len() - 1).rev() {
+            let (r0, r1) = (offsets[t], offsets[t + 1]);
+            let a = r1 - r0;
             for s in 0..a {
-                let row = t * n + s;
+                let row = r0 + s;
                 let gr = &gates[row * g..(row + 1) * g];
                 let dgr = &mut dgates[row * g..(row + 1) * g];
                 for j in 0..hd {
@@ -327,16 +328,22 @@ impl Lstm {
                     dc[s * hd + j] = dct * f;
                 }
             }
-            let dgt = &dgates[t * n * g..(t * n + a) * g];
-            ops::matmul_ab(dgt, w_hh, &mut dh[..a * hd], a, g, hd, false);
+            ops::matmul_ab(
+                &dgates[r0 * g..r1 * g],
+                w_hh,
+                &mut dh[..a * hd],
+                a,
+                g,
+                hd,
+                false,
+            );
             for s in 0..a {
-                if starts[t * n + s] {
+                if starts[r0 + s] {
                     dh[s * hd..(s + 1) * hd].fill(0.0);
                     dc[s * hd..(s + 1) * hd].fill(0.0);
                 }
             }
         }
-        let rows = t_len * n;
         let dg = &dgates[..rows * g];
         ops::matmul_atb(dg, xs, &mut grad[ih..hh], g, rows, self.input, true);
         ops::matmul_atb(
@@ -367,6 +374,7 @@ mod tests {
         l
     }
 
+    /// A packed batch; `case` makes equal-length (padded) sequences.
     struct Case {
         xs: Vec<f32>,
         h0: Vec<f32>,
@@ -375,7 +383,7 @@ mod tests {
         coef: Vec<f32>,
         t: usize,
         n: usize,
-        active: Option<Vec<usize>>,
+        batch_sizes: Vec<usize>,
     }
 
     fn case(l: &Lstm, t: usize, n: usize) -> Case {
@@ -394,90 +402,100 @@ mod tests {
             coef: f(t * n * hd, 2.1),
             t,
             n,
-            active: None,
+            batch_sizes: vec![n; t],
         }
     }
 
-    fn loss(l: &Lstm, c: &Case) -> f64 {
+    fn run(l: &Lstm, c: &Case) -> (Vec<f32>, Vec<f32>) {
         let mut ws = LstmSeqWork::default();
-        let hs = l.forward_seq(
-            &c.xs,
-            c.t,
-            c.n,
-            &c.h0,
-            &c.c0,
-            &c.starts,
-            c.active.as_deref(),
-            &mut ws,
-        );
+        let hs = l
+            .forward_seq(&c.xs, &c.batch_sizes, &c.h0, &c.c0, &c.starts, &mut ws)
+            .to_vec();
+        let mut g = vec![0.0; l.n_params()];
+        l.backward_seq(&c.xs, &c.starts, &mut ws, &c.coef, &mut g);
+        (hs, g)
+    }
+
+    fn loss(l: &Lstm, c: &Case) -> f64 {
+        let (hs, _) = run(l, c);
         hs.iter()
             .zip(&c.coef)
             .map(|(a, b)| *a as f64 * *b as f64)
             .sum()
     }
 
+    /// Sequence 1 of a 2-sequence padded case cut to 3 steps, in packed layout.
+    fn packed(l: &Lstm, c: &Case) -> Case {
+        let (od, hd) = (l.input_dim(), l.hidden_dim());
+        let mut p = Case {
+            xs: vec![],
+            starts: vec![],
+            coef: vec![],
+            batch_sizes: vec![2, 2, 2, 1, 1],
+            h0: c.h0.clone(),
+            c0: c.c0.clone(),
+            ..*c
+        };
+        for t in 0..c.t {
+            for s in 0..p.batch_sizes[t] {
+                let r = t * c.n + s;
+                p.xs.extend_from_slice(&c.xs[r * od..(r + 1) * od]);
+                p.coef.extend_from_slice(&c.coef[r * hd..(r + 1) * hd]);
+                p.starts.push(c.starts[r]);
+            }
+        }
+        p
+    }
+
     #[test]
     fn bptt_gradients_match_central_differences() {
         let mut l = filled(3, 5);
-        let c = case(&l, 5, 2);
-        let mut ws = LstmSeqWork::default();
-        l.forward_seq(
-            &c.xs,
-            c.t,
-            c.n,
-            &c.h0,
-            &c.c0,
-            &c.starts,
-            c.active.as_deref(),
-            &mut ws,
-        );
-        let mut g = vec![0.0; l.n_params()];
-        l.backward_seq(&c.xs, &c.starts, &mut ws, &c.coef, &mut g);
-        let h = 1e-2f32;
-        for k in 0..l.n_params() {
-            let p0 = l.params[k];
-            l.params[k] = p0 + h;
-            let lp = loss(&l, &c);
-            l.params[k] = p0 - h;
-            let lm = loss(&l, &c);
-            l.params[k] = p0;
-            let fd = (lp - lm) / (2.0 * h as f64);
-            assert!(
-                (fd - g[k] as f64).abs() < 3e-3 + 1e-2 * fd.abs(),
-                "param {k}: fd {fd} vs {}",
-                g[k]
-            );
+        let padded = case(&l, 5, 2);
+        for c in [packed(&l, &padded), padded] {
+            let (_, g) = run(&l, &c);
+            let h = 1e-2f32;
+            for k in 0..l.n_params() {
+                let p0 = l.params[k];
+                l.params[k] = p0 + h;
+                let lp = loss(&l, &c);
+                l.params[k] = p0 - h;
+                let lm = loss(&l, &c);
+                l.params[k] = p0;
+                let fd = (lp - lm) / (2.0 * h as f64);
+                assert!(
+                    (fd - g[k] as f64).abs() < 3e-3 + 1e-2 * fd.abs(),
+                    "param {k}: fd {fd} vs {}",
+                    g[k]
+                );
+            }
         }
     }
 
     #[test]
     fn packed_sequences_match_padded_ones() {
         let l = filled(3, 5);
-        let mut c = case(&l, 5, 2);
-        // Sequence 1 has only 3 real steps: zero its padded inputs and output gradients.
         let hd = 5;
+        let mut c = case(&l, 5, 2);
+        // Padding for sequence 1 after step 3: zero inputs and output gradients, no starts.
         for t in 3..5 {
             c.xs[(t * 2 + 1) * 3..(t * 2 + 2) * 3].fill(0.0);
             c.coef[(t * 2 + 1) * hd..(t * 2 + 2) * hd].fill(0.0);
             c.starts[t * 2 + 1] = false;
         }
-        let run = |active: Option<&[usize]>| {
-            let mut ws = LstmSeqWork::default();
-            let hs = l
-                .forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, active, &mut ws)
-                .to_vec();
-            let mut g = vec![0.0; l.n_params()];
-            l.backward_seq(&c.xs, &c.starts, &mut ws, &c.coef, &mut g);
-            (hs, g)
-        };
-        let (hp, gp) = run(None);
-        let (hk, gk) = run(Some(&[2, 2, 2, 1, 1]));
+        let p = packed(&l, &c);
+        let (hp, gp) = run(&l, &c);
+        let (hk, gk) = run(&l, &p);
+        let mut r = 0;
         for t in 0..5 {
-            let real = if t < 3 { 2 } else { 1 };
-            assert_eq!(
-                hp[t * 2 * hd..(t * 2 + real) * hd],
-                hk[t * 2 * hd..(t * 2 + real) * hd]
-            );
+            for s in 0..p.batch_sizes[t] {
+                let q = t * 2 + s;
+                assert_eq!(
+                    hp[q * hd..(q + 1) * hd],
+                    hk[r * hd..(r + 1) * hd],
+                    "step {t} seq {s}"
+                );
+                r += 1;
+            }
         }
         for (a, b) in gp.iter().zip(&gk) {
             assert!((a - b).abs() < 1e-6, "{a} vs {b}");
@@ -490,7 +508,7 @@ mod tests {
         let c = case(&l, 6, 3);
         let mut ws = LstmSeqWork::default();
         let hs = l
-            .forward_seq(&c.xs, c.t, c.n, &c.h0, &c.c0, &c.starts, None, &mut ws)
+            .forward_seq(&c.xs, &c.batch_sizes, &c.h0, &c.c0, &c.starts, &mut ws)
             .to_vec();
         let (mut h, mut cc) = (c.h0.clone(), c.c0.clone());
         let mut sw = LstmStepWork::default();
