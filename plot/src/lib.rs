@@ -1,6 +1,6 @@
-//! marq's figures as PNG files: line/scatter charts, histograms and 2-D set masks, drawn with plotters
-//! and a bundled DejaVu Sans (so nothing depends on the machine's fonts). Data in, file out; callers
-//! decide what to plot.
+//! marq's figures as PNG files: line/scatter charts, histograms, 2-D set masks, 3-D point clouds
+//! and quivers, drawn with plotters and a bundled DejaVu Sans (so nothing depends on the machine's
+//! fonts). Data in, file out; callers decide what to plot.
 
 use plotters::prelude::*;
 use std::path::Path;
@@ -300,6 +300,153 @@ pub fn masks(
     Ok(())
 }
 
+/// One layer of a 3-D point cloud: world-frame points (x, y, z), z drawn upward.
+pub struct Cloud<'a> {
+    pub label: &'a str,
+    pub points: &'a [(f64, f64, f64)],
+}
+
+/// A 3-D scatter (e.g. the surface nodes of a reachable tube), one colour per layer, on a box with
+/// the given world ranges ((x0, x1), (y0, y1), (z0, z1)), 720×640 px. plotters' y axis is the
+/// vertical one, so world z is drawn as its y; the title should name the axes.
+pub fn cloud3d(
+    path: &Path,
+    title: &str,
+    range: ((f64, f64), (f64, f64), (f64, f64)),
+    layers: &[Cloud],
+) -> Result<(), PlotError> {
+    register_font();
+    ensure_dir(path)?;
+    let e = err(path);
+    let ((x0, x1), (y0, y1), (z0, z1)) = range;
+    let root = BitMapBackend::new(path, (720, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let mut c = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(16)
+        .build_cartesian_3d(x0..x1, z0..z1, y0..y1)
+        .map_err(&e)?;
+    c.with_projection(|mut pb| {
+        pb.yaw = 0.6;
+        pb.pitch = 0.35;
+        pb.scale = 0.85;
+        pb.into_matrix()
+    });
+    c.configure_axes()
+        .light_grid_style(RGBColor(230, 230, 230))
+        .max_light_lines(3)
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(&e)?;
+    for (i, layer) in layers.iter().enumerate() {
+        let col = colour(i);
+        c.draw_series(
+            layer
+                .points
+                .iter()
+                .filter(|(x, y, z)| x.is_finite() && y.is_finite() && z.is_finite())
+                .map(|&(x, y, z)| Circle::new((x, z, y), 1, col.mix(0.55).filled())),
+        )
+        .map_err(&e)?
+        .label(layer.label)
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], col.filled()));
+    }
+    if layers.iter().any(|l| !l.label.is_empty()) {
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperLeft)
+            .draw()
+            .map_err(&e)?;
+    }
+    root.present().map_err(&e)?;
+    Ok(())
+}
+
+/// One layer of a quiver plot: arrows from (x, y) along (dx, dy), in data units.
+pub struct Arrows<'a> {
+    pub label: &'a str,
+    pub arrows: &'a [(f64, f64, f64, f64)],
+}
+
+/// Arrows (a vector field) on fixed axis ranges, one colour per layer, with labelled marker points
+/// (e.g. the destination), 720×640 px. Arrow heads are a quarter of the shaft long.
+pub fn quiver(
+    path: &Path,
+    labels: &Labels,
+    range: ((f64, f64), (f64, f64)),
+    layers: &[Arrows],
+    markers: &[(&str, (f64, f64))],
+) -> Result<(), PlotError> {
+    register_font();
+    ensure_dir(path)?;
+    let e = err(path);
+    let ((x0, x1), (y0, y1)) = range;
+    let root = BitMapBackend::new(path, (720, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(&e)?;
+    let mut c = ChartBuilder::on(&root)
+        .caption(labels.title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(&e)?;
+    c.configure_mesh()
+        .x_desc(labels.x)
+        .y_desc(labels.y)
+        .light_line_style(RGBColor(240, 240, 240))
+        .draw()
+        .map_err(&e)?;
+    let head = |(x, y, dx, dy): (f64, f64, f64, f64)| {
+        let (tx, ty) = (x + dx, y + dy);
+        // The head's barbs at ±25° from the shaft, a quarter of its length.
+        let (c25, s25) = (0.906_f64, 0.423_f64);
+        let (bx, by) = (-0.25 * dx, -0.25 * dy);
+        vec![
+            vec![(x, y), (tx, ty)],
+            vec![
+                (tx, ty),
+                (tx + c25 * bx - s25 * by, ty + s25 * bx + c25 * by),
+            ],
+            vec![
+                (tx, ty),
+                (tx + c25 * bx + s25 * by, ty - s25 * bx + c25 * by),
+            ],
+        ]
+    };
+    for (i, layer) in layers.iter().enumerate() {
+        let col = colour(i);
+        let lines: Vec<Vec<(f64, f64)>> = layer
+            .arrows
+            .iter()
+            .filter(|a| a.0.is_finite() && a.1.is_finite() && a.2.is_finite() && a.3.is_finite())
+            .flat_map(|&a| head(a))
+            .collect();
+        c.draw_series(
+            lines
+                .into_iter()
+                .map(|l| PathElement::new(l, col.stroke_width(1))),
+        )
+        .map_err(&e)?
+        .label(layer.label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(3)));
+    }
+    for (k, (name, p)) in markers.iter().enumerate() {
+        let col = colour(layers.len() + k);
+        c.draw_series(std::iter::once(Circle::new(*p, 6, col.filled())))
+            .map_err(&e)?
+            .label(*name)
+            .legend(move |(x, y)| Circle::new((x + 7, y), 5, col.filled()));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(&e)?;
+    root.present().map_err(&e)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -352,6 +499,46 @@ mod tests {
         )
         .unwrap();
         assert!(is_png(&m));
+    }
+
+    #[test]
+    fn draws_clouds_and_quivers() {
+        let pts: Vec<(f64, f64, f64)> = (0..200)
+            .map(|k| {
+                let t = k as f64 * 0.1;
+                (t.cos(), t.sin(), 1.0 + 0.01 * k as f64)
+            })
+            .collect();
+        let p = tmp("cloud.png");
+        cloud3d(
+            &p,
+            "cloud: x, y, z up",
+            ((-1.0, 1.0), (-1.0, 1.0), (0.0, 3.0)),
+            &[Cloud {
+                label: "helix",
+                points: &pts,
+            }],
+        )
+        .unwrap();
+        assert!(is_png(&p));
+        let q = tmp("quiver.png");
+        let arrows = [
+            (0.0, 0.0, 0.1, 0.1),
+            (0.5, 0.5, -0.1, 0.0),
+            (f64::NAN, 0.0, 1.0, 1.0),
+        ];
+        quiver(
+            &q,
+            &Labels::default(),
+            ((-1.0, 1.0), (-1.0, 1.0)),
+            &[Arrows {
+                label: "u",
+                arrows: &arrows,
+            }],
+            &[("goal", (0.0, 0.0))],
+        )
+        .unwrap();
+        assert!(is_png(&q));
     }
 
     #[test]

@@ -7,6 +7,8 @@ use super::derivative::Scheme;
 use super::grid::Grid;
 use super::hamiltonian::BoxInputs;
 use super::integrate::{solve, Dissipation, Settings};
+use super::model::Model;
+use super::policy_tube;
 use super::sets::{self, box_ball_volume, box_tube_sides, rect_disc_area};
 use super::stats::ErrStats;
 use super::{default_half_width, TARGET_CENTER, TARGET_RADIUS};
@@ -82,6 +84,22 @@ pub struct ReachArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// The tube of this trained policy (a model directory, e.g. models/dist-err) instead of the
+    /// bang-bang emulation: its action at each node as the control, hover elsewhere; needs --agent
+    /// for the disturbance and the step duration.
+    #[arg(long, value_name = "DIR", requires = "agent")]
+    pub policy: Option<PathBuf>,
+    /// Write the results section instead (all agents, figures into <docs>/figures, data into
+    /// <docs>/data/reach, statistics from <docs>/data/err-stats, models from --models) and print
+    /// its markdown.
+    #[arg(long, conflicts_with_all = ["agent", "policy", "umax", "dmax", "out"])]
+    pub section: bool,
+    /// With --section: the docs directory.
+    #[arg(long, value_name = "DIR", default_value = "docs")]
+    pub docs: PathBuf,
+    /// With --section: the models directory.
+    #[arg(long, value_name = "DIR", default_value = "models")]
+    pub models: PathBuf,
 }
 
 fn parse_number(s: &str) -> Result<f64, String> {
@@ -175,6 +193,8 @@ impl CliError {
 #[derive(Debug, Clone, PartialEq)]
 struct Plan {
     umax: f64,
+    /// Policy tube: the model and the step duration its actions are spread over.
+    policy: Option<(PathBuf, f64)>,
     dmax: [f64; 3],
     agent: Option<String>,
     tau: f64,
@@ -186,6 +206,7 @@ struct Plan {
 }
 
 fn plan(args: &ReachArgs) -> Result<Plan, CliError> {
+    let mut step_seconds = None;
     let (umax, dmax) = match &args.agent {
         Some(name) => {
             if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
@@ -202,6 +223,7 @@ fn plan(args: &ReachArgs) -> Result<Plan, CliError> {
             })?;
             let stats = ErrStats::parse(&text)
                 .map_err(|e| CliError::usage(format!("{}: {e}", path.display())))?;
+            step_seconds = Some(stats.step_seconds);
             (args.umax.unwrap_or(stats.umax_rate()), stats.dmax_rate())
         }
         None => (args.umax.unwrap_or(0.5), args.dmax.unwrap_or([0.0; 3])),
@@ -211,6 +233,11 @@ fn plan(args: &ReachArgs) -> Result<Plan, CliError> {
         .unwrap_or_else(|| default_half_width(umax, args.radius, args.tau));
     Ok(Plan {
         umax,
+        policy: match (&args.policy, step_seconds) {
+            (Some(dir), Some(t)) => Some((dir.clone(), t)),
+            (Some(_), None) => return Err(CliError::usage("--policy needs --agent")),
+            _ => None,
+        },
         dmax,
         agent: args.agent.clone(),
         tau: args.tau,
@@ -254,14 +281,43 @@ fn compute(p: &Plan) -> Result<Outcome, CliError> {
     let dynamics = BoxInputs::new(&[p.umax; 3], &p.dmax).map_err(|e| CliError::usage(e.0))?;
     let start = Instant::now();
     let v0 = sets::ball(&grid, &p.center, p.radius);
-    let sol = solve(&grid, &dynamics, &v0, p.tau, p.settings).map_err(|e| CliError::usage(e.0))?;
+    let usage = |e: super::Error| CliError::usage(e.0);
+    let (sol, policy_facts) = match &p.policy {
+        None => (
+            solve(&grid, &dynamics, &v0, p.tau, p.settings).map_err(usage)?,
+            None,
+        ),
+        Some((dir, step)) => {
+            let model = Model::load(dir).map_err(CliError::usage)?;
+            if p.center != TARGET_CENTER {
+                return Err(CliError::usage(
+                    "--policy flies to the trained goal (0, 0, 1); drop --center",
+                ));
+            }
+            let field =
+                policy_tube::control_field(&grid, model.card.obs_dim, *step, || model.policy())
+                    .map_err(usage)?;
+            let like = policy_tube::likeness(&grid, &field, &p.center, p.umax);
+            let fb = policy_tube::feedback(&grid, field, &p.dmax).map_err(usage)?;
+            let sol = solve(&grid, &fb, &v0, p.tau, p.settings).map_err(usage)?;
+            let bang = solve(&grid, &dynamics, &v0, p.tau, p.settings).map_err(usage)?;
+            let facts = json!({
+                "policy": dir.display().to_string(),
+                "step_seconds": step,
+                "likeness": like,
+                "bang_bang_volume_m3": sets::volume(&grid, &bang.values),
+            });
+            (sol, Some(facts))
+        }
+    };
     let wall = start.elapsed().as_secs_f64();
     let volume = sets::volume(&grid, &sol.values);
     let (slice_grid, slice) =
         sets::slice(&grid, &sol.values, 2, p.center[2]).map_err(|e| CliError::usage(e.0))?;
     let area = sets::volume(&slice_grid, &slice);
     let clipped = sets::touches_boundary(&grid, &sol.values);
-    let sides = box_tube_sides(&[p.umax; 3], &p.dmax, p.tau);
+    // The closed forms are the bang-bang system's; a policy's tube has none.
+    let sides = box_tube_sides(&[p.umax; 3], &p.dmax, p.tau).filter(|_| p.policy.is_none());
     let exact_volume = sides
         .as_ref()
         .map(|s| box_ball_volume([s[0], s[1], s[2]], p.radius));
@@ -290,6 +346,8 @@ fn compute(p: &Plan) -> Result<Outcome, CliError> {
         "umax_mps": p.umax,
         "dmax_mps": p.dmax,
         "agent": p.agent,
+        "control": if p.policy.is_some() { "policy" } else { "bang-bang" },
+        "policy": policy_facts,
         "target": {"center_m": p.center, "radius_m": p.radius},
         "steps": sol.steps,
         "dt_s": if sol.dt.is_finite() { json!(sol.dt) } else { Value::Null },
@@ -352,6 +410,11 @@ fn exact_txt(v: &Value) -> String {
 
 /// Run `policy reach`; errors come back as one line for the caller to print.
 pub fn run(args: &ReachArgs) -> Result<(), CliError> {
+    if args.section {
+        let md = super::report::section(&args.models, &args.docs).map_err(CliError::io)?;
+        println!("{md}");
+        return Ok(());
+    }
     let p = plan(args)?;
     let outcome = match args.threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
@@ -370,10 +433,20 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
         println!("{summary}");
     } else {
         let s = &summary;
-        println!(
-            "BRT of ẋ = u + d, |u| ≤ {} m/s, |d| ≤ {:?} m/s, τ = {} s, target r = {} m at {:?}",
-            p.umax, p.dmax, p.tau, p.radius, p.center
-        );
+        match &p.policy {
+            None => println!(
+                "BRT of ẋ = u + d, |u| ≤ {} m/s, |d| ≤ {:?} m/s, τ = {} s, target r = {} m at {:?}",
+                p.umax, p.dmax, p.tau, p.radius, p.center
+            ),
+            Some((dir, _)) => println!(
+                "BRT of ẋ = u(x) + d, u the policy in {} (|u| ≤ {} m/s), |d| ≤ {:?} m/s, τ = {} s; bang-bang tube {:.5} m³",
+                dir.display(),
+                p.umax,
+                p.dmax,
+                p.tau,
+                s["policy"]["bang_bang_volume_m3"].as_f64().unwrap_or(f64::NAN)
+            ),
+        }
         println!(
             "grid {}³ ({} + RK{}, CFL {}, {} LF): {} steps in {:.2} s on {} threads",
             p.n,

@@ -3,7 +3,8 @@
 //! the level-set method — V_t + min(0, H(x, ∇V)) = 0 solved backward from the target's signed
 //! distance, H = min_u max_d ∇V·f.
 //!
-//! Pure: no I/O outside [`cli`] and the writers in [`sets`], which take any `Write`.
+//! Pure: no I/O outside [`cli`], [`model`], the shell of [`report`] and the writers in [`sets`],
+//! which take any `Write`.
 //!
 //! - [`grid`]: the grid and its indexing;
 //! - [`derivative`]: ENO2 / WENO5 upwind derivatives with extrapolating boundaries;
@@ -11,17 +12,27 @@
 //! - [`integrate`]: CFL step, TVD Runge–Kutta, the parallel sweep;
 //! - [`sets`]: target ball, volumes, slices, closed forms, npy/CSV;
 //! - [`stats`]: an agent's action-error statistics → disturbance rates;
+//! - [`policy_tube`]: the tube of a trained policy (its actions as the control field);
+//! - [`model`]: loading a trained policy once, one instance per worker;
+//! - [`rollout`]: the real closed loop flown from grid points, against a tube's verdict;
+//! - [`claims`]: the paper's qualitative claims → holds / partly / does not hold;
+//! - [`report`]: the results section (tubes, figures, data, markdown);
 //! - [`cli`]: `policy reach`.
 
 // The numeric kernels index several arrays in lockstep by axis or node; iterator chains would hide
 // the stencils.
 #![allow(clippy::needless_range_loop)]
 
+pub mod claims;
 pub mod cli;
 pub mod derivative;
 pub mod grid;
 pub mod hamiltonian;
 pub mod integrate;
+pub mod model;
+pub mod policy_tube;
+pub mod report;
+pub mod rollout;
 pub mod sets;
 pub mod stats;
 
