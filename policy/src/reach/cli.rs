@@ -401,9 +401,10 @@ fn write_outputs(dir: &Path, o: &Outcome) -> Result<(), CliError> {
     Ok(())
 }
 
-fn exact_txt(v: &Value) -> String {
+fn exact_txt(v: &Value, policy: bool) -> String {
     match v.as_f64() {
         Some(x) => format!("{x:.5}"),
+        None if policy => "none for a policy".into(),
         None => "not known: mixed axes or the tube leaves the grid".into(),
     }
 }
@@ -461,10 +462,10 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
         println!(
             "volume {:.5} m³ (exact {}), z = {} slice area {:.5} m² (exact {})",
             s["volume_m3"].as_f64().unwrap_or(f64::NAN),
-            exact_txt(&s["exact_volume_m3"]),
+            exact_txt(&s["exact_volume_m3"], p.policy.is_some()),
             p.center[2],
             s["slice_area_m2"].as_f64().unwrap_or(f64::NAN),
-            exact_txt(&s["exact_slice_area_m2"])
+            exact_txt(&s["exact_slice_area_m2"], p.policy.is_some())
         );
         if s["touches_boundary"] == true {
             println!("the tube reaches the edge of the grid: its volume is a lower bound; enlarge --half-width");
@@ -580,6 +581,65 @@ mod tests {
         assert_eq!(summary["touches_boundary"], false);
         let csv = std::fs::read_to_string(out.join("slice_z.csv")).unwrap();
         assert_eq!(csv.lines().count(), 1 + 625);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn policy_and_section_flags() {
+        assert!(parse("--policy models/dist-err").is_err(), "needs --agent");
+        assert!(parse("--section --agent baseline").is_err());
+        let a = parse("--agent dist-err --policy models/dist-err --grid 15").unwrap();
+        assert_eq!(a.policy.as_deref(), Some(Path::new("models/dist-err")));
+        assert!(parse("--section").unwrap().section);
+    }
+
+    /// The shipped dist-err model through the CLI path on a coarse grid (skipped without it).
+    #[test]
+    fn a_policy_tube_from_the_cli() {
+        let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/dist-err");
+        if !model.join("card.json").exists() {
+            println!("no model at {}: skipped", model.display());
+            return;
+        }
+        let dir = std::env::temp_dir().join(format!("marq-reach-policy-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(
+            dir.join("dist-err.json"),
+            r#"{"agent": "dist-err", "wind": "0.075,xyz", "n": 10, "mean": [0,0,0],
+               "cov": [[0.0001,0,0],[0,0.0001,0],[0,0,0.0001]], "std": [0.01, 0.01, 0.01],
+               "step_seconds": 2.0}"#,
+        )
+        .unwrap();
+        let a = parse(&format!(
+            "--agent dist-err --err-dir {} --policy {} --grid 21 --tau 3",
+            dir.display(),
+            model.display()
+        ))
+        .unwrap();
+        let o = compute(&plan(&a).unwrap()).unwrap();
+        let s = &o.summary;
+        assert_eq!(s["control"], "policy");
+        let (v, vb) = (
+            s["volume_m3"].as_f64().unwrap(),
+            s["policy"]["bang_bang_volume_m3"].as_f64().unwrap(),
+        );
+        // The policy's speed is at most the bang-bang one on every axis: its tube cannot be larger.
+        assert!(v > 0.0 && v <= vb * 1.02, "{v} vs {vb}");
+        assert!(s["exact_volume_m3"].is_null());
+        let bad = parse(&format!(
+            "--agent dist-err --err-dir {} --policy {} --grid 21",
+            dir.display(),
+            dir.display()
+        ))
+        .unwrap();
+        let Err(e) = compute(&plan(&bad).unwrap()) else {
+            panic!("a directory without a model must be an error");
+        };
+        assert!(
+            e.message.contains("no model") && !e.message.contains('\n'),
+            "{}",
+            e.message
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -837,13 +837,13 @@ against u_max.\n",
                 let (pa, ba) = (pool(|ro| &ro.policy), pool(|ro| &ro.bang_bang));
                 let _ = writeln!(
                     s,
-                    "- {}, τ = {} s, both winds: of the starts its policy tube promises ({}), {} reached → the \
+                    "- {}, τ = {} s, both winds: of the starts its policy tube promises ({}), {:.1} % reached → the \
 promise **{}**; the tube holds {} of the starts that reached, and agrees with {:.1} % of all. \
 The bang-bang tube: {} of {} promised reached, holds {} of those that reached.",
                     p.agent,
                     tau,
                     pa.tube_in,
-                    pct(pa.inside_reached()),
+                    100.0 * pa.inside_reached(),
                     claims::fraction(pa.inside_reached(), 0.9, 0.7).text(),
                     pct(pa.reached_inside()),
                     100.0 * pa.accuracy(),
@@ -1102,8 +1102,9 @@ fn slice_rows(grid: &Grid, cols: &[&[f64]]) -> Result<(Vec<Vec<String>>, usize),
     let rows = (0..g.len())
         .map(|k| {
             g.point(k, &mut x);
-            let mut row = vec![x[0].to_string(), x[1].to_string()];
-            row.extend(sliced.iter().map(|v| v[k].to_string()));
+            // µm and sub-µm values: the CSVs stay small and lose nothing the grid resolves.
+            let mut row = vec![format!("{:.6}", x[0]), format!("{:.6}", x[1])];
+            row.extend(sliced.iter().map(|v| format!("{:.7}", v[k])));
             row
         })
         .collect();
@@ -1166,13 +1167,13 @@ pub fn write_data(r: &Results, grids: &Grids, dir: &Path) -> Result<(), String> 
                         vec![
                             ro.tau_s.to_string(),
                             ro.wind.clone(),
-                            f.start[0].to_string(),
-                            f.start[1].to_string(),
-                            f.start[2].to_string(),
+                            format!("{:.6}", f.start[0]),
+                            format!("{:.6}", f.start[1]),
+                            format!("{:.6}", f.start[2]),
                             f.reached.to_string(),
-                            f.min_distance.to_string(),
-                            vp.to_string(),
-                            vb.to_string(),
+                            format!("{:.6}", f.min_distance),
+                            format!("{:.6}", vp),
+                            format!("{:.6}", vb),
                         ]
                     })
                     .collect::<Vec<_>>()
