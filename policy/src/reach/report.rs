@@ -1205,7 +1205,24 @@ pub fn write_data(r: &Results, grids: &Grids, dir: &Path) -> Result<(), String> 
     )
 }
 
-/// Read the statistics (baseline and dist-err required) and the models present.
+/// What `policy eval` would write for `agent`: its evaluation episode under 0.075 N xyz, flown
+/// in-process (a fraction of a second), so the section also runs before the statistics exist.
+fn measure_stats(agent: Agent, model: &Model) -> Result<ErrStats, String> {
+    let mut p = model.policy();
+    let ep = crate::experiments::eval::episode(
+        agent,
+        &mut p,
+        crate::experiments::eval::Direction::Xyz,
+        0.075,
+    );
+    let e = crate::experiments::eval::error_stats(agent.name(), &ep);
+    let text = serde_json::to_string(&e).map_err(|e| e.to_string())?;
+    ErrStats::parse(&text).map_err(|e| e.0)
+}
+
+/// Read the statistics and the models present. Baseline and dist-err are required: from
+/// `docs/data/err-stats/<agent>.json` (written by `policy eval`) or, when that file is missing,
+/// measured from the agent's model the way `policy eval` measures them.
 pub fn gather(models: &Path, docs: &Path) -> Result<Inputs, String> {
     let mut inputs = Inputs {
         stats: vec![],
@@ -1213,35 +1230,48 @@ pub fn gather(models: &Path, docs: &Path) -> Result<Inputs, String> {
         notes: vec![],
     };
     for agent in AGENTS {
-        let path = docs
-            .join("data/err-stats")
-            .join(format!("{}.json", agent.name()));
-        let text = match std::fs::read_to_string(&path) {
-            Ok(t) => t,
-            Err(e) if matches!(agent, Agent::Baseline | Agent::DistErr) => {
-                return Err(format!(
-                    "no error statistics at {} ({e}); run `policy eval` first",
-                    path.display()
-                ))
-            }
-            Err(_) => {
-                inputs
-                    .notes
-                    .push(format!("{} left out: no {}", agent.name(), path.display()));
-                continue;
-            }
-        };
-        let s = ErrStats::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-        inputs.stats.push((agent, s));
         let dir = models.join(agent.name());
-        if dir.join(autopilot::net::CARD_FILE).exists() {
-            inputs.models.push((agent, Model::load(&dir)?));
+        let model = if dir.join(autopilot::net::CARD_FILE).exists() {
+            Some(Model::load(&dir)?)
         } else {
             inputs.notes.push(format!(
                 "no policy tube for {}: no model in {}",
                 agent.name(),
                 dir.display()
             ));
+            None
+        };
+        let path = docs
+            .join("data/err-stats")
+            .join(format!("{}.json", agent.name()));
+        let stats = match (std::fs::read_to_string(&path), &model) {
+            (Ok(text), _) => {
+                ErrStats::parse(&text).map_err(|e| format!("{}: {e}", path.display()))?
+            }
+            (Err(_), Some(m)) => {
+                inputs.notes.push(format!(
+                    "{}'s error statistics measured in-process (no {}).",
+                    agent.name(),
+                    path.display()
+                ));
+                measure_stats(agent, m)?
+            }
+            (Err(e), None) if matches!(agent, Agent::Baseline | Agent::DistErr) => {
+                return Err(format!(
+                    "no error statistics at {} ({e}) and no model to measure them; run `policy eval` first",
+                    path.display()
+                ));
+            }
+            (Err(_), None) => {
+                inputs
+                    .notes
+                    .push(format!("{} left out: no {}", agent.name(), path.display()));
+                continue;
+            }
+        };
+        inputs.stats.push((agent, stats));
+        if let Some(m) = model {
+            inputs.models.push((agent, m));
         }
     }
     Ok(inputs)
@@ -1364,6 +1394,23 @@ mod tests {
         let e = section_with(&root, &docs, &cfg).unwrap_err();
         assert!(e.contains("policy eval") && !e.contains('\n'), "{e}");
         std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    /// Without the statistics file the shipped model's are measured as `policy eval` does.
+    #[test]
+    fn statistics_are_measured_when_the_file_is_missing() {
+        let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
+        if !models.join("dist-err/card.json").exists() {
+            println!("no shipped models: skipped");
+            return;
+        }
+        let m = Model::load(&models.join("dist-err")).unwrap();
+        let s = measure_stats(Agent::DistErr, &m).unwrap();
+        assert_eq!(
+            (s.agent.as_str(), s.n, s.wind.as_str()),
+            ("dist-err", 102, "0.075,xyz")
+        );
+        assert!(s.std.iter().all(|v| *v > 0.0 && *v < 0.5) && s.step_seconds > 0.0);
     }
 
     #[test]
