@@ -116,13 +116,15 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
     write_json(&docs.join("data/random-walk.json"), &rw)?;
     crate::figures::random_walk(&rw, &docs.join("figures"))?;
     let agents = evaluate(models)?;
-    let inputs = Inputs {
+    let mut inputs = Inputs {
         random_walk: rw,
         agents,
         sections,
         command: "policy report".into(),
     };
     write_eval(&inputs.agents, &inputs, docs)?;
+    // Reachability reads the error statistics just written.
+    inputs.sections.push(crate::reach::report::section(models, docs)?);
     report::eval_figures(&inputs, &docs.join("figures"))?;
     crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;
     let md = report::render(&inputs);
