@@ -124,7 +124,9 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
     };
     write_eval(&inputs.agents, &inputs, docs)?;
     // Reachability reads the error statistics just written.
-    inputs.sections.push(crate::reach::report::section(models, docs)?);
+    inputs
+        .sections
+        .push(crate::reach::report::section(models, docs)?);
     report::eval_figures(&inputs, &docs.join("figures"))?;
     crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;
     let md = report::render(&inputs);
