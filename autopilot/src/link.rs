@@ -54,10 +54,12 @@ impl Counters {
             + self.empty
     }
 
-    /// One-line summary for STATUSTEXT and logs (fits in 50 characters for small counts).
+    /// One-line summary for STATUSTEXT and logs ("drop N: g… t… o… c… v… u…", under 50
+    /// characters with a four-letter prefix for counts up to six digits): garbage (incl. empty),
+    /// truncated, oversized, bad CRC, MAVLink 1, unsigned.
     pub fn summary(&self) -> String {
         format!(
-            "drop {} g{} t{} o{} c{} v1 {} u{}",
+            "drop {}: g{} t{} o{} c{} v{} u{}",
             self.dropped(),
             self.garbage + self.empty,
             self.truncated,

@@ -210,9 +210,9 @@ impl Io {
         );
         if now != self.reported_drops && self.last_report.elapsed() >= Duration::from_secs(2) {
             let text = if now.0 != self.reported_drops.0 {
-                format!("GCS link {}", self.gcs.decoder.counters.summary())
+                format!("GCS {}", self.gcs.decoder.counters.summary())
             } else {
-                format!("HIL link {}", hil.counters().summary())
+                format!("HIL {}", hil.counters().summary())
             };
             eprintln!("autopilot: {text}");
             self.gcs.send(&gcs::statustext(Severity::Warning, &text));

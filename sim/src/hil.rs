@@ -276,7 +276,7 @@ impl HilServer {
     fn report_drops(&mut self) {
         let d = self.decoder.counters.dropped();
         if d != self.reported_drops && self.last_report.elapsed() >= self.cfg.report_every {
-            eprintln!("sim: HIL link {}", self.decoder.counters.summary());
+            eprintln!("sim: HIL {}", self.decoder.counters.summary());
             self.reported_drops = d;
             self.last_report = Instant::now();
         }

@@ -160,7 +160,7 @@ fn garbage_truncated_oversized_datagrams_are_counted_and_dropped() {
             s.errors_comm
         );
     }
-    assert!(g.wait_text(T, "GCS link drop").is_some());
+    assert!(g.wait_text(T, "GCS drop").is_some());
     // The junk-tailed copy did not run: no PARAM_VALUE arrived for it.
     g.inbox.clear();
     g.pump();

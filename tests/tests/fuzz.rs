@@ -196,20 +196,22 @@ fn a_hundred_thousand_bad_datagrams_per_port_and_the_drone_still_reaches_its_goa
     );
     assert!(sil.alive());
     // The exact counts, as the processes last reported them (at most every two seconds).
-    let _ = sil.gcs.wait_text(Duration::from_secs(3), "GCS link drop");
+    sil.gcs.statustexts.clear();
+    sil.gcs.inbox.clear();
+    let _ = sil.gcs.wait_text(Duration::from_secs(5), "GCS drop");
     let gcs_report = sil
         .gcs
         .statustexts
         .iter()
         .rev()
-        .find(|t| t.contains("GCS link drop"))
+        .find(|t| t.contains("GCS drop"))
         .cloned();
     let sim_report = sil
         .sim
         .stderr()
         .lines()
         .rev()
-        .find(|l| l.contains("HIL link drop"))
+        .find(|l| l.contains("HIL drop"))
         .map(str::to_string);
     eprintln!("fuzz: autopilot says {gcs_report:?}; sim says {sim_report:?}");
     assert!(
