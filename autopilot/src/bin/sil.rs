@@ -122,6 +122,21 @@ fn planner_line(policy: &str) -> String {
     }
 }
 
+/// What `auto` resolves to.
+fn resolved_policy(policy: &str) -> String {
+    match policy {
+        "auto"
+            if Path::new(autopilot::planner::DEFAULT_MODEL)
+                .join("card.json")
+                .exists() =>
+        {
+            autopilot::planner::DEFAULT_MODEL.into()
+        }
+        "auto" => "p-controller".into(),
+        other => other.into(),
+    }
+}
+
 /// A child process, killed and reaped when dropped.
 struct Kid(Child, &'static str);
 
@@ -747,7 +762,7 @@ fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
                 "mode": "lockstep",
                 "control_hz": 48,
                 "physics_hz": 240,
-                "planner": cli.policy,
+                "planner": resolved_policy(&cli.policy),
                 "wind": wind,
                 "telemetry_hz": rates,
             })
