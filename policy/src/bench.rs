@@ -2,6 +2,11 @@
 //! (15→64→64→4 actor + critic, batch 64: forward, backward, clipping, Adam), ms per recurrent
 //! PPO minibatch update (2 × LSTM-256 + [64, 64] heads, 128 steps of BPTT), and short end-to-end
 //! runs against a synthetic 15-d env that costs `env_us` per step, projected to 1M steps.
+//!
+//! Why no autodiff crate: the project's notes (shared/reference/rl.md §5.1) measured one
+//! 15→64→64→4 MLP step (forward, backward, Adam) at ≈ 150 µs hand-written on nalgebra against
+//! ≈ 280 µs for candle 0.11 (1 thread); the kernels here do actor and critic together in
+//! ≈ 70–90 µs on a lightly loaded box, with every gradient checked against finite differences.
 
 use crate::env::{Env, Step};
 use crate::learner::Learner;
@@ -25,9 +30,44 @@ pub struct BenchReport {
     /// Synthetic env cost per step used for the end-to-end runs.
     pub env_us: f64,
     pub threads: usize,
-    /// End-to-end (rollout + env + update) wall time projected to 1M steps, default configs.
+    /// End-to-end (rollout incl. env + update) wall time projected to 1M steps, default
+    /// configs, and its split into rollout and update.
     pub mlp_e2e_s_per_1m: f64,
+    pub mlp_e2e_rollout_s_per_1m: f64,
+    pub mlp_e2e_update_s_per_1m: f64,
     pub lstm_e2e_s_per_1m: f64,
+    pub lstm_e2e_rollout_s_per_1m: f64,
+    pub lstm_e2e_update_s_per_1m: f64,
+}
+
+impl BenchReport {
+    /// The report as one JSON object (`policy bench --json`).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// A short human-readable table.
+    pub fn table(&self) -> String {
+        format!(
+            "MLP PPO minibatch step (actor+critic, batch 64)  {:>9.1} µs   learner {:>6.1} s/1M steps\n\
+             LSTM PPO minibatch update (2×LSTM-256, 128 steps) {:>8.2} ms   learner {:>6.1} s/1M steps\n\
+             end to end, env {:.0} µs/step, {} threads:  MLP {:.0} s/1M (rollout {:.0}, update {:.0})\n\
+             {:>50}LSTM {:.0} s/1M (rollout {:.0}, update {:.0})",
+            self.mlp_minibatch_us,
+            self.mlp_learn_s_per_1m,
+            self.lstm_update_ms,
+            self.lstm_learn_s_per_1m,
+            self.env_us,
+            self.threads,
+            self.mlp_e2e_s_per_1m,
+            self.mlp_e2e_rollout_s_per_1m,
+            self.mlp_e2e_update_s_per_1m,
+            "",
+            self.lstm_e2e_s_per_1m,
+            self.lstm_e2e_rollout_s_per_1m,
+            self.lstm_e2e_update_s_per_1m,
+        )
+    }
 }
 
 /// A cheap deterministic 15-d env with 102-step episodes that burns `cost` per step, standing
@@ -154,14 +194,21 @@ pub fn lstm_update_ms(iters: usize) -> f64 {
     })
 }
 
-/// Wall seconds per 1M steps of `learner` over `iterations` iterations.
-fn e2e<L: Learner + Send>(mut learner: L, iterations: usize) -> f64 {
+/// (wall, rollout, update) seconds per 1M steps of `learner` over `iterations` iterations,
+/// after one warm-up iteration.
+fn e2e<L: Learner + Send>(mut learner: L, iterations: usize) -> (f64, f64, f64) {
     rayon::scope(|_| {
+        learner.iterate();
+        let start = learner.timesteps();
         let t = Instant::now();
+        let (mut roll, mut upd) = (0.0, 0.0);
         for _ in 0..iterations {
-            learner.iterate();
+            let st = learner.iterate();
+            roll += st.rollout_s;
+            upd += st.update_s;
         }
-        t.elapsed().as_secs_f64() * 1e6 / learner.timesteps() as f64
+        let k = 1e6 / (learner.timesteps() - start) as f64;
+        (t.elapsed().as_secs_f64() * k, roll * k, upd * k)
     })
 }
 
@@ -179,6 +226,8 @@ pub fn bench(env_us: f64) -> BenchReport {
     let lstm_cfg = RecurrentConfig::default();
     let lstm = RecurrentPpo::new(lstm_cfg.clone(), envs(lstm_cfg.ppo.n_envs, 0))
         .expect("default config is valid");
+    let (mlp_w, mlp_r, mlp_u) = e2e(mlp, 4);
+    let (lstm_w, lstm_r, lstm_u) = e2e(lstm, 3);
     BenchReport {
         mlp_minibatch_us: mlp_us,
         mlp_learn_s_per_1m: mlp_us * 1e-6 * 10.0 * (2048.0 / 64.0) * (1e6 / 2048.0),
@@ -186,8 +235,12 @@ pub fn bench(env_us: f64) -> BenchReport {
         lstm_learn_s_per_1m: lstm_ms * 1e-3 * 10.0 * (1e6 / 128.0),
         env_us,
         threads: rayon::current_num_threads(),
-        mlp_e2e_s_per_1m: e2e(mlp, 4),
-        lstm_e2e_s_per_1m: e2e(lstm, 3),
+        mlp_e2e_s_per_1m: mlp_w,
+        mlp_e2e_rollout_s_per_1m: mlp_r,
+        mlp_e2e_update_s_per_1m: mlp_u,
+        lstm_e2e_s_per_1m: lstm_w,
+        lstm_e2e_rollout_s_per_1m: lstm_r,
+        lstm_e2e_update_s_per_1m: lstm_u,
     }
 }
 
@@ -197,9 +250,66 @@ mod tests {
     #[test]
     #[ignore]
     fn print_bench() {
+        let r = super::bench(100.0);
+        println!("{}\n{}", r.to_json(), r.table());
+    }
+
+    /// A real training run against the 100 µs synthetic env through `train()`:
+    /// `MARQ_BENCH_ALGO=mlp|lstm MARQ_BENCH_STEPS=1000000 cargo test -p policy --release
+    /// full_run -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn full_run() {
+        use crate::train::{train, Algo, TrainConfig};
+        use autopilot::net::{Arch, ModelCard};
+        let steps: u64 = std::env::var("MARQ_BENCH_STEPS")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(100_000);
+        let lstm = std::env::var("MARQ_BENCH_ALGO").is_ok_and(|a| a == "lstm");
+        let (algo, n) = if lstm {
+            let c = crate::recurrent_ppo::RecurrentConfig::default();
+            let n = c.ppo.n_envs;
+            (Algo::Lstm(c), n)
+        } else {
+            let c = crate::ppo::PpoConfig::default();
+            let n = c.n_envs;
+            (Algo::Mlp(c), n)
+        };
+        let dir = std::env::temp_dir().join(format!("marq-full-run-{}", std::process::id()));
+        let cfg = TrainConfig {
+            algo,
+            total_steps: steps,
+            out_dir: dir.clone(),
+            checkpoint_every: 0,
+            resume: false,
+            progress: true,
+            card: ModelCard::new("bench", Arch::Mlp, 15, 4, &[], None),
+        };
+        let envs = (0..n)
+            .map(|i| super::SpinEnv::new(super::env_seed(0, i), 100.0))
+            .collect();
+        let r = train(&cfg, envs).unwrap();
         println!(
-            "{}",
-            serde_json::to_string_pretty(&super::bench(100.0)).unwrap()
+            "{} {} steps: {:.1} s wall, {:.1} s per 1M",
+            if lstm { "lstm" } else { "mlp" },
+            r.steps,
+            r.wall_s,
+            r.wall_s * 1e6 / r.steps as f64
         );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Just the two learner figures, twice (the box is shared: compare both).
+    #[test]
+    #[ignore]
+    fn print_learner_figures() {
+        for _ in 0..2 {
+            println!(
+                "lstm_update_ms {:.2}  mlp_minibatch_us {:.1}",
+                super::lstm_update_ms(20),
+                super::mlp_minibatch_us(2000)
+            );
+        }
     }
 }

@@ -7,7 +7,8 @@
 //! and minibatch permutations, always consumed on the calling thread in env order. Envs step in
 //! parallel with rayon but their results are gathered in env order, and the actor and critic
 //! gradients (computed in parallel) are combined in a fixed order, so a run is bit-identical
-//! for a given seed and n_envs whatever the thread count.
+//! for a given seed and n_envs whatever the thread count (on one machine: sgemm picks its
+//! kernel by CPU, so another CPU may round differently).
 //!
 //! The critic may be a vector critic (one value per objective, [`Objectives::Vector`]): GAE runs
 //! per objective and the advantages are combined with the preference weight only for the
@@ -15,7 +16,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_grad_norm, Adam};
+use crate::adam::{clip_coefficient, Adam};
 use crate::env::Env;
 use crate::init;
 use crate::learner::{IterStats, Learner, LearnerState, RngState};
@@ -247,10 +248,11 @@ impl MlpAgent {
                 vl
             },
         );
-        clip_grad_norm(&mut [g_actor, g_log_std, g_critic], cfg.max_grad_norm);
-        adam.step(
+        let (_, coef) = clip_coefficient(&[g_actor, g_log_std, g_critic], cfg.max_grad_norm);
+        adam.step_scaled(
             &mut [actor.params_mut(), log_std, critic.params_mut()],
             &[g_actor, g_log_std, g_critic],
+            coef,
         );
         MinibatchStats { pg, value_loss }
     }
@@ -889,10 +891,6 @@ impl<E: Env> Ppo<E> {
         st.explained_variance = self.buf.explained_variance();
         st
     }
-
-    pub fn venv_mean_return(&self) -> Option<f64> {
-        self.venv.mean_return()
-    }
 }
 
 impl<E: Env> Learner for Ppo<E> {
@@ -1128,7 +1126,8 @@ mod tests {
             learning_rate: 1e-3,
             ..PpoConfig::default()
         };
-        let ppo = point_mass_run(&cfg, 16);
+        // 20k steps: over seeds 0–9 every run is then within 2.5 % (most are by 4–8k steps).
+        let ppo = point_mass_run(&cfg, 40);
         let mut policy = policy_of(&ppo);
         let learned: f64 = evaluate(&mut policy, &mut PointMass::new(99), 200, POINT_MASS_STEPS)
             .iter()
@@ -1189,6 +1188,50 @@ mod tests {
             assert!((x - y).abs() < 1e-6, "{x} vs {y}");
         }
         assert!((b.returns[0] - (a0 + 0.5)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn combined_advantage_uses_the_step_preference() {
+        let mut b = Buffer::new(2, 1, 2, 1, 2);
+        b.rewards = vec![1.0, -2.0, 0.5, 3.0];
+        b.values = vec![0.0; 4];
+        b.episode_start = vec![true, false];
+        b.weights = vec![[0.25, 0.75], [1.0, 0.0]];
+        b.compute_gae(&[0.0, 0.0], &[true], 0.9, 0.8);
+        for p in 0..2 {
+            let w = b.weights[p];
+            let expect = w[0] * b.advantages[2 * p] + w[1] * b.advantages[2 * p + 1];
+            assert!((b.combined_adv[p] - expect).abs() < 1e-6);
+        }
+        // Per objective: A_k(1) = r_k(1), A_k(0) = r_k(0) + 0.9·0.8·A_k(1).
+        assert!((b.advantages[1] - (-2.0 + 0.72 * 3.0)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn preference_conditioned_vector_critic_trades_objectives() {
+        use crate::test_envs::PrefPointMass;
+        let cfg = PpoConfig {
+            seed: 3,
+            n_envs: 8,
+            n_steps: 64,
+            learning_rate: 1e-3,
+            objectives: Objectives::Vector {
+                weights: [0.5, 0.5],
+                pref_obs_index: Some(1),
+            },
+            ..PpoConfig::default()
+        };
+        let envs = (0..8).map(|i| PrefPointMass::new(env_seed(3, i))).collect();
+        let mut ppo = Ppo::new(cfg, envs).unwrap();
+        for _ in 0..120 {
+            ppo.iterate();
+        }
+        let mut p = policy_of(&ppo);
+        // From x = 0.8: a navigation-only preference pushes harder than an effort-only one
+        // (over seeds 0–5 the gap at this budget is 0.24–0.8).
+        let push = |p: &mut Policy, w: f32| -p.act(&[0.8, w])[0];
+        let (hard, soft) = (push(&mut p, 1.0), push(&mut p, 0.0));
+        assert!(hard > 0.6 && hard > soft + 0.2, "w=1: {hard}, w=0: {soft}");
     }
 
     #[test]

@@ -11,7 +11,7 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_grad_norm, Adam};
+use crate::adam::{clip_coefficient, Adam};
 use crate::env::Env;
 use crate::init;
 use crate::learner::{IterStats, Learner, LearnerState, RngState};
@@ -88,18 +88,16 @@ impl Branch {
         }
     }
 
-    /// Runs the padded sequences from `h0`/`c0` and the head on the real steps; returns the head
+    /// Runs the packed sequences from `h0`/`c0` and the head on every step; returns the head
     /// output `[len×out]` in minibatch order.
     fn forward(&mut self, seq: &Sequences, h0: &[f32], c0: &[f32]) -> &[f32] {
         let hd = self.lstm.hidden_dim();
         let hs = self.lstm.forward_seq(
             &seq.xs,
-            seq.t_max,
-            seq.n_seq,
+            &seq.batch_sizes,
             h0,
             c0,
             &seq.starts,
-            Some(&seq.active),
             &mut self.seq_ws,
         );
         self.h_real.clear();
@@ -124,8 +122,7 @@ impl Branch {
             &mut self.g_head,
             Some(&mut self.dh_real),
         );
-        self.dhs.clear();
-        self.dhs.resize(seq.t_max * seq.n_seq * hd, 0.0);
+        self.dhs.resize(m * hd, 0.0);
         for (k, &r) in seq.rows.iter().enumerate() {
             self.dhs[r * hd..(r + 1) * hd].copy_from_slice(&self.dh_real[k * hd..(k + 1) * hd]);
         }
@@ -139,24 +136,25 @@ impl Branch {
     }
 }
 
-/// A minibatch as padded sequences, time-major.
+/// A minibatch as sequences in the packed layout of [`Lstm::forward_seq`] (the equivalent of
+/// sb3-contrib's zero-padded batch with masks, without computing the padding).
 #[derive(Clone, Debug, Default)]
 pub struct Sequences {
     pub t_max: usize,
     pub n_seq: usize,
-    /// `[t_max×n_seq×obs_dim]`, zero at padded steps.
+    /// Sequences still running at step t (they are sorted longest first).
+    pub batch_sizes: Vec<usize>,
+    /// Observations, packed `[len×obs_dim]`.
     pub xs: Vec<f32>,
-    /// Episode start entering step t of sequence s (`[t_max×n_seq]`).
+    /// Episode start entering each packed row.
     pub starts: Vec<bool>,
     /// Stored initial states `[n_seq×H]` of actor and critic.
     pub actor_h0: Vec<f32>,
     pub actor_c0: Vec<f32>,
     pub critic_h0: Vec<f32>,
     pub critic_c0: Vec<f32>,
-    /// Position t·n_seq + s of each real sample, in minibatch order.
+    /// Packed row of each sample, in minibatch order.
     pub rows: Vec<usize>,
-    /// Sequences still running at step t (they are sorted longest first).
-    pub active: Vec<usize>,
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -294,17 +292,15 @@ impl LstmAgent {
             adam,
             g_log_std,
         } = self;
-        clip_grad_norm(
-            &mut [
-                &mut actor.g_lstm,
-                &mut actor.g_head,
-                g_log_std,
-                &mut critic.g_lstm,
-                &mut critic.g_head,
-            ],
-            p.max_grad_norm,
-        );
-        adam.step(
+        let grads: [&[f32]; 5] = [
+            &actor.g_lstm,
+            &actor.g_head,
+            g_log_std,
+            &critic.g_lstm,
+            &critic.g_head,
+        ];
+        let (_, coef) = clip_coefficient(&grads, p.max_grad_norm);
+        adam.step_scaled(
             &mut [
                 actor.lstm.params_mut(),
                 actor.head.params_mut(),
@@ -312,13 +308,8 @@ impl LstmAgent {
                 critic.lstm.params_mut(),
                 critic.head.params_mut(),
             ],
-            &[
-                &actor.g_lstm,
-                &actor.g_head,
-                g_log_std,
-                &critic.g_lstm,
-                &critic.g_head,
-            ],
+            &grads,
+            coef,
         );
         st
     }
@@ -478,6 +469,7 @@ impl<E: Env> RecurrentPpo<E> {
         let mut actions = vec![0.0; n * ad];
         let mut logp = vec![0.0; n];
         let mut ws = StepWork::default();
+        let mut ws_actor = StepWork::default();
         for t in 0..p.n_steps {
             let rows = t * n..(t + 1) * n;
             // A new episode starts from the zero state.
@@ -504,21 +496,21 @@ impl<E: Env> RecurrentPpo<E> {
                 self.buf.weights[rows.start + e] = p.objectives.weights(o);
             }
 
-            let values = self.agent.critic.step(
-                &self.venv.obs,
-                n,
-                &mut self.states.ch,
-                &mut self.states.cc,
-                &mut ws,
+            // The two LSTMs are independent: step them in parallel.
+            let (agent, states, obs) = (&self.agent, &mut self.states, &self.venv.obs);
+            let (values, mean) = rayon::join(
+                || {
+                    agent
+                        .critic
+                        .step(obs, n, &mut states.ch, &mut states.cc, &mut ws)
+                },
+                || {
+                    agent
+                        .actor
+                        .step(obs, n, &mut states.ah, &mut states.ac, &mut ws_actor)
+                },
             );
             self.buf.values[rows.start * k..rows.end * k].copy_from_slice(values);
-            let mean = self.agent.actor.step(
-                &self.venv.obs,
-                n,
-                &mut self.states.ah,
-                &mut self.states.ac,
-                &mut ws,
-            );
             ppo::sample_actions(
                 mean,
                 &self.agent.log_std,
@@ -603,14 +595,21 @@ impl<E: Env> RecurrentPpo<E> {
         sq.t_max = t_max;
         sq.n_seq = n_seq;
         sq.xs.clear();
-        sq.xs.resize(t_max * n_seq * od, 0.0);
+        sq.xs.resize(ids.len() * od, 0.0);
         sq.starts.clear();
-        sq.starts.resize(t_max * n_seq, false);
+        sq.starts.resize(ids.len(), false);
         sq.rows.clear();
         sq.rows.resize(ids.len(), 0);
-        sq.active.clear();
-        sq.active
+        sq.batch_sizes.clear();
+        sq.batch_sizes
             .extend((0..t_max).map(|t| seqs.iter().take_while(|s| s.1 > t).count()));
+        // First packed row of each step.
+        let mut offsets = Vec::with_capacity(t_max);
+        let mut acc = 0;
+        for &b in &sq.batch_sizes {
+            offsets.push(acc);
+            acc += b;
+        }
         for v in [
             &mut sq.actor_h0,
             &mut sq.actor_c0,
@@ -629,10 +628,10 @@ impl<E: Env> RecurrentPpo<E> {
                 .extend_from_slice(&self.stored.ch[p0 * hd..(p0 + 1) * hd]);
             sq.critic_c0
                 .extend_from_slice(&self.stored.cc[p0 * hd..(p0 + 1) * hd]);
-            sq.starts[s] = self.buf.episode_start[p0];
+            sq.starts[offsets[0] + s] = self.buf.episode_start[p0];
             for t in 0..len {
                 let pp = pos(ids[first + t]);
-                let r = t * n_seq + s;
+                let r = offsets[t] + s;
                 sq.xs[r * od..(r + 1) * od].copy_from_slice(&self.buf.obs[pp * od..(pp + 1) * od]);
                 sq.rows[first + t] = r;
             }
@@ -844,7 +843,18 @@ mod tests {
 
     #[test]
     fn recurrent_loss_gradient_matches_central_differences() {
-        let cfg = tiny();
+        let vector = ppo::Objectives::Vector {
+            weights: [0.6, 0.4],
+            pref_obs_index: None,
+        };
+        for objectives in [ppo::Objectives::Scalar, vector] {
+            let mut cfg = tiny();
+            cfg.ppo.objectives = objectives;
+            check_recurrent_gradients(cfg);
+        }
+    }
+
+    fn check_recurrent_gradients(cfg: RecurrentConfig) {
         let mut r = RecurrentPpo::new(cfg.clone(), cue_envs(2, 2, 5)).unwrap();
         r.collect_only();
         let ids: Vec<usize> = (5..16).chain(0..1).collect();

@@ -7,6 +7,42 @@
 //!
 //! Resuming restores the learner exactly, but the envs start fresh episodes (the `Env` trait
 //! has no state to save), so a resumed run is not bit-identical to an uninterrupted one.
+//!
+//! ```no_run
+//! use autopilot::net::{Arch, ModelCard, Policy};
+//! use policy::env::{Env, Step};
+//! use policy::ppo::{env_seed, PpoConfig};
+//! use policy::train::{train, Algo, TrainConfig};
+//!
+//! struct Hover(u64); // any `Env`; built per env from its seed
+//! impl Env for Hover {
+//!     fn obs_dim(&self) -> usize { 15 }
+//!     fn act_dim(&self) -> usize { 4 }
+//!     fn reset(&mut self) -> Vec<f32> { vec![0.0; 15] }
+//!     fn step(&mut self, _a: &[f32]) -> Step {
+//!         Step { obs: vec![0.0; 15], reward: 0.0, objectives: [0.0; 2], terminated: false, truncated: true }
+//!     }
+//! }
+//!
+//! let ppo = PpoConfig { seed: 1, ..PpoConfig::default() };
+//! let envs: Vec<Hover> = (0..ppo.n_envs).map(|i| Hover(env_seed(ppo.seed, i))).collect();
+//! let mut card = ModelCard::new("dist-err", Arch::Mlp, 15, 4, &[], None);
+//! card.git_commit = "abc1234".into();
+//! let cfg = TrainConfig {
+//!     algo: Algo::Mlp(ppo),
+//!     total_steps: 1_000_000,
+//!     out_dir: "models/dist-err".into(),
+//!     checkpoint_every: 100_000,
+//!     resume: false,
+//!     progress: true,
+//!     card,
+//! };
+//! let report = train(&cfg, envs)?;
+//! let mut policy = Policy::load(&report.model_dir)?;
+//! policy.reset();
+//! let action = policy.act(&[0.0; 15]);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use crate::env::Env;
 use crate::learner::{IterStats, Learner, LearnerState};
@@ -93,6 +129,13 @@ pub fn train<E: Env>(cfg: &TrainConfig, envs: Vec<E>) -> Result<TrainReport, Tra
 }
 
 fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, TrainError> {
+    let obs_dim = learner.model().0.obs_dim;
+    let layout = cfg.card.obs_layout.len();
+    if layout != 0 && layout != obs_dim {
+        return Err(TrainError::Config(format!(
+            "card obs_layout names {layout} entries, the env observes {obs_dim}"
+        )));
+    }
     let dir = &cfg.out_dir;
     std::fs::create_dir_all(dir).map_err(|e| TrainError::Io(dir.clone(), e))?;
     let mut wall_before = 0.0;
@@ -200,9 +243,6 @@ fn finish_card(
     c.train_wall_s = wall_s;
     c.final_mean_return = mean_return;
     c.created = utc_now();
-    if c.obs_layout.len() != c.obs_dim {
-        c.obs_layout.clear();
-    }
     c
 }
 
@@ -354,6 +394,11 @@ mod tests {
         assert_eq!(r.steps, 4096);
         assert_eq!(rows(&dir), 1 + 8);
         assert_eq!(Policy::load(&dir).unwrap().card().steps, 4096);
+
+        // A card whose observation layout does not fit the env is refused up front.
+        let mut bad = cfg(&dir, 8192, true);
+        bad.card.obs_layout = vec!["x".into(), "y".into()];
+        assert!(matches!(train(&bad, envs()), Err(TrainError::Config(_))));
 
         // A checkpoint of another run is refused.
         let mut other = cfg(&dir, 8192, true);
