@@ -242,6 +242,37 @@ fn claims(inp: &Inputs) -> Vec<String> {
             }
         }
     }
+    if let (Some(de), Some(dl)) = (find("dist-err"), find("dist-err-learned")) {
+        let conv = |a: &AgentResults| -> f64 {
+            (0..n_cases)
+                .map(|k| a.mean_of(k, |e| e.converged as u8 as f64))
+                .sum()
+        };
+        let dist = |a: &AgentResults| -> f64 {
+            (0..n_cases)
+                .map(|k| a.mean_of(k, |e| e.distance_travelled))
+                .sum::<f64>()
+                / n_cases.max(1) as f64
+        };
+        let tr = |a: &AgentResults| -> f64 {
+            mean_sd(
+                &a.err_stats
+                    .iter()
+                    .map(|s| s.cov[0][0] + s.cov[1][1] + s.cov[2][2])
+                    .collect::<Vec<_>>(),
+            )
+            .0
+        };
+        let (cl, cd) = (conv(dl), conv(de));
+        out.push(format!(
+            "\"Where no closed-form ideal next state exists, a learned model can serve\" (dist-err-learned vs dist-err, section \"Connection to Model-based RL\"): {} — converged in {cl:.1} vs {cd:.1} of {n_cases} cases, mean distance travelled {:.2} vs {:.2} m, trace of the action-error Σ under 0.075 N xyz {:.2e} vs {:.2e}.",
+            if cl >= cd { "**holds**" } else if cl >= cd - 2.0 { "**partly**" } else { "**does not hold**" },
+            dist(dl),
+            dist(de),
+            tr(dl),
+            tr(de)
+        ));
+    }
     let rw = &inp.random_walk;
     let std = rw.stats.std();
     let mean_small = rw
