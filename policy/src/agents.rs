@@ -1,8 +1,8 @@
 //! The named agents as training runs: which learner, which environment, what goes on the model card.
 //! `policy train --agent NAME` is `train_config` + `envs` + `train::train`.
 
-use crate::env::{Agent, EnvConfig, QuadEnv};
-use crate::ppo::{env_seed, PpoConfig};
+use crate::env::{Agent, EnvConfig, QuadEnv, SER_LAMBDA};
+use crate::ppo::{env_seed, Objectives, PpoConfig};
 use crate::recurrent_ppo::RecurrentConfig;
 use crate::train::{Algo, TrainConfig};
 use autopilot::net::card::{ActionScaling, Arch, RewardWeights};
@@ -22,9 +22,22 @@ pub fn train_config(
     resume: bool,
     progress: bool,
 ) -> TrainConfig {
+    let objectives = match agent {
+        // SER: a vector critic, advantages combined with the episode's w only in the policy loss.
+        Agent::Ser => Objectives::Vector {
+            weights: [1.0, SER_LAMBDA as f32],
+            pref_obs_index: Some(agent.layout().dim() - 1),
+        },
+        Agent::SerFixed(_) => Objectives::Vector {
+            weights: [1.0, agent.weights().err as f32],
+            pref_obs_index: None,
+        },
+        _ => Objectives::Scalar,
+    };
     let ppo = PpoConfig {
         seed,
         n_envs: N_ENVS,
+        objectives,
         ..PpoConfig::default()
     };
     let algo = if agent.recurrent() {
@@ -50,6 +63,7 @@ pub fn train_config(
         err: w.err as f32,
         action: w.action as f32,
     };
+    card.preference_input = agent == Agent::Ser;
     card.git_commit = git_commit();
     TrainConfig {
         algo,
@@ -69,10 +83,20 @@ pub fn envs(agent: Agent, seed: u64) -> Vec<QuadEnv> {
         .map(|i| {
             let mut env = QuadEnv::new(EnvConfig::training(agent));
             env.set_wind_phase(env_seed(seed, i) % 140);
+            if agent == Agent::Ser {
+                // Its own stream per env (not the wind phase's value), fixed by the run's seed.
+                env.sample_preferences(env_seed(seed ^ PREFERENCE_STREAM, i));
+            }
+            if let Some(w) = agent.fixed_preference() {
+                env.observer_mut().preference = w;
+            }
             env
         })
         .collect()
 }
+
+/// Salt separating the preference streams from the other per-env seeds.
+const PREFERENCE_STREAM: u64 = 0x005e_50f9;
 
 /// The commit the trainer was built from, for the model card: `MARQ_GIT_COMMIT` when a script froze
 /// the binary at a known commit (scripts/train-all.sh), else the checkout's HEAD.

@@ -49,6 +49,36 @@ pub enum Agent {
     DistErrU,
     /// dist-err's setting with an LSTM policy.
     Lstm,
+    /// Multi-objective (issue 9): one policy conditioned on the SER preference w (observation
+    /// `Layout::Preference`), w sampled per episode, utility u_w = R_nav + λ·w·R_err ([`SER_LAMBDA`]).
+    Ser,
+    /// The paper's literal multi-objective form: one PPO policy per fixed weight, w = value/100 ∈
+    /// {0, 0.25, 0.5, 0.75, 1} ([`SER_ARRAY`]), same utility, extended observation.
+    SerFixed(u8),
+}
+
+/// λ of the utility u_w = R_nav + λ·w·R_err. R_err is ~100× smaller than R_nav per step on the
+/// training task, so λ = 100 makes w = 1 weigh the two objectives alike while w = 0 is navigation
+/// alone (docs/paper-map.md, "Multi-objective (issue 9)").
+pub const SER_LAMBDA: f64 = 100.0;
+
+/// The weights of the policy array, in hundredths (W = {0, 0.25, 0.5, 0.75, 1}).
+pub const SER_ARRAY: [u8; 5] = [0, 25, 50, 75, 100];
+
+/// Share of training episodes with w exactly 0 and (again) exactly 1: the ends of the front get
+/// their own samples instead of the vanishing density a uniform draw gives them.
+pub const SER_EXTREME_SHARE: f64 = 0.15;
+
+/// w for one training episode: 0 or 1 with probability [`SER_EXTREME_SHARE`] each, else uniform.
+pub fn sample_preference(rng: &mut impl rand::Rng) -> f64 {
+    let u: f64 = rng.random_range(0.0..1.0);
+    if u < SER_EXTREME_SHARE {
+        0.0
+    } else if u < 2.0 * SER_EXTREME_SHARE {
+        1.0
+    } else {
+        rng.random_range(0.0..=1.0)
+    }
 }
 
 impl Agent {
@@ -67,13 +97,21 @@ impl Agent {
             Agent::DistErr => "dist-err",
             Agent::DistErrU => "dist-err-u",
             Agent::Lstm => "lstm",
+            Agent::Ser => "ser",
+            Agent::SerFixed(0) => "ser-w0.00",
+            Agent::SerFixed(25) => "ser-w0.25",
+            Agent::SerFixed(50) => "ser-w0.50",
+            Agent::SerFixed(75) => "ser-w0.75",
+            Agent::SerFixed(100) => "ser-w1.00",
+            Agent::SerFixed(_) => "ser-w?",
         }
     }
 
     pub fn layout(self) -> Layout {
         match self {
             Agent::Baseline | Agent::Dist => Layout::Kinematic,
-            Agent::DistErr | Agent::DistErrU | Agent::Lstm => Layout::Extended,
+            Agent::DistErr | Agent::DistErrU | Agent::Lstm | Agent::SerFixed(_) => Layout::Extended,
+            Agent::Ser => Layout::Preference,
         }
     }
 
@@ -91,6 +129,25 @@ impl Agent {
                 err: 0.0,
                 action: 0.5,
             },
+            // The conditioned agent's err weight is λ, scaled by the episode's w in the env.
+            Agent::Ser => RewardWeights {
+                nav: 1.0,
+                err: SER_LAMBDA,
+                action: 0.0,
+            },
+            Agent::SerFixed(p) => RewardWeights {
+                nav: 1.0,
+                err: SER_LAMBDA * p as f64 / 100.0,
+                action: 0.0,
+            },
+        }
+    }
+
+    /// The fixed preference w of an array member.
+    pub fn fixed_preference(self) -> Option<f64> {
+        match self {
+            Agent::SerFixed(p) => Some(p as f64 / 100.0),
+            _ => None,
         }
     }
 
@@ -112,10 +169,12 @@ impl FromStr for Agent {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Agent::ALL
             .into_iter()
+            .chain([Agent::Ser])
+            .chain(SER_ARRAY.map(Agent::SerFixed))
             .find(|a| a.name() == s)
             .ok_or_else(|| {
                 format!(
-                    "unknown agent `{s}`: choose one of baseline, dist, dist-err, dist-err-u, lstm"
+                    "unknown agent `{s}`: choose one of baseline, dist, dist-err, dist-err-u, lstm, ser, ser-w0.00, ser-w0.25, ser-w0.50, ser-w0.75, ser-w1.00"
                 )
             })
     }
@@ -210,6 +269,8 @@ pub struct QuadEnv {
     executor: Executor,
     observer: Observer,
     t: u32,
+    /// Draws w per episode (the conditioned agent's training); `None`: w stays where it is set.
+    preference_rng: Option<rand_chacha::ChaCha8Rng>,
 }
 
 impl QuadEnv {
@@ -231,7 +292,15 @@ impl QuadEnv {
             executor,
             observer,
             t: 0,
+            preference_rng: None,
         }
+    }
+
+    /// Sample the preference w anew at every reset ([`sample_preference`]), from a stream seeded
+    /// `seed`, so a run's sequence of preferences is fixed by its seed.
+    pub fn sample_preferences(&mut self, seed: u64) {
+        use rand::SeedableRng;
+        self.preference_rng = Some(rand_chacha::ChaCha8Rng::seed_from_u64(seed));
     }
 
     pub fn world(&self) -> &World {
@@ -273,7 +342,13 @@ impl QuadEnv {
         let err = reward::err(&self.observer.error());
         let act = reward::action_l2(&action.scaled());
         let w = self.cfg.weights;
-        let r = w.nav * nav + w.err * err + w.action * act;
+        // A preference-conditioned policy's scalar reward is its episode's utility u_w.
+        let pref = if self.cfg.layout == Layout::Preference {
+            self.observer.preference
+        } else {
+            1.0
+        };
+        let r = w.nav * nav + w.err * pref * err + w.action * act;
         let obs = self.observer.observe(&self.plant.estimate());
         let step = Step {
             obs,
@@ -304,6 +379,9 @@ impl Env for QuadEnv {
         self.plant.world.reset(self.cfg.start);
         self.pid.reset();
         self.observer.reset();
+        if let Some(rng) = &mut self.preference_rng {
+            self.observer.preference = sample_preference(rng);
+        }
         self.t = 0;
         self.observer.observe(&self.plant.estimate())
     }
@@ -362,6 +440,57 @@ mod tests {
         let e = EnvConfig::evaluation(Agent::DistErr, Vector3::new(0.1, 0.0, 0.0));
         assert_eq!(e.start, Vector3::new(2.0, 0.0, 0.0));
         assert_eq!(e.weights, RewardWeights::NAV);
+    }
+
+    #[test]
+    fn preferences_are_sampled_per_episode_with_both_extremes_and_deterministically() {
+        let draws = |seed: u64| {
+            let mut env = QuadEnv::new(EnvConfig::training(Agent::Ser));
+            env.sample_preferences(seed);
+            (0..400)
+                .map(|_| {
+                    let obs = env.reset();
+                    assert_eq!(obs.len(), 16);
+                    assert_eq!(obs[15], env.observer_mut().preference as f32);
+                    env.observer_mut().preference
+                })
+                .collect::<Vec<f64>>()
+        };
+        let w = draws(7);
+        assert_eq!(w, draws(7), "same seed, same preferences");
+        assert_ne!(w, draws(8));
+        assert!(w.iter().all(|&x| (0.0..=1.0).contains(&x)));
+        let share = |x: f64| w.iter().filter(|&&v| v == x).count() as f64 / w.len() as f64;
+        // 15 % each end (±5 % at n = 400), the rest spread over the interval.
+        assert!((share(0.0) - 0.15).abs() < 0.05, "{}", share(0.0));
+        assert!((share(1.0) - 0.15).abs() < 0.05, "{}", share(1.0));
+        let mid = w.iter().filter(|&&v| v > 0.25 && v < 0.75).count() as f64 / w.len() as f64;
+        assert!((mid - 0.35).abs() < 0.07, "{mid}");
+        // Without sampling, reset keeps the w that was set (evaluation, the array).
+        let mut env = QuadEnv::new(EnvConfig::training(Agent::Ser));
+        env.observer_mut().preference = 0.3;
+        assert_eq!(env.reset()[15], 0.3);
+    }
+
+    #[test]
+    fn the_ser_agents_carry_the_utility_with_w_on_the_action_error() {
+        assert_eq!("ser".parse::<Agent>(), Ok(Agent::Ser));
+        assert_eq!("ser-w0.25".parse::<Agent>(), Ok(Agent::SerFixed(25)));
+        assert!("ser-w0.3".parse::<Agent>().is_err());
+        assert_eq!(Agent::Ser.layout(), Layout::Preference);
+        assert_eq!(Agent::SerFixed(75).layout(), Layout::Extended);
+        assert_eq!(Agent::SerFixed(75).weights().err, 0.75 * SER_LAMBDA);
+        assert_eq!(Agent::SerFixed(0).weights(), RewardWeights::NAV);
+        // The conditioned env's scalar reward is u_w = R_nav + λ·w·R_err for its episode's w.
+        for w in [0.0, 0.6] {
+            let mut env = QuadEnv::new(EnvConfig::training(Agent::Ser));
+            env.observer_mut().preference = w;
+            env.reset();
+            env.step(&[1.0, 0.0, 1.0, 1.0]);
+            let s = env.step(&[1.0, 0.0, 1.0, 1.0]);
+            let u = s.objectives[0] as f64 + SER_LAMBDA * w * s.objectives[1] as f64;
+            assert!((s.reward as f64 - u).abs() < 1e-5, "{} vs {u}", s.reward);
+        }
     }
 
     #[derive(Debug)]

@@ -40,7 +40,8 @@ enum Command {
     },
     /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
     Train {
-        /// baseline, dist, dist-err, dist-err-u or lstm.
+        /// baseline, dist, dist-err, dist-err-u, lstm; ser (preference-conditioned, issue 9) or
+        /// ser-w0.00 … ser-w1.00 (the fixed-weight array).
         #[arg(long)]
         agent: Agent,
         /// Environment steps (RL actions) to train for.

@@ -38,8 +38,9 @@ pub enum Objectives {
     /// One value head on `Step::reward`.
     Scalar,
     /// One value head per entry of `Step::objectives` ([R_nav, R_err]). The policy advantage is
-    /// w·A_nav + (1 − w)·A_err with w = `obs[pref_obs_index]` if given (a preference-conditioned
-    /// policy), else `weights[0]·A_nav + weights[1]·A_err`.
+    /// `weights[0]·A_nav + w·weights[1]·A_err` with w = `obs[pref_obs_index]` if given (a
+    /// preference-conditioned policy: w is the weight on the action-error objective, as the
+    /// autopilot's `SER_W`; w = 0 is navigation alone), else `weights[0]·A_nav + weights[1]·A_err`.
     Vector {
         weights: [f32; 2],
         pref_obs_index: Option<usize>,
@@ -67,11 +68,11 @@ impl Objectives {
         match *self {
             Objectives::Scalar => [1.0, 0.0],
             Objectives::Vector {
+                weights,
                 pref_obs_index: Some(i),
-                ..
             } => {
                 let w = obs.get(i).copied().unwrap_or(0.5);
-                [w, 1.0 - w]
+                [weights[0], w * weights[1]]
             }
             Objectives::Vector { weights, .. } => weights,
         }
@@ -1212,6 +1213,32 @@ mod tests {
     }
 
     #[test]
+    fn the_preference_weighs_the_action_error_objective() {
+        let o = Objectives::Vector {
+            weights: [1.0, 100.0],
+            pref_obs_index: Some(2),
+        };
+        // w = obs[2] multiplies the second objective (R_err); R_nav keeps its weight.
+        assert_eq!(o.weights(&[9.0, 9.0, 0.0]), [1.0, 0.0]);
+        assert_eq!(o.weights(&[9.0, 9.0, 0.25]), [1.0, 25.0]);
+        assert_eq!(o.weights(&[9.0, 9.0, 1.0]), [1.0, 100.0]);
+        let fixed = Objectives::Vector {
+            weights: [1.0, 50.0],
+            pref_obs_index: None,
+        };
+        assert_eq!(fixed.weights(&[0.3]), [1.0, 50.0]);
+        // Through GAE: with w = 0 the combined advantage is A_nav alone, with w = 1 A_nav + 100·A_err.
+        let mut b = Buffer::new(1, 2, 3, 1, 2);
+        b.rewards = vec![1.0, 0.5, -2.0, 0.25];
+        b.values = vec![0.0; 4];
+        b.episode_start = vec![true, true];
+        b.weights = vec![o.weights(&[0.0, 0.0, 0.0]), o.weights(&[0.0, 0.0, 1.0])];
+        b.compute_gae(&[0.0; 4], &[true, true], 0.9, 0.8);
+        assert!((b.combined_adv[0] - 1.0).abs() < 1e-6);
+        assert!((b.combined_adv[1] - (-2.0 + 100.0 * 0.25)).abs() < 1e-4);
+    }
+
+    #[test]
     fn preference_conditioned_vector_critic_trades_objectives() {
         use crate::test_envs::PrefPointMass;
         let cfg = PpoConfig {
@@ -1220,7 +1247,7 @@ mod tests {
             n_steps: 64,
             learning_rate: 1e-3,
             objectives: Objectives::Vector {
-                weights: [0.5, 0.5],
+                weights: [1.0, 4.0],
                 pref_obs_index: Some(1),
             },
             ..PpoConfig::default()
@@ -1231,11 +1258,10 @@ mod tests {
             ppo.iterate();
         }
         let mut p = policy_of(&ppo);
-        // From x = 0.8: a navigation-only preference pushes harder than an effort-only one
-        // (over seeds 0–5 the gap at this budget is 0.24–0.8).
+        // From x = 0.8: w = 0 (navigation alone) pushes harder than w = 1 (effort weighed 4×).
         let push = |p: &mut Policy, w: f32| -p.act(&[0.8, w])[0];
-        let (hard, soft) = (push(&mut p, 1.0), push(&mut p, 0.0));
-        assert!(hard > 0.6 && hard > soft + 0.2, "w=1: {hard}, w=0: {soft}");
+        let (hard, soft) = (push(&mut p, 0.0), push(&mut p, 1.0));
+        assert!(hard > 0.6 && hard > soft + 0.2, "w=0: {hard}, w=1: {soft}");
     }
 
     #[test]

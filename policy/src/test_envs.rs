@@ -136,7 +136,8 @@ impl Env for PrefPointMass {
     fn step(&mut self, a: &[f32]) -> Step {
         let s = self.inner.step(a);
         let objectives = [s.reward, -a[0] * a[0]];
-        let reward = self.w * objectives[0] + (1.0 - self.w) * objectives[1];
+        // w weighs the effort objective, as SER_W weighs the action error.
+        let reward = objectives[0] + 4.0 * self.w * objectives[1];
         Step {
             obs: vec![s.obs[0], self.w],
             reward,
