@@ -11,6 +11,7 @@ pub mod init;
 pub mod learner;
 pub mod output;
 pub mod paper;
+pub mod pareto;
 pub mod ppo;
 pub mod reach;
 pub mod recurrent_ppo;

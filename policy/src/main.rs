@@ -82,6 +82,19 @@ enum Command {
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
     },
+    /// Multi-objective (issue 9): the SER-conditioned policy (models/ser) swept over w = 0, 0.1, …, 1
+    /// and the fixed-weight array (models/ser-array/wW) on the evaluation grid: fronts, hypervolume,
+    /// metrics per w, the SER_W change mid-flight. Writes data/pareto.json, figures/pareto.png and
+    /// figures/ser_w_flight.png under --out.
+    Pareto {
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+        #[arg(long, default_value = "docs")]
+        out: PathBuf,
+        /// Print everything measured as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
     Reach(Box<policy::reach::cli::ReachArgs>),
 }
@@ -126,6 +139,13 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        Command::Pareto { models, out, json } => match pareto(&models, &out, json) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Reach(args) => match policy::reach::cli::run(&args) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
@@ -230,6 +250,17 @@ fn random_walk(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), St
             "wrote {}/data/random-walk.json, random-walk-errors.csv, figures/r_walk_*.png",
             out.display()
         );
+    }
+    Ok(())
+}
+
+fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+    let p = policy::pareto::run(models)?;
+    policy::pareto::write(&p, out)?;
+    if json {
+        println!("{}", serde_json::to_string(&p).map_err(|e| e.to_string())?);
+    } else {
+        print!("{}", policy::pareto::render_section(&p));
     }
     Ok(())
 }

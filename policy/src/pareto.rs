@@ -1,0 +1,638 @@
+//! Multi-objective evaluation (issue 9): the SER-conditioned policy (`models/ser`) swept over w and
+//! the paper's fixed-weight array (`models/ser-array/wW`) flown on the evaluation grid, their fronts
+//! (E[R_nav], E[R_err]) with hypervolume, the physical metrics per w, the Spearman check that action
+//! error falls as w rises, and the in-process flight across a mid-flight SER_W change. Pure cores
+//! (hypervolume, ranks, the error objective, the section text) first; loading, flying and writing
+//! at the end.
+
+use crate::env::{Agent, Env, EnvConfig, QuadEnv, SER_ARRAY, SER_LAMBDA};
+use crate::experiments::eval::{self, Actor, Episode};
+use crate::output::write_json;
+use autopilot::net::Policy;
+use autopilot::Observer;
+use marq_plot::{chart, Labels, Series};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The hypervolume's reference point (E[R_nav], E[R_err]), per evaluation episode (maximisation). Worse
+/// than every trained agent on both axes with margin (R_nav sums ≈ −60 … −200, R_err sums ≈ −0.05 …
+/// −2 on this grid), fixed so hypervolumes compare across runs.
+pub const REFERENCE: (f64, f64) = (-300.0, -3.0);
+
+/// The conditioned policy's sweep: w = 0, 0.1, …, 1.
+pub fn sweep() -> Vec<f64> {
+    (0..=10).map(|i| i as f64 / 10.0).collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pure cores
+
+/// Hypervolume dominated by `points` (both objectives maximised) and bounded by `reference`: the
+/// area of the union of the rectangles [ref, p]. Points not strictly better than the reference on
+/// both axes add nothing.
+pub fn hypervolume(points: &[(f64, f64)], reference: (f64, f64)) -> f64 {
+    let mut ps: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|p| p.0 > reference.0 && p.1 > reference.1)
+        .collect();
+    // Sweep by the first objective descending; each point adds the strip above the best second
+    // objective seen so far.
+    ps.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1)));
+    let (mut hv, mut best_y) = (0.0, reference.1);
+    for (x, y) in ps {
+        if y > best_y {
+            hv += (x - reference.0) * (y - best_y);
+            best_y = y;
+        }
+    }
+    hv
+}
+
+/// Indices of the points no other point dominates (≥ on both, > on one).
+pub fn non_dominated(points: &[(f64, f64)]) -> Vec<usize> {
+    (0..points.len())
+        .filter(|&i| {
+            let p = points[i];
+            !points
+                .iter()
+                .any(|q| q.0 >= p.0 && q.1 >= p.1 && (q.0 > p.0 || q.1 > p.1))
+        })
+        .collect()
+}
+
+/// Ranks 1…n, ties sharing their mean rank.
+fn ranks(xs: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..xs.len()).collect();
+    idx.sort_by(|&a, &b| xs[a].total_cmp(&xs[b]));
+    let mut r = vec![0.0; xs.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && xs[idx[j + 1]] == xs[idx[i]] {
+            j += 1;
+        }
+        let mean = (i + j) as f64 / 2.0 + 1.0;
+        for k in i..=j {
+            r[idx[k]] = mean;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rank correlation (Pearson of the tie-averaged ranks); NaN when either side is constant.
+pub fn spearman(xs: &[f64], ys: &[f64]) -> f64 {
+    let (rx, ry) = (ranks(xs), ranks(ys));
+    let n = rx.len() as f64;
+    let (mx, my) = (rx.iter().sum::<f64>() / n, ry.iter().sum::<f64>() / n);
+    let cov: f64 = rx.iter().zip(&ry).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let vx: f64 = rx.iter().map(|a| (a - mx).powi(2)).sum();
+    let vy: f64 = ry.iter().map(|b| (b - my).powi(2)).sum();
+    cov / (vx * vy).sqrt()
+}
+
+/// Σ_t R_err of an episode from its raw action errors: the leaky state e ← e_raw + α·e′ the
+/// observer keeps, R_err = −‖e‖² per step. (The observer measures on clipped positions; they only
+/// differ from these at the clip bounds, which the evaluation episodes do not reach.)
+pub fn episode_err(action_errors: &[[f64; 3]], alpha: f64) -> f64 {
+    let mut e = Vector3::zeros();
+    action_errors
+        .iter()
+        .map(|raw| {
+            e = Vector3::from(*raw) + alpha * e;
+            -e.norm_squared()
+        })
+        .sum()
+}
+
+/// One policy at one preference, over the 15 evaluation cases.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Point {
+    pub w: f64,
+    /// Mean over cases of Σ R_nav (the paper's evaluation reward).
+    pub nav: f64,
+    /// Mean over cases of Σ R_err.
+    pub err: f64,
+    /// Mean over cases of u_w = nav + λ·w·err.
+    pub utility: f64,
+    pub distance_travelled: f64,
+    pub smoothness: f64,
+    /// Mean ‖p_{t+1} − (p_t + Δ)‖ over all steps of all cases [mm].
+    pub action_error_mm: f64,
+    /// Cases (of 15) that ended within the convergence radius.
+    pub converged: usize,
+    pub cases: usize,
+}
+
+pub fn point(w: f64, episodes: &[Episode], alpha: f64) -> Point {
+    let n = episodes.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&Episode) -> f64| episodes.iter().map(f).sum::<f64>() / n;
+    let nav = mean(&|e| e.reward);
+    let err = mean(&|e| episode_err(&e.action_errors, alpha));
+    let steps: usize = episodes.iter().map(|e| e.action_errors.len()).sum();
+    let err_sum: f64 = episodes
+        .iter()
+        .flat_map(|e| &e.action_errors)
+        .map(|a| Vector3::from(*a).norm())
+        .sum();
+    Point {
+        w,
+        nav,
+        err,
+        utility: nav + SER_LAMBDA * w * err,
+        distance_travelled: mean(&|e| e.distance_travelled),
+        smoothness: mean(&|e| e.smoothness),
+        action_error_mm: 1e3 * err_sum / steps.max(1) as f64,
+        converged: episodes.iter().filter(|e| e.converged).count(),
+        cases: episodes.len(),
+    }
+}
+
+/// A set of policies' evaluated points and what they cost.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Front {
+    pub name: String,
+    pub points: Vec<Point>,
+    pub hypervolume: f64,
+    /// Indices into `points` of the non-dominated ones.
+    pub non_dominated: Vec<usize>,
+    /// Training wall time [s], summed over the policies, from the model cards.
+    pub train_wall_s: f64,
+    /// Training env steps, summed over the policies.
+    pub train_steps: u64,
+    pub policies: usize,
+    /// Wall time of this evaluation [s].
+    pub eval_wall_s: f64,
+}
+
+impl Front {
+    pub fn new(name: &str, points: Vec<Point>, train: &[(f64, u64)], eval_wall_s: f64) -> Self {
+        let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.nav, p.err)).collect();
+        Front {
+            name: name.into(),
+            hypervolume: hypervolume(&xy, REFERENCE),
+            non_dominated: non_dominated(&xy),
+            points,
+            train_wall_s: train.iter().map(|t| t.0).sum(),
+            train_steps: train.iter().map(|t| t.1).sum(),
+            policies: train.len(),
+            eval_wall_s,
+        }
+    }
+
+    /// Spearman ρ of w against mean action error (negative: more conservative with w).
+    pub fn spearman_action_error(&self) -> f64 {
+        let w: Vec<f64> = self.points.iter().map(|p| p.w).collect();
+        let e: Vec<f64> = self.points.iter().map(|p| p.action_error_mm).collect();
+        spearman(&w, &e)
+    }
+}
+
+/// The in-process flight across a preference change (sil --demo's 0.5 → 0.9 at halfway).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Flight {
+    pub wind: [f64; 3],
+    pub w_before: f64,
+    pub w_after: f64,
+    pub switch_step: usize,
+    /// Per RL step: ‖p_{t+1} − (p_t + Δ)‖ [mm] and the preference in force.
+    pub action_error_mm: Vec<f64>,
+    pub w: Vec<f64>,
+    /// Per RL step: the commanded displacement Δ [m].
+    pub delta: Vec<[f64; 3]>,
+    /// max_axis |Δ_t − Δ_{t−1}| at the switch, and the largest elsewhere [m].
+    pub switch_change_m: f64,
+    pub max_other_change_m: f64,
+    /// What one step allows per axis [m] (the action bound).
+    pub step_bound_m: f64,
+    /// Mean action error over the 20 steps before and after the switch [mm] (the same flight
+    /// continued at w_before for comparison: `counterfactual_after_mm`).
+    pub before_mm: f64,
+    pub after_mm: f64,
+    pub counterfactual_after_mm: f64,
+}
+
+/// Everything `policy pareto` measured.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Pareto {
+    pub reference: (f64, f64),
+    pub lambda: f64,
+    pub conditioned: Front,
+    pub array: Front,
+    /// Conditioned HV / array HV (`None` when the array's is 0).
+    pub hv_ratio: Option<f64>,
+    /// `None` when a side is constant (JSON has no NaN).
+    pub spearman_conditioned: Option<f64>,
+    pub spearman_array: Option<f64>,
+    /// One single-objective agent's training wall time for the 3× bar (models/dist-err), if shipped.
+    pub single_objective_wall_s: Option<f64>,
+    pub flight: Option<Flight>,
+}
+
+/// The markdown section for docs/results.md.
+pub fn render_section(p: &Pareto) -> String {
+    let mut s = String::new();
+    s.push_str(
+        "## Multi-objective: SER-conditioned policy vs the fixed-weight array (issue 9)\n\n",
+    );
+    s.push_str(&format!(
+        "Utility u_w = R_nav + λ·w·R_err with λ = {}; w = SER_W weighs the action error (w = 0: navigation alone). \
+         Each point: mean over the 15 evaluation cases of the episode sums. Hypervolume reference point \
+         (E[R_nav], E[R_err]) = ({}, {}).\n\n",
+        p.lambda, p.reference.0, p.reference.1
+    ));
+    s.push_str("| front | policies | train steps | train wall [s] | eval wall [s] | hypervolume | Spearman ρ(w, action error) |\n|---|---|---|---|---|---|---|\n");
+    for (f, rho) in [
+        (&p.conditioned, p.spearman_conditioned),
+        (&p.array, p.spearman_array),
+    ] {
+        s.push_str(&format!(
+            "| {} | {} | {} | {:.0} | {:.1} | {:.2} | {} |\n",
+            f.name,
+            f.policies,
+            f.train_steps,
+            f.train_wall_s,
+            f.eval_wall_s,
+            f.hypervolume,
+            opt(rho, 2)
+        ));
+    }
+    s.push_str(&format!(
+        "\nConditioned / array hypervolume: {}.",
+        opt(p.hv_ratio, 3)
+    ));
+    if let Some(single) = p.single_objective_wall_s {
+        s.push_str(&format!(
+            " Training the conditioned policy took {:.1}× one single-objective agent's wall time (models/dist-err: {single:.0} s; bar ≤ 3×).",
+            p.conditioned.train_wall_s / single
+        ));
+    }
+    s.push_str("\n\n");
+    for f in [&p.conditioned, &p.array] {
+        s.push_str(&format!("**{}**\n\n", f.name));
+        s.push_str("| w | E[R_nav] | E[R_err] | u_w | distance [m] | smoothness | action error [mm] | converged | front |\n|---|---|---|---|---|---|---|---|---|\n");
+        for (i, q) in f.points.iter().enumerate() {
+            s.push_str(&format!(
+                "| {:.2} | {:.2} | {:.4} | {:.2} | {:.2} | {:.2} | {:.1} | {}/{} | {} |\n",
+                q.w,
+                q.nav,
+                q.err,
+                q.utility,
+                q.distance_travelled,
+                q.smoothness,
+                q.action_error_mm,
+                q.converged,
+                q.cases,
+                if f.non_dominated.contains(&i) {
+                    "●"
+                } else {
+                    ""
+                }
+            ));
+        }
+        s.push('\n');
+    }
+    if let Some(fl) = &p.flight {
+        s.push_str(&format!(
+            "**SER_W change mid-flight** (in-process env, wind ({}, {}, {}) N, w {} → {} at step {}): mean action error \
+             {:.1} mm in the 20 steps before, {:.1} mm in the 20 after (the same flight kept at w = {}: {:.1} mm). \
+             Largest per-axis change of the commanded Δ at the switch {:.1} mm, elsewhere up to {:.1} mm; one step allows {:.0} mm.\n\n",
+            fl.wind[0], fl.wind[1], fl.wind[2], fl.w_before, fl.w_after, fl.switch_step,
+            fl.before_mm, fl.after_mm, fl.w_before, fl.counterfactual_after_mm,
+            1e3 * fl.switch_change_m, 1e3 * fl.max_other_change_m, 1e3 * fl.step_bound_m
+        ));
+    }
+    s.push_str("Figures: `figures/pareto.png` (both fronts), `figures/ser_w_flight.png` (action error across the SER_W change). Data: `data/pareto.json`. Regenerate with `policy pareto`.\n");
+    s
+}
+
+// ---------------------------------------------------------------------------------------------
+// Flying
+
+/// A preference-conditioned policy flown at a fixed w: the observation's last entry is replaced.
+pub struct AtPreference<'a> {
+    pub policy: &'a mut Policy,
+    pub w: f32,
+    buf: Vec<f32>,
+}
+
+impl<'a> AtPreference<'a> {
+    pub fn new(policy: &'a mut Policy, w: f64) -> Self {
+        AtPreference {
+            policy,
+            w: w as f32,
+            buf: Vec::new(),
+        }
+    }
+}
+
+impl Actor for AtPreference<'_> {
+    fn reset(&mut self) {
+        self.policy.reset();
+    }
+    fn act(&mut self, obs: &[f32]) -> [f32; 4] {
+        self.buf.clear();
+        self.buf.extend_from_slice(obs);
+        if let Some(last) = self.buf.last_mut() {
+            *last = self.w;
+        }
+        let a = self.policy.act(&self.buf);
+        std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0))
+    }
+}
+
+fn alpha() -> f64 {
+    Observer::new(autopilot::Layout::Extended, Vector3::zeros()).alpha
+}
+
+/// The conditioned policy (model dir `dir`) at each w of `ws`, on the evaluation grid (in
+/// parallel over w, one loaded copy each).
+pub fn evaluate_conditioned(dir: &Path, ws: &[f64]) -> Result<Vec<Point>, String> {
+    ws.par_iter()
+        .map(|&w| {
+            let mut p = load(dir, Agent::Ser)?;
+            let eps = eval::grid(Agent::Ser, &mut AtPreference::new(&mut p, w));
+            Ok(point(w, &eps, alpha()))
+        })
+        .collect()
+}
+
+/// The array: each fixed-weight policy (w, model dir) at its own w.
+pub fn evaluate_array(dirs: &[(f64, PathBuf)]) -> Result<Vec<Point>, String> {
+    dirs.par_iter()
+        .map(|(w, dir)| {
+            let agent = Agent::SerFixed((w * 100.0).round() as u8);
+            let mut p = load(dir, agent)?;
+            let eps = eval::grid(agent, &mut p);
+            Ok(point(*w, &eps, alpha()))
+        })
+        .collect()
+}
+
+/// Fly the evaluation start with `w_before` for the first half and `w_after` for the second.
+pub fn flight(policy: &mut Policy, wind: Vector3<f64>, w_before: f64, w_after: f64) -> Flight {
+    let mut run = |w_after: f64| {
+        let cfg = EnvConfig::evaluation(Agent::Ser, wind);
+        let steps = cfg.episode_steps as usize;
+        let bound = cfg.autopilot.executor.delta_m;
+        let mut env = QuadEnv::new(cfg);
+        let p = &mut *policy;
+        p.reset();
+        env.observer_mut().preference = w_before;
+        let mut obs = env.reset();
+        let (mut err, mut ws, mut delta) = (vec![], vec![], vec![]);
+        for t in 0..steps {
+            if t == steps / 2 {
+                // As the autopilot applies SER_W: the next observation carries the new w.
+                env.observer_mut().preference = w_after;
+                if let Some(last) = obs.last_mut() {
+                    *last = w_after as f32;
+                }
+            }
+            ws.push(env.observer_mut().preference);
+            let a = p.act(&obs);
+            let (s, info) = env.step_full(&a);
+            err.push(1e3 * info.outcome.error().norm());
+            delta.push(info.action.delta.into());
+            obs = s.obs;
+        }
+        (err, ws, delta, bound)
+    };
+    let (err, ws, delta, bound): (Vec<f64>, Vec<f64>, Vec<[f64; 3]>, f64) = run(w_after);
+    let (cf, ..) = run(w_before);
+    let switch = err.len() / 2;
+    let change = |t: usize| -> f64 {
+        (0..3)
+            .map(|k| (delta[t][k] - delta[t - 1][k]).abs())
+            .fold(0.0, f64::max)
+    };
+    let mean = |xs: &[f64]| xs.iter().sum::<f64>() / xs.len().max(1) as f64;
+    let win = 20.min(switch);
+    Flight {
+        wind: wind.into(),
+        w_before,
+        w_after,
+        switch_step: switch,
+        switch_change_m: change(switch),
+        max_other_change_m: (1..delta.len())
+            .filter(|&t| t != switch)
+            .map(change)
+            .fold(0.0, f64::max),
+        step_bound_m: bound,
+        before_mm: mean(&err[switch - win..switch]),
+        after_mm: mean(&err[switch..switch + win]),
+        counterfactual_after_mm: mean(&cf[switch..switch + win]),
+        action_error_mm: err,
+        w: ws,
+        delta,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// I/O: models in, data and figures out
+
+/// `models/ser-array/wW.WW`, for each weight of the array.
+pub fn array_dirs(models: &Path) -> Vec<(f64, PathBuf)> {
+    SER_ARRAY
+        .iter()
+        .map(|&p| {
+            let w = p as f64 / 100.0;
+            (w, models.join("ser-array").join(format!("w{w:.2}")))
+        })
+        .collect()
+}
+
+fn load(dir: &Path, agent: Agent) -> Result<Policy, String> {
+    let p = Policy::load(dir).map_err(|e| {
+        format!(
+            "{}: {e}; train it with `policy train --agent {}`",
+            dir.display(),
+            agent.name()
+        )
+    })?;
+    if p.card().obs_dim != agent.layout().dim() {
+        return Err(format!(
+            "{}: obs_dim {} but {} takes {}",
+            dir.display(),
+            p.card().obs_dim,
+            agent.name(),
+            agent.layout().dim()
+        ));
+    }
+    Ok(p)
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn opt(x: Option<f64>, digits: usize) -> String {
+    x.map_or("n/a".into(), |v| format!("{v:.digits$}"))
+}
+
+/// Load both, evaluate, fly the SER_W change.
+pub fn run(models: &Path) -> Result<Pareto, String> {
+    let ser_dir = models.join(Agent::Ser.name());
+    let mut ser = load(&ser_dir, Agent::Ser)?;
+    let dirs = array_dirs(models);
+    let array: Vec<Policy> = dirs
+        .iter()
+        .map(|(w, d)| load(d, Agent::SerFixed((w * 100.0).round() as u8)))
+        .collect::<Result<_, _>>()?;
+    let t0 = Instant::now();
+    let cpoints = evaluate_conditioned(&ser_dir, &sweep())?;
+    let cwall = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let apoints = evaluate_array(&dirs)?;
+    let awall = t1.elapsed().as_secs_f64();
+    let conditioned = Front::new(
+        "conditioned (models/ser)",
+        cpoints,
+        &[(ser.card().train_wall_s, ser.card().steps)],
+        cwall,
+    );
+    let atrain: Vec<(f64, u64)> = array
+        .iter()
+        .map(|p| (p.card().train_wall_s, p.card().steps))
+        .collect();
+    let array_front = Front::new("array (models/ser-array)", apoints, &atrain, awall);
+    let single = Policy::load(&models.join(Agent::DistErr.name()))
+        .ok()
+        .map(|p| p.card().train_wall_s);
+    Ok(Pareto {
+        reference: REFERENCE,
+        lambda: SER_LAMBDA,
+        hv_ratio: finite(conditioned.hypervolume / array_front.hypervolume),
+        spearman_conditioned: finite(conditioned.spearman_action_error()),
+        spearman_array: finite(array_front.spearman_action_error()),
+        conditioned,
+        array: array_front,
+        single_objective_wall_s: single,
+        flight: Some(flight(&mut ser, Vector3::repeat(0.075), 0.5, 0.9)),
+    })
+}
+
+/// Writes `data/pareto.json`, `figures/pareto.png` and `figures/ser_w_flight.png` under `out`.
+pub fn write(p: &Pareto, out: &Path) -> Result<(), String> {
+    write_json(&out.join("data").join("pareto.json"), p)?;
+    let figs = out.join("figures");
+    std::fs::create_dir_all(&figs).map_err(|e| format!("{}: {e}", figs.display()))?;
+    let pts = |f: &Front| -> Vec<(f64, f64)> { f.points.iter().map(|q| (q.nav, q.err)).collect() };
+    chart(
+        &figs.join("pareto.png"),
+        &Labels {
+            title: "Fronts on the evaluation grid (maximise both)",
+            x: "E[Σ R_nav]",
+            y: "E[Σ R_err]",
+        },
+        &[
+            Series::line_dots(
+                format!("conditioned, w = 0…1 (HV {:.1})", p.conditioned.hypervolume),
+                pts(&p.conditioned),
+            ),
+            Series::line_dots(
+                format!(
+                    "array, W = 0, .25, .5, .75, 1 (HV {:.1})",
+                    p.array.hypervolume
+                ),
+                pts(&p.array),
+            ),
+        ],
+    )
+    .map_err(|e| e.0)?;
+    if let Some(fl) = &p.flight {
+        let t = |v: &[f64]| -> Vec<(f64, f64)> {
+            v.iter().enumerate().map(|(i, &y)| (i as f64, y)).collect()
+        };
+        let delta_mm: Vec<f64> = fl
+            .delta
+            .iter()
+            .map(|d| 1e3 * Vector3::from(*d).norm())
+            .collect();
+        chart(
+            &figs.join("ser_w_flight.png"),
+            &Labels {
+                title: &format!(
+                    "SER_W {} → {} at step {} (wind 0.075 N xyz)",
+                    fl.w_before, fl.w_after, fl.switch_step
+                ),
+                x: "RL step (2 s each)",
+                y: "[mm]",
+            },
+            &[
+                Series::line("action error |p(t+1) - (p(t) + Δ)|", t(&fl.action_error_mm)),
+                Series::line("commanded |Δ|", t(&delta_mm)),
+                Series::line(
+                    "SER_W × 100",
+                    fl.w.iter()
+                        .enumerate()
+                        .map(|(i, w)| (i as f64, 100.0 * w))
+                        .collect(),
+                ),
+            ],
+        )
+        .map_err(|e| e.0)?;
+    }
+    Ok(())
+}
+
+/// The docs/results.md section from `docs/data/pareto.json` (written by `policy pareto`).
+pub fn section(data: &Path) -> Result<String, String> {
+    let path = data.join("pareto.json");
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("{}: {e}; run `policy pareto` first", path.display()))?;
+    let p: Pareto = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(render_section(&p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hypervolume_matches_hand_computed_fronts() {
+        let r = (0.0, 0.0);
+        assert_eq!(hypervolume(&[], r), 0.0);
+        assert_eq!(hypervolume(&[(2.0, 3.0)], r), 6.0);
+        // Staircase (3,1), (2,2), (1,3): 3·1 + 2·1 + 1·1 = 6.
+        assert_eq!(hypervolume(&[(1.0, 3.0), (3.0, 1.0), (2.0, 2.0)], r), 6.0);
+        // A dominated point and a duplicate add nothing.
+        assert_eq!(
+            hypervolume(
+                &[(1.0, 3.0), (3.0, 1.0), (2.0, 2.0), (1.5, 1.5), (2.0, 2.0)],
+                r
+            ),
+            6.0
+        );
+        // Negative objectives against a negative reference: (−1, −2) and (−2, −1) vs (−4, −4):
+        // 3·2 + 2·1 = 8.
+        assert_eq!(
+            hypervolume(&[(-1.0, -2.0), (-2.0, -1.0)], (-4.0, -4.0)),
+            8.0
+        );
+        // Points beyond the reference on either axis count for nothing.
+        assert_eq!(hypervolume(&[(-5.0, 0.0), (0.0, -5.0)], (-4.0, -4.0)), 0.0);
+    }
+
+    #[test]
+    fn non_dominated_and_spearman() {
+        let pts = [(1.0, 3.0), (3.0, 1.0), (2.0, 2.0), (1.5, 1.5), (1.0, 3.0)];
+        assert_eq!(non_dominated(&pts), vec![0, 1, 2, 4]);
+        assert!((spearman(&[1.0, 2.0, 3.0, 4.0], &[10.0, 20.0, 25.0, 100.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        // Ties: ranks [1.5, 1.5, 3] vs [1, 2, 3] → ρ = 0.866.
+        assert!((spearman(&[1.0, 1.0, 2.0], &[1.0, 2.0, 3.0]) - 0.75f64.sqrt()).abs() < 1e-9);
+        assert!(spearman(&[1.0, 1.0], &[1.0, 2.0]).is_nan());
+    }
+
+    #[test]
+    fn the_error_objective_follows_the_leaky_state() {
+        // e₁ = (0.1, 0, 0) → −0.01; e₂ = (0, 0.1, 0) + 0.5·e₁ = (0.05, 0.1, 0) → −0.0125.
+        let r = episode_err(&[[0.1, 0.0, 0.0], [0.0, 0.1, 0.0]], 0.5);
+        assert!((r - (-0.0225)).abs() < 1e-12, "{r}");
+    }
+}
