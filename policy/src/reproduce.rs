@@ -127,6 +127,12 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
     inputs
         .sections
         .push(crate::reach::report::section(models, docs)?);
+    // Multi-objective: the conditioned policy's front against the array's, when they are shipped.
+    if models.join("ser").join("card.json").exists() {
+        let p = crate::pareto::run(models)?;
+        crate::pareto::write(&p, docs)?;
+        inputs.sections.push(crate::pareto::render_section(&p));
+    }
     report::eval_figures(&inputs, &docs.join("figures"))?;
     crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;
     let md = report::render(&inputs);
