@@ -390,21 +390,11 @@ fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
             models.display()
         ));
     }
-    let inputs = policy::report::Inputs {
-        random_walk: random_walk::run(&random_walk::Config {
-            steps: 2,
-            mc_samples: 1,
-            ..Default::default()
-        }),
-        agents,
-        sections: vec![],
-        command: "policy eval".into(),
-    };
-    policy::reproduce::write_eval(&inputs.agents, &inputs, out)?;
+    policy::reproduce::write_eval(&agents, out)?;
     if json {
         println!(
             "{}",
-            serde_json::to_string(&inputs.agents).map_err(|e| e.to_string())?
+            serde_json::to_string(&agents).map_err(|e| e.to_string())?
         );
         return Ok(());
     }
@@ -412,7 +402,7 @@ fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
         "{:<11} {:<4} {:>7} {:>9} {:>9} {:>9} {:>8} {:>5}",
         "agent", "dir", "N", "reward", "distance", "smooth", "ascent", "conv"
     );
-    for a in &inputs.agents {
+    for a in &agents {
         let run = &a.runs[0];
         for e in run {
             println!(

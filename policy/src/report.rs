@@ -85,6 +85,23 @@ impl AgentResults {
     fn mean_of(&self, k: usize, f: impl Fn(&Episode) -> f64) -> f64 {
         mean_sd(&self.across(k, f)).0
     }
+
+    /// Cases converged out of the first `n_cases`, each counted by its fraction of seeds.
+    fn converged_cases(&self, n_cases: usize) -> f64 {
+        (0..n_cases)
+            .map(|k| self.mean_of(k, |e| e.converged as u8 as f64))
+            .sum()
+    }
+
+    /// Trace of the action-error covariance under the 0.075 N xyz wind, mean over seeds.
+    fn error_trace(&self) -> f64 {
+        let t: Vec<f64> = self
+            .err_stats
+            .iter()
+            .map(|s| s.cov[0][0] + s.cov[1][1] + s.cov[2][2])
+            .collect();
+        mean_sd(&t).0
+    }
 }
 
 /// Verdict from the fraction of cases where a claim held.
@@ -203,17 +220,12 @@ fn claims(inp: &Inputs) -> Vec<String> {
                 "\"dist-err is much smoother\" (smaller mean second derivative than the baseline): {} — smoother in {hits} of {n_cases} cases.",
                 verdict(f)
             ));
-            let conv = |a: &AgentResults| -> f64 {
-                (0..n_cases)
-                    .map(|k| a.mean_of(k, |e| e.converged as u8 as f64))
-                    .sum()
-            };
-            let de_c = conv(de);
+            let de_c = de.converged_cases(n_cases);
             let best_other = inp
                 .agents
                 .iter()
                 .filter(|a| a.agent != "dist-err")
-                .map(conv)
+                .map(|a| a.converged_cases(n_cases))
                 .fold(f64::MIN, f64::max);
             let v = if de_c >= best_other {
                 "**holds**"
@@ -225,16 +237,8 @@ fn claims(inp: &Inputs) -> Vec<String> {
             out.push(format!(
                 "\"dist-err converges in all cases but one while the rest fail under multiple scenarios\": {v} — dist-err converges in {de_c:.1} of {n_cases} cases (mean over seeds), the best other agent in {best_other:.1}."
             ));
-            let tr = |a: &AgentResults| -> f64 {
-                let t: Vec<f64> = a
-                    .err_stats
-                    .iter()
-                    .map(|s| s.cov[0][0] + s.cov[1][1] + s.cov[2][2])
-                    .collect();
-                mean_sd(&t).0
-            };
             if !de.err_stats.is_empty() && !base.err_stats.is_empty() {
-                let (d, b) = (tr(de), tr(base));
+                let (d, b) = (de.error_trace(), base.error_trace());
                 out.push(format!(
                     "\"The covariances of the dist-err model are significantly lower\" (action errors under 0.075 N xyz): {} — trace of Σ {d:.2e} (dist-err) vs {b:.2e} (baseline).",
                     if d < 0.5 * b { "**holds**" } else if d < b { "**partly**" } else { "**does not hold**" }
@@ -243,34 +247,20 @@ fn claims(inp: &Inputs) -> Vec<String> {
         }
     }
     if let (Some(de), Some(dl)) = (find("dist-err"), find("dist-err-learned")) {
-        let conv = |a: &AgentResults| -> f64 {
-            (0..n_cases)
-                .map(|k| a.mean_of(k, |e| e.converged as u8 as f64))
-                .sum()
-        };
         let dist = |a: &AgentResults| -> f64 {
             (0..n_cases)
                 .map(|k| a.mean_of(k, |e| e.distance_travelled))
                 .sum::<f64>()
                 / n_cases.max(1) as f64
         };
-        let tr = |a: &AgentResults| -> f64 {
-            mean_sd(
-                &a.err_stats
-                    .iter()
-                    .map(|s| s.cov[0][0] + s.cov[1][1] + s.cov[2][2])
-                    .collect::<Vec<_>>(),
-            )
-            .0
-        };
-        let (cl, cd) = (conv(dl), conv(de));
+        let (cl, cd) = (dl.converged_cases(n_cases), de.converged_cases(n_cases));
         out.push(format!(
             "\"Where no closed-form ideal next state exists, a learned model can serve\" (dist-err-learned vs dist-err, section \"Connection to Model-based RL\"): {} — converged in {cl:.1} vs {cd:.1} of {n_cases} cases, mean distance travelled {:.2} vs {:.2} m, trace of the action-error Σ under 0.075 N xyz {:.2e} vs {:.2e}.",
             if cl >= cd { "**holds**" } else if cl >= cd - 2.0 { "**partly**" } else { "**does not hold**" },
             dist(dl),
             dist(de),
-            tr(dl),
-            tr(de)
+            dl.error_trace(),
+            de.error_trace()
         ));
     }
     let rw = &inp.random_walk;
@@ -541,9 +531,9 @@ pub fn eval_figures(inp: &Inputs, dir: &Path) -> Result<(), String> {
 }
 
 /// `docs/data/metrics.csv`: one row per agent × seed × case.
-pub fn metrics_rows(inp: &Inputs) -> Vec<Vec<String>> {
+pub fn metrics_rows(agents: &[AgentResults]) -> Vec<Vec<String>> {
     let mut rows = Vec::new();
-    for a in &inp.agents {
+    for a in agents {
         for (s, run) in a.runs.iter().enumerate() {
             let seed = a.training.get(s).map(|t| t.seed).unwrap_or(s as u64);
             for e in run {
@@ -710,7 +700,7 @@ mod tests {
 
     #[test]
     fn csv_rows_cover_every_agent_seed_and_case() {
-        let rows = metrics_rows(&fake_inputs());
+        let rows = metrics_rows(&fake_inputs().agents);
         assert_eq!(rows.len(), 2 * 3 * 2);
         assert_eq!(rows[0].len(), METRICS_HEADER.len());
         assert_eq!(rows[0][0], "baseline");

@@ -85,11 +85,7 @@ pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
 
 /// Write the evaluation data: `data/eval-<agent>.json`, `data/metrics.csv`,
 /// `data/err-stats/<agent>.json` (seed 0, the reachability input) and all seeds beside it.
-pub fn write_eval(
-    agents: &[AgentResults],
-    inputs_for_csv: &Inputs,
-    docs: &Path,
-) -> Result<(), String> {
+pub fn write_eval(agents: &[AgentResults], docs: &Path) -> Result<(), String> {
     let data = docs.join("data");
     for a in agents {
         write_json(&data.join(format!("eval-{}.json", a.agent)), a)?;
@@ -106,7 +102,7 @@ pub fn write_eval(
     write_csv(
         &data.join("metrics.csv"),
         &report::METRICS_HEADER,
-        report::metrics_rows(inputs_for_csv),
+        report::metrics_rows(agents),
     )
 }
 
@@ -122,7 +118,7 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
         sections,
         command: "policy report".into(),
     };
-    write_eval(&inputs.agents, &inputs, docs)?;
+    write_eval(&inputs.agents, docs)?;
     // Reachability reads the error statistics just written.
     inputs
         .sections
