@@ -10,8 +10,7 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-
-static STOP: AtomicBool = AtomicBool::new(false);
+use std::sync::Arc;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -124,19 +123,33 @@ fn main() -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    // SIGTERM and SIGINT end the flight loop after the current control period, which flushes the
+    // tlog and the CSV records: a stopped autopilot keeps every frame it sent or received.
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        // A second signal while stopping exits at once (the usual double Ctrl-C).
+        let registered =
+            signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))
+                .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&stop)));
+        if let Err(e) = registered {
+            eprintln!("error: cannot handle signal {sig}: {e}");
+            return ExitCode::from(1);
+        }
+    }
     if cli.die_with_parent {
+        let stop = Arc::clone(&stop);
         // Stdin closing is the parent's "stop": finish the control period, flush the logs, exit.
-        std::thread::spawn(|| {
+        std::thread::spawn(move || {
             use std::io::Read;
             let mut sink = [0u8; 64];
             let mut stdin = std::io::stdin();
             while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
-            STOP.store(true, Ordering::Relaxed);
+            stop.store(true, Ordering::Relaxed);
             std::thread::sleep(std::time::Duration::from_secs(3));
             std::process::exit(0);
         });
     }
-    ap.run(&STOP);
+    ap.run(&stop);
     ExitCode::SUCCESS
 }
 

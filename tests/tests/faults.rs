@@ -288,3 +288,50 @@ fn ten_percent_packet_loss_still_converges() {
     let hit = g.wait_position(Duration::from_secs(40), |p| (p - goal).norm() < 0.05);
     assert!(hit.is_some(), "{}", sil.logs());
 }
+
+#[test]
+fn sigterm_stops_cleanly_and_the_tlog_keeps_the_last_exchange() {
+    let mut sil = start("sigterm");
+    // A parameter set and its echo, then SIGTERM at once: the tlog writer flushes only twice a
+    // second, so a process that died on the signal would lose exactly this exchange.
+    assert_eq!(sil.gcs.param_set("SER_W", 0.73), Some(0.73));
+    let pid = sil.autopilot.child.id().to_string();
+    let sent = std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill(1)");
+    assert!(sent.success());
+    let end = Instant::now() + Duration::from_secs(5);
+    let status = loop {
+        if let Ok(Some(s)) = sil.autopilot.child.try_wait() {
+            break s;
+        }
+        assert!(Instant::now() < end, "still running 5 s after SIGTERM");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "exit {status:?}\n{}", sil.logs());
+    let file = std::fs::read_dir(sil.dir.join("tlog"))
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|x| x == "tlog"))
+        .expect("a tlog file");
+    let records = autopilot::tlog::read_records(&std::fs::read(&file).unwrap()).unwrap();
+    let mut dec = autopilot::link::Decoder::new(true, None);
+    let (mut set, mut echo) = (false, false);
+    for r in &records {
+        for f in dec.decode(&r.frame).unwrap_or_default() {
+            match f.message {
+                Some(MavMessage::PARAM_SET(p)) if (p.param_value - 0.73).abs() < 1e-6 => set = true,
+                Some(MavMessage::PARAM_VALUE(p)) if (p.param_value - 0.73).abs() < 1e-6 => {
+                    echo = true
+                }
+                _ => {}
+            }
+        }
+    }
+    assert!(
+        set && echo,
+        "PARAM_SET logged {set}, PARAM_VALUE logged {echo} ({} records)",
+        records.len()
+    );
+}

@@ -559,7 +559,80 @@ fn demo(cli: &Cli) -> Result<(), String> {
     stop_gracefully(&mut ap);
     summary(&run, wall, w0 as f64, w1 as f64)?;
     write_trajectory_png(&run);
+    write_action_error_png(&run, w0 as f64, w1 as f64);
     Ok(())
+}
+
+/// The SER_W change as the RL steps saw it: per step (flight time [s], action error [m], largest
+/// per-axis change of the commanded Δ from the step before [m], SER_W), from `actions.csv` rows
+/// (columns as `runner::Recorder` writes them) of the flight to `GOAL`.
+fn switch_trace(rows: &[Vec<f64>]) -> Vec<(f64, f64, f64, f64)> {
+    let flight: Vec<&Vec<f64>> = rows
+        .iter()
+        .filter(|r| r.len() >= 27 && (Vector3::new(r[3], r[4], r[5]) - GOAL).norm() < 1e-6)
+        .collect();
+    let t0 = flight.first().map_or(0.0, |r| r[1]);
+    let delta = |r: &Vec<f64>| Vector3::new(r[13], r[14], r[15]);
+    flight
+        .iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let jump = if i == 0 {
+                0.0
+            } else {
+                (delta(r) - delta(flight[i - 1])).amax()
+            };
+            let err = Vector3::new(r[20], r[21], r[22]).norm();
+            (r[1] - t0, err, jump, r[26])
+        })
+        .collect()
+}
+
+/// Largest commanded-Δ change per axis at the first step flown with `after` and elsewhere, and
+/// the largest |Δ| component anywhere (the action limit bounds it; one step may change a component
+/// by at most twice the limit).
+fn switch_jumps(trace: &[(f64, f64, f64, f64)], after: f64) -> (f64, f64) {
+    let at = trace.iter().position(|s| s.3 == after);
+    let at_switch = at.map_or(f64::NAN, |i| trace[i].2);
+    let elsewhere = trace
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| Some(*i) != at)
+        .map(|(_, s)| s.2)
+        .fold(0.0, f64::max);
+    (at_switch, elsewhere)
+}
+
+/// `action_error.png`: action error against flight time across the SER_W change, with the
+/// commanded action's step-to-step change and the moment of the switch.
+fn write_action_error_png(run: &Path, before: f64, after: f64) {
+    let trace = switch_trace(&read_rows(&run.join("actions.csv")));
+    let Some(switch) = trace.iter().find(|s| s.3 == after).map(|s| s.0) else {
+        println!("  action-error plot: not written (no step flown with SER_W {after})");
+        return;
+    };
+    let err: Vec<(f64, f64)> = trace.iter().map(|s| (s.0, s.1 * 1e3)).collect();
+    let jump: Vec<(f64, f64)> = trace.iter().map(|s| (s.0, s.2 * 1e3)).collect();
+    let top = err.iter().chain(&jump).map(|p| p.1).fold(10.0, f64::max) * 1.1;
+    let series = [
+        marq_plot::Series::line_dots("action error |p_t+1 − (p_t + Δ)| [mm]", err),
+        marq_plot::Series::line("largest change of the commanded Δ per axis [mm]", jump),
+        marq_plot::Series::line(
+            format!("SER_W {before:.2} → {after:.2}"),
+            vec![(switch, 0.0), (switch, top)],
+        ),
+    ];
+    let labels = marq_plot::Labels {
+        title: "sil demo: action error across the SER_W change",
+        x: "flight time [s]",
+        y: "[mm]",
+    };
+    let t_end = trace.last().map_or(1.0, |s| s.0 + 2.0);
+    let path = run.join("action_error.png");
+    match marq_plot::chart_in(&path, &labels, &series, Some(((0.0, t_end), (0.0, top)))) {
+        Ok(()) => println!("  action-error plot: {}", path.display()),
+        Err(e) => println!("  action-error plot: not written ({e})"),
+    }
 }
 
 /// `trajectory.png`: the flight seen from the side (z over x) and from above (y over x), with the
@@ -668,6 +741,12 @@ fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Resu
         max(&before) * 1e3,
         mean(&after) * 1e3,
         max(&after) * 1e3,
+    );
+    let (at_switch, elsewhere) = switch_jumps(&switch_trace(&rows), ser_w_after);
+    println!(
+        "  commanded Δ: largest per-axis change {:.1} mm at the SER_W change, {:.1} mm at any other step (|Δ| ≤ 50 mm per axis, so one step allows 100 mm)",
+        at_switch * 1e3,
+        elsewhere * 1e3,
     );
     println!(
         "  {} RL steps, {:.0} s simulated in {:.1} s wall",
@@ -796,4 +875,46 @@ fn cli_error(e: clap::Error) -> ExitCode {
     }
     eprintln!("{first} (see `sil --help`)");
     ExitCode::from(2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An `actions.csv` row: step, t_start, goal, commanded Δ, action error, SER_W.
+    fn row(step: f64, t: f64, goal_z: f64, d: [f64; 3], err: [f64; 3], w: f64) -> Vec<f64> {
+        let mut r = vec![0.0; 27];
+        r[0] = step;
+        r[1] = t;
+        r[5] = goal_z;
+        r[13..16].copy_from_slice(&d);
+        r[20..23].copy_from_slice(&err);
+        r[26] = w;
+        r
+    }
+
+    #[test]
+    fn switch_trace_measures_the_flight_to_the_goal_and_the_jump_at_the_change() {
+        let rows = vec![
+            // A step towards another goal (before the demo's goal was set) is not part of the flight.
+            row(0.0, 1.0, 0.5, [0.05, 0.0, 0.0], [0.0; 3], 0.5),
+            row(1.0, 3.0, 1.0, [0.01, 0.0, 0.02], [0.003, 0.004, 0.0], 0.5),
+            row(2.0, 5.0, 1.0, [0.03, -0.01, 0.02], [0.0; 3], 0.5),
+            row(3.0, 7.0, 1.0, [-0.01, -0.01, 0.0], [0.0, 0.0, 0.01], 0.9),
+            row(4.0, 9.0, 1.0, [0.0, -0.01, 0.0], [0.0; 3], 0.9),
+        ];
+        let trace = switch_trace(&rows);
+        assert_eq!(trace.len(), 4);
+        assert_eq!(trace[0].0, 0.0);
+        assert!((trace[0].1 - 0.005).abs() < 1e-12);
+        assert_eq!(trace[0].2, 0.0);
+        assert!((trace[1].2 - 0.02).abs() < 1e-12);
+        assert!((trace[2].2 - 0.04).abs() < 1e-12);
+        assert_eq!(trace[2].0, 4.0);
+        let (at, elsewhere) = switch_jumps(&trace, 0.9);
+        assert!((at - 0.04).abs() < 1e-12);
+        assert!((elsewhere - 0.02).abs() < 1e-12);
+        // A preference never flown gives no switch figure rather than a made-up one.
+        assert!(switch_jumps(&trace, 0.7).0.is_nan());
+    }
 }
