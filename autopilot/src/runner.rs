@@ -344,7 +344,12 @@ impl Autopilot {
             None => None,
         };
         let gcs = GcsLink::bind(o.gcs_listen, o.gcs.clone(), o.signing_key, tlog)
-            .map_err(|e| format!("cannot bind the GCS port {}: {e}", o.gcs_listen))?;
+            .map_err(|e| {
+                format!(
+                    "cannot bind the GCS port {}: {e} (another autopilot on it? pick another with --gcs-listen 127.0.0.1:PORT, or 127.0.0.1:0 for any free port)",
+                    o.gcs_listen
+                )
+            })?;
         let dt = 1.0 / cfg.executor.control_hz;
         eprintln!(
             "autopilot: sim {}, GCS port {} → {}, policy {}{}{}",
