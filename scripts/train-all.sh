@@ -21,10 +21,5 @@ for seed in 1 2; do
     "$bin" train --agent "$agent" --steps "$steps" --seed "$seed" --quiet
   done
 done
-# Multi-objective (issue 9): the SER-conditioned policy (3× the steps; it covers every w) and the paper's
-# literal array of fixed-weight policies, W = {0, 0.25, 0.5, 0.75, 1}.
-"$bin" train --agent ser --steps "$((3 * steps))" --seed 0 --quiet
-"$bin" train --agent ser --steps "$((3 * steps))" --seed 1 --quiet
-for w in 0.00 0.25 0.50 0.75 1.00; do
-  "$bin" train --agent "ser-w$w" --steps "$steps" --seed 0 --out "models/ser-array/w$w" --quiet
-done
+# Multi-objective (issue 9), with the same frozen binary.
+MARQ_POLICY_BIN="$bin" bash scripts/train-ser.sh "$steps"

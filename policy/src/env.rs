@@ -60,10 +60,12 @@ pub enum Agent {
     SerFixed(u8),
 }
 
-/// λ of the utility u_w = R_nav + λ·w·R_err. R_err is ~100× smaller than R_nav per step on the
-/// training task, so λ = 100 makes w = 1 weigh the two objectives alike while w = 0 is navigation
-/// alone (docs/paper-map.md, "Multi-objective (issue 9)").
-pub const SER_LAMBDA: f64 = 100.0;
+/// λ of the utility u_w = R_nav + λ·w·R_err. On a training episode Σ R_nav ≈ −1.8 and
+/// Σ R_err ≈ −0.8 once the agent flies, so λ = 10 makes the error term weigh about 4× navigation at
+/// w = 1 (and dist-err's 0.5 sits at w = 0.05), while w = 0 is navigation alone. λ = 100 and 30
+/// were trained too: at 100 the high-w policies stopped converging (docs/paper-map.md,
+/// "Multi-objective (issue 9)", and the λ sweep in docs/results.md).
+pub const SER_LAMBDA: f64 = 10.0;
 
 /// The weights of the policy array, in hundredths (W = {0, 0.25, 0.5, 0.75, 1}).
 pub const SER_ARRAY: [u8; 5] = [0, 25, 50, 75, 100];

@@ -544,6 +544,18 @@ fn load(dir: &Path, agent: Agent) -> Result<Policy, String> {
             agent.layout().dim()
         ));
     }
+    // Utilities and fronts are only comparable at one scale: a model trained with another λ
+    // (SER_LAMBDA) would be scored with the wrong u_w.
+    let err = agent.weights().err;
+    if (p.card().reward.err as f64 - err).abs() > 1e-4 * err.max(1.0) {
+        return Err(format!(
+            "{}: trained with err weight {} but {} at λ = {SER_LAMBDA} uses {err}; retrain it with `policy train --agent {}`",
+            dir.display(),
+            p.card().reward.err,
+            agent.name(),
+            agent.name()
+        ));
+    }
     Ok(p)
 }
 
