@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Trains the multi-objective models of issue 9 with the committed trainer: the SER-conditioned policy
-# at seeds 0, 1, 2 (3× the steps of one agent: one network covers every w; models/ser is the
+# at seeds 0, 1, 2 (2.5× the steps of one agent, policy::train_cost::ser_steps: one network covers every w; models/ser is the
 # autopilot's default) and the paper's literal array of fixed-weight policies, W = {0, 0.25, 0.5,
 # 0.75, 1} (models/ser-array/wW), two runs at a time. Then `policy pareto` evaluates them.
 # Usage: bash scripts/train-ser.sh [STEPS]   (STEPS per single-objective agent, 1,000,000)
@@ -17,11 +17,11 @@ if [ -z "$bin" ]; then
   export MARQ_GIT_COMMIT
 fi
 (
-  "$bin" train --agent ser --steps "$((3 * steps))" --seed 0 --quiet
-  "$bin" train --agent ser --steps "$((3 * steps))" --seed 2 --quiet
+  "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 0 --quiet
+  "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 2 --quiet
 ) &
 conditioned=$!
-"$bin" train --agent ser --steps "$((3 * steps))" --seed 1 --quiet
+"$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 1 --quiet
 for w in 0.00 0.25 0.50 0.75 1.00; do
   "$bin" train --agent "ser-w$w" --steps "$steps" --seed 0 --out "models/ser-array/w$w" --quiet
 done

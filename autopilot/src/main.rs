@@ -71,7 +71,7 @@ fn parse_gcs(s: &str) -> Result<SocketAddr, String> {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => return cli_error(e),
+        Err(e) => return marq_cli::exit(e, "autopilot"),
     };
     let config = match &cli.config {
         None => Config::default(),
@@ -155,25 +155,5 @@ fn main() -> ExitCode {
 
 fn usage(msg: &str) -> ExitCode {
     eprintln!("error: {msg} (see `autopilot --help`)");
-    ExitCode::from(2)
-}
-
-/// clap's own errors are several lines; one line says what is wrong and where to look.
-fn cli_error(e: clap::Error) -> ExitCode {
-    use clap::error::ErrorKind;
-    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
-        print!("{e}");
-        return ExitCode::SUCCESS;
-    }
-    let rendered = e.to_string();
-    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
-    let mut first = lines.next().unwrap_or("error: bad arguments").to_string();
-    // "…required arguments were not provided:" names them on the next line.
-    if first.ends_with(':') {
-        if let Some(next) = lines.next() {
-            first = format!("{first} {next}");
-        }
-    }
-    eprintln!("{first} (see `autopilot --help`)");
     ExitCode::from(2)
 }

@@ -23,3 +23,4 @@ pub mod sim_plant;
 mod test_envs;
 pub mod throughput;
 pub mod train;
+pub mod train_cost;

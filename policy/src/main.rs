@@ -94,6 +94,14 @@ enum Command {
         /// RL actions per measurement.
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
+        /// Also train dist-err for STEPS and the SER-conditioned policy for 2.5 × STEPS back to
+        /// back and report the wall-time ratio (issue 9's bar: ≤ 3). Takes ~1 min per 200,000.
+        #[arg(long, value_name = "STEPS")]
+        train_ratio: Option<u64>,
+        /// With --train-ratio: also write the measurement to this JSON file (the report reads
+        /// docs/data/train-cost.json).
+        #[arg(long, value_name = "FILE", requires = "train_ratio")]
+        record: Option<PathBuf>,
     },
     /// Multi-objective (issue 9): the SER-conditioned policy (models/ser) swept over w = 0, 0.1, …, 1
     /// and the fixed-weight array (models/ser-array/wW) on the evaluation grid: fronts, hypervolume,
@@ -115,7 +123,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        Err(e) => return cli_error(e),
+        Err(e) => return marq_cli::exit(e, "policy"),
     };
     match cli.command {
         Command::FitModel {
@@ -140,13 +148,38 @@ fn main() -> ExitCode {
             out,
             json,
         } => report_result(random_walk(steps, seed, &out, json)),
-        Command::Bench { json, actions } => {
-            let t = policy::throughput::measure(actions);
-            if json {
-                println!(
-                    "{}",
-                    serde_json::to_string(&t).expect("plain numbers serialise")
+        Command::Bench {
+            json,
+            actions,
+            train_ratio,
+            record,
+        } => {
+            if train_ratio.is_some_and(|s| s < 2048) {
+                eprintln!(
+                    "error: --train-ratio needs at least 2048 steps (one rollout); try 200000"
                 );
+                return ExitCode::from(2);
+            }
+            let t = policy::throughput::measure(actions);
+            let cost = match train_ratio.map(policy::train_cost::measure).transpose() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            if let (Some(path), Some(c)) = (&record, &cost) {
+                if let Err(e) = policy::output::write_json(path, c) {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            }
+            if json {
+                let mut v = serde_json::to_value(&t).expect("plain numbers serialise");
+                if let Some(c) = &cost {
+                    v["train_ratio"] = serde_json::to_value(c).expect("plain numbers serialise");
+                }
+                println!("{v}");
             } else {
                 println!("physics            {:>12.0} steps/s", t.physics_steps_per_s);
                 println!("actions (2 s)      {:>12.0} /s", t.actions_per_s_full);
@@ -155,6 +188,17 @@ fn main() -> ExitCode {
                     t.actions_per_s_early_exit, t.early_exit_mean_control_steps
                 );
                 println!("env steps          {:>12.0} /s", t.env_steps_per_s);
+                if let Some(c) = &cost {
+                    println!(
+                        "training: {} {} steps {:.1} s, ser {} steps {:.1} s: ratio {:.2} (bar ≤ 3)",
+                        c.single_agent,
+                        c.single_steps,
+                        c.single_wall_s,
+                        c.ser_steps,
+                        c.ser_wall_s,
+                        c.ratio
+                    );
+                }
             }
             ExitCode::SUCCESS
         }
@@ -173,30 +217,6 @@ fn main() -> ExitCode {
             }
         },
     }
-}
-
-/// clap's own errors are several lines; users get one that says what is wrong and where to look.
-fn cli_error(e: clap::Error) -> ExitCode {
-    use clap::error::ErrorKind;
-    if matches!(
-        e.kind(),
-        ErrorKind::DisplayHelp
-            | ErrorKind::DisplayVersion
-            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
-    ) {
-        print!("{e}");
-        return ExitCode::from(
-            if e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand {
-                2
-            } else {
-                0
-            },
-        );
-    }
-    let rendered = e.to_string();
-    let first = rendered.lines().next().unwrap_or("error: bad arguments");
-    eprintln!("{first} (see `policy --help`)");
-    ExitCode::from(2)
 }
 
 fn report_result(r: Result<(), String>) -> ExitCode {
@@ -279,7 +299,7 @@ fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String> {
     if json {
         println!("{}", serde_json::to_string(&p).map_err(|e| e.to_string())?);
     } else {
-        print!("{}", policy::pareto::render_section(&p));
+        print!("{}", policy::pareto::section(&out.join("data"))?);
     }
     Ok(())
 }

@@ -127,7 +127,10 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
     if models.join("ser").join("card.json").exists() {
         let p = crate::pareto::run(models)?;
         crate::pareto::write(&p, docs)?;
-        inputs.sections.push(crate::pareto::render_section(&p));
+        // The section with the λ sweep filed beside it.
+        inputs
+            .sections
+            .push(crate::pareto::section(&docs.join("data"))?);
     }
     report::eval_figures(&inputs, &docs.join("figures"))?;
     crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;

@@ -117,7 +117,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
-        Err(e) => return cli_error(e),
+        Err(e) => return marq_cli::exit(e, "sim"),
     };
     match cli.command {
         Some(Command::Bench { json, steps }) => {
@@ -208,24 +208,4 @@ fn exit_when_stdin_closes() {
         while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
         std::process::exit(0);
     });
-}
-
-/// clap's own errors are several lines; users get one that says what is wrong and where to look.
-fn cli_error(e: clap::Error) -> ExitCode {
-    use clap::error::ErrorKind;
-    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
-        print!("{e}");
-        return ExitCode::SUCCESS;
-    }
-    let rendered = e.to_string();
-    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
-    let mut first = lines.next().unwrap_or("error: bad arguments").to_string();
-    // "…required arguments were not provided:" names them on the next line.
-    if first.ends_with(':') {
-        if let Some(next) = lines.next() {
-            first = format!("{first} {next}");
-        }
-    }
-    eprintln!("{first} (see `sim --help`)");
-    ExitCode::from(2)
 }

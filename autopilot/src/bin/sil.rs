@@ -62,7 +62,7 @@ enum Cmd {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => return cli_error(e),
+        Err(e) => return marq_cli::exit(e, "sil"),
     };
     if let Some(w) = &cli.wind {
         if let Err(e) = w.parse::<sim_wind::Spec>() {
@@ -855,26 +855,6 @@ fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
         }
     }
     Ok(())
-}
-
-/// clap's own errors are several lines; one line says what is wrong and where to look.
-fn cli_error(e: clap::Error) -> ExitCode {
-    use clap::error::ErrorKind;
-    if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion) {
-        print!("{e}");
-        return ExitCode::SUCCESS;
-    }
-    let rendered = e.to_string();
-    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
-    let mut first = lines.next().unwrap_or("error: bad arguments").to_string();
-    // "…required arguments were not provided:" names them on the next line.
-    if first.ends_with(':') {
-        if let Some(next) = lines.next() {
-            first = format!("{first} {next}");
-        }
-    }
-    eprintln!("{first} (see `sil --help`)");
-    ExitCode::from(2)
 }
 
 #[cfg(test)]

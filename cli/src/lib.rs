@@ -1,0 +1,81 @@
+//! How every marq binary reports bad arguments: clap's multi-line error cut to one line that
+//! says what is wrong and where to look, exit status 2. Help and version go to stdout as clap
+//! renders them.
+
+use clap::error::ErrorKind;
+use std::process::ExitCode;
+
+/// The one line for `e` from the binary `bin`: clap's first line, plus the next one when the
+/// first ends in a colon ("…required arguments were not provided:" names them there).
+pub fn one_line(e: &clap::Error, bin: &str) -> String {
+    let rendered = e.to_string();
+    let mut lines = rendered.lines().map(str::trim).filter(|l| !l.is_empty());
+    let mut first = lines.next().unwrap_or("error: bad arguments").to_string();
+    if first.ends_with(':') {
+        if let Some(next) = lines.next() {
+            first = format!("{first} {next}");
+        }
+    }
+    format!("{first} (see `{bin} --help`)")
+}
+
+/// Print what clap's error `e` calls for and return the exit code: help and version on stdout
+/// (success, or 2 for help shown because a subcommand was missing), anything else as
+/// [`one_line`] on stderr with status 2.
+pub fn exit(e: clap::Error, bin: &str) -> ExitCode {
+    match e.kind() {
+        ErrorKind::DisplayHelp | ErrorKind::DisplayVersion => {
+            print!("{e}");
+            ExitCode::SUCCESS
+        }
+        ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            print!("{e}");
+            ExitCode::from(2)
+        }
+        _ => {
+            eprintln!("{}", one_line(&e, bin));
+            ExitCode::from(2)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{Arg, Command};
+
+    fn cmd() -> Command {
+        Command::new("demo")
+            .arg(Arg::new("wind").long("wind").required(true))
+            .arg(
+                Arg::new("seed")
+                    .long("seed")
+                    .value_parser(clap::value_parser!(u64)),
+            )
+    }
+
+    #[test]
+    fn errors_fit_one_line_and_name_the_problem() {
+        let e = cmd()
+            .try_get_matches_from(["demo", "--wind", "1", "--seed", "x"])
+            .unwrap_err();
+        let line = one_line(&e, "demo");
+        assert!(!line.contains('\n'), "{line}");
+        assert!(line.contains("--seed") && line.contains("'x'"), "{line}");
+        assert!(line.ends_with("(see `demo --help`)"), "{line}");
+        // A missing required argument: clap names it on the line after the colon.
+        let e = cmd().try_get_matches_from(["demo"]).unwrap_err();
+        let line = one_line(&e, "demo");
+        assert!(!line.contains('\n') && line.contains("--wind"), "{line}");
+    }
+
+    #[test]
+    fn help_is_not_an_error() {
+        let e = cmd().try_get_matches_from(["demo", "--help"]).unwrap_err();
+        assert_eq!(exit(e, "demo"), ExitCode::SUCCESS);
+        let e = cmd()
+            .try_get_matches_from(["demo", "--wind", "1", "--bogus"])
+            .unwrap_err();
+        assert_eq!(exit(e, "demo"), ExitCode::from(2));
+    }
+}
