@@ -364,6 +364,9 @@ pub fn render_section(p: &Pareto) -> String {
         ));
     }
     s.push_str("\n\n");
+    if !p.seeds.is_empty() {
+        s.push_str(&seed_spread(p));
+    }
     for f in [&p.conditioned, &p.array].into_iter().chain(&p.seeds) {
         s.push_str(&format!("**{}**\n\n", f.name));
         s.push_str("| w | E[R_nav] | E[R_err] | u_w | distance [m] | smoothness | action error [mm] | converged (of 15) | flew off | grid E[R_nav] | front |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
@@ -783,6 +786,52 @@ pub fn write(p: &Pareto, out: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// Mean action error per w over the conditioned seeds: each seed's value, the mean and the sample
+/// standard deviation, and each seed's ρ, so the trend can be read against the spread.
+fn seed_spread(p: &Pareto) -> String {
+    let fronts: Vec<&Front> = std::iter::once(&p.conditioned).chain(&p.seeds).collect();
+    let mut s = format!(
+        "**Action error [mm] per w across the {} conditioned seeds**\n\n| w | {} | mean | sd |\n|---|{}---|---|\n",
+        fronts.len(),
+        (0..fronts.len()).map(|i| format!("seed {i}")).collect::<Vec<_>>().join(" | "),
+        "---|".repeat(fronts.len())
+    );
+    for (i, q) in p.conditioned.points.iter().enumerate() {
+        let v: Vec<f64> = fronts
+            .iter()
+            .filter_map(|f| {
+                f.points
+                    .get(i)
+                    .filter(|x| x.w == q.w)
+                    .map(|x| x.action_error_mm)
+            })
+            .collect();
+        if v.len() != fronts.len() {
+            continue;
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
+        s.push_str(&format!(
+            "| {:.2} | {} | {mean:.1} | {sd:.1} |\n",
+            q.w,
+            v.iter()
+                .map(|x| format!("{x:.1}"))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        ));
+    }
+    s.push_str(&format!(
+        "| ρ(w, action error) | {} | | |\n\n",
+        fronts
+            .iter()
+            .map(|f| opt(finite(f.spearman_action_error()), 2))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    ));
+    s
+}
+
 /// Where `policy pareto` files each measurement by its λ, under `data/`.
 pub const SWEEP_DIR: &str = "ser-lambda";
 
@@ -800,8 +849,8 @@ pub fn render_sweep(runs: &[Pareto]) -> String {
         "**The scale λ** (each row: `policy pareto` on models trained with that `SER_LAMBDA`, filed in \
          `data/ser-lambda/`; the shipped models are the row of the current λ). Ends of each front, w = 0 → w = 1: \
          E[R_nav], mean action error, converged cases.\n\n\
-         | λ | HV conditioned | HV array | ratio | ρ conditioned | ρ array | conditioned E[R_nav] | conditioned action error [mm] | conditioned converged | array E[R_nav] | array action error [mm] | array converged |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         | λ | conditioned steps | HV conditioned | HV array | ratio | ρ conditioned | ρ array | conditioned E[R_nav] | conditioned action error [mm] | conditioned converged | array E[R_nav] | array action error [mm] | array converged |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let ends = |f: &Front, g: &dyn Fn(&Point) -> String| match (f.points.first(), f.points.last()) {
         (Some(a), Some(b)) => format!("{} → {}", g(a), g(b)),
@@ -810,8 +859,9 @@ pub fn render_sweep(runs: &[Pareto]) -> String {
     for p in runs {
         let (c, a) = (&p.conditioned, &p.array);
         s.push_str(&format!(
-            "| {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             p.lambda,
+            c.train_steps,
             c.hypervolume,
             a.hypervolume,
             opt(p.hv_ratio, 2),
@@ -972,6 +1022,39 @@ mod tests {
         // λ = 10 array, whose error rises.
         assert!(rows[1].contains("| -1.00 | -1.00 |"), "{}", rows[1]);
         assert!(rows[0].contains("| -1.00 | 1.00 |"), "{}", rows[0]);
+    }
+
+    #[test]
+    fn the_seed_spread_table_lines_up_each_w_across_seeds() {
+        let front = |mm: [f64; 3]| {
+            vec![
+                fake_point(0.0, -30.0, -0.9, mm[0], 12),
+                fake_point(0.5, -31.0, -0.85, mm[1], 12),
+                fake_point(1.0, -32.0, -0.8, mm[2], 12),
+            ]
+        };
+        let mut p = fake_pareto(10.0, front([45.0, 43.0, 40.0]), front([38.0, 40.0, 42.0]));
+        p.seeds = vec![
+            Front::new("seed 1", front([43.0, 41.0, 39.0]), &[], 0.0),
+            Front::new("seed 2", front([47.0, 45.0, 41.0]), &[], 0.0),
+        ];
+        let md = render_section(&p);
+        assert!(
+            md.contains("| w | seed 0 | seed 1 | seed 2 | mean | sd |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| 0.00 | 45.0 | 43.0 | 47.0 | 45.0 | 2.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| 1.00 | 40.0 | 39.0 | 41.0 | 40.0 | 1.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| ρ(w, action error) | -1.00 | -1.00 | -1.00 | | |"),
+            "{md}"
+        );
     }
 
     #[test]

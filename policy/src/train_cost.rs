@@ -16,7 +16,7 @@ pub fn sentence(c: &TrainCost) -> String {
     format!(
         "**Training cost, measured back to back** (`policy bench --train-ratio {} --record docs/data/{RECORD_FILE}`): \
          {} for {} steps {:.1} s ({:.0} steps/s), ser for {} steps {:.1} s ({:.0} steps/s): {:.2}× (bar ≤ 3×).\n",
-        c.single_steps,
+        c.requested_steps,
         c.single_agent,
         c.single_steps,
         c.single_wall_s,
@@ -37,6 +37,9 @@ pub fn ser_steps(steps: u64) -> u64 {
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TrainCost {
+    /// The STEPS asked for (the runs round up to whole rollouts).
+    #[serde(default)]
+    pub requested_steps: u64,
     pub single_agent: String,
     pub single_steps: u64,
     pub single_wall_s: f64,
@@ -65,6 +68,7 @@ pub fn measure(steps: u64) -> Result<TrainCost, String> {
     let _ = std::fs::remove_dir_all(&scratch);
     let ((s_steps, s_wall), (c_steps, c_wall)) = (single?, ser?);
     Ok(TrainCost {
+        requested_steps: steps,
         single_agent: Agent::DistErr.name().into(),
         single_steps: s_steps,
         single_wall_s: s_wall,
