@@ -263,6 +263,9 @@ pub struct Flight {
     pub before_mm: f64,
     pub after_mm: f64,
     pub counterfactual_after_mm: f64,
+    /// Per RL step, the same flight kept at w_before [mm].
+    #[serde(default)]
+    pub counterfactual_action_error_mm: Vec<f64>,
     /// Mean over the flight's states of max_axis |Δ(s, w_after) − Δ(s, w_before)| [mm]: how much
     /// the preference alone moves the command (0 for a policy that ignores its w input).
     #[serde(default)]
@@ -546,6 +549,7 @@ pub fn flight(policy: &mut Policy, wind: Vector3<f64>, w_before: f64, w_after: f
         before_mm: mean(&err[switch - win..switch]),
         after_mm: mean(&err[switch..switch + win]),
         counterfactual_after_mm: mean(&cf[switch..switch + win]),
+        counterfactual_action_error_mm: cf.clone(),
         w_sensitivity_mm: mean(&sens),
         action_error_mm: err,
         w: ws,
@@ -771,6 +775,10 @@ pub fn write(p: &Pareto, out: &Path) -> Result<(), String> {
             },
             &[
                 Series::line("action error |p(t+1) - (p(t) + Δ)|", t(&fl.action_error_mm)),
+                Series::line(
+                    format!("action error, the same flight kept at w = {}", fl.w_before),
+                    t(&fl.counterfactual_action_error_mm),
+                ),
                 Series::line("commanded |Δ|", t(&delta_mm)),
                 Series::line(
                     "SER_W × 100",
