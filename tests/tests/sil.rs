@@ -56,6 +56,13 @@ fn the_demo_flies_lands_and_writes_its_run_directory() {
         .filter_map(|e| e.ok().map(|e| e.file_name().to_string_lossy().into_owned()))
         .collect();
     assert!(names.iter().any(|n| n.ends_with(".tlog")), "{names:?}");
+    for png in ["trajectory.png", "action_error.png"] {
+        assert!(names.iter().any(|n| n == png), "{png} in {names:?}");
+    }
+    assert!(
+        out.contains("commanded Δ: largest per-axis change"),
+        "{out}"
+    );
     assert!(read_csv(&run.join("trajectory.csv")).len() > 100);
     let actions = read_csv(&run.join("actions.csv"));
     assert!(
@@ -63,6 +70,42 @@ fn the_demo_flies_lands_and_writes_its_run_directory() {
         "SER_W changed mid-flight"
     );
     assert!(actions.iter().any(|r| (r[26] - 0.5).abs() < 1e-6));
+}
+
+/// The README's first command as a user runs it: the shipped default (the SER-conditioned policy)
+/// flies the demo over MAVLink, the SER_W change reaches it mid-flight, and it lands.
+#[test]
+fn the_demo_flies_the_shipped_default_policy() {
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
+    let dir = scratch("sil-demo-default");
+    let mut cmd = Command::new(bin("sil"));
+    cmd.args(["--wind", "0.075,xyz", "--demo", "--policy"])
+        .arg(&models)
+        .arg("--runs")
+        .arg(&dir);
+    let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(120));
+    assert!(ok, "sil --demo failed\n{out}\n{err}");
+    assert!(out.contains("landed, disarmed"), "{out}");
+    assert!(!out.contains("p-controller"), "{out}");
+    let run = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.is_dir())
+        .expect("a demo run directory");
+    assert!(run.join("action_error.png").exists(), "{out}");
+    let actions = read_csv(&run.join("actions.csv"));
+    let first_new = actions
+        .iter()
+        .position(|r| (r[26] - 0.9).abs() < 1e-6)
+        .expect("SER_W 0.9 reached the policy");
+    assert!(first_new > 0, "flown with 0.5 first");
+    assert!(actions[first_new..]
+        .iter()
+        .all(|r| (r[26] - 0.9).abs() < 1e-6));
+    // Every commanded Δ within the 5 cm per-axis bound.
+    assert!(actions
+        .iter()
+        .all(|r| r[13..16].iter().all(|d| d.abs() <= 0.05 + 1e-9)));
 }
 
 #[test]
