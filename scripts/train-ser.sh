@@ -2,7 +2,8 @@
 # Trains the multi-objective models of issue 9 with the committed trainer: the SER-conditioned policy
 # at seeds 0, 1, 2 (2.5× the steps of one agent, policy::train_cost::ser_steps: one network covers every w; models/ser is the
 # autopilot's default) and the paper's literal array of fixed-weight policies, W = {0, 0.25, 0.5,
-# 0.75, 1} (models/ser-array/wW), two runs at a time. Then `policy pareto` evaluates them.
+# 0.75, 1} at seeds 0 (models/ser-array/wW) and 1 (models/ser-array-seed1/wW), two runs at a time.
+# Then `policy pareto` evaluates them.
 # Usage: bash scripts/train-ser.sh [STEPS]   (STEPS per single-objective agent, 1,000,000)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,14 +17,22 @@ if [ -z "$bin" ]; then
   MARQ_GIT_COMMIT=$(git rev-parse --short=12 HEAD)$(git diff --quiet HEAD -- . ':!models' || echo "-dirty")
   export MARQ_GIT_COMMIT
 fi
+array() { # array SEED WEIGHTS...: the fixed-weight members of one seed
+  local seed=$1 dir=models/ser-array
+  shift
+  [ "$seed" = 0 ] || dir=models/ser-array-seed$seed
+  for w in "$@"; do
+    "$bin" train --agent "ser-w$w" --steps "$steps" --seed "$seed" --out "$dir/w$w" --quiet
+  done
+}
 (
   "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 0 --quiet
   "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 2 --quiet
+  array 1 0.00 0.50 1.00
 ) &
-conditioned=$!
+lane=$!
 "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 1 --quiet
-for w in 0.00 0.25 0.50 0.75 1.00; do
-  "$bin" train --agent "ser-w$w" --steps "$steps" --seed 0 --out "models/ser-array/w$w" --quiet
-done
-wait "$conditioned"
+array 0 0.00 0.25 0.50 0.75 1.00
+array 1 0.25 0.75
+wait "$lane"
 "$bin" pareto

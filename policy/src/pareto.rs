@@ -291,6 +291,9 @@ pub struct Pareto {
     /// Further seeds of the conditioned policy (models/ser-seedN), same cases and reference.
     #[serde(default)]
     pub seeds: Vec<Front>,
+    /// Further seeds of the array (models/ser-array-seedN), same cases and reference.
+    #[serde(default)]
+    pub array_seeds: Vec<Front>,
     /// Conditioned HV / array HV (`None` when the array's is 0).
     pub hv_ratio: Option<f64>,
     /// `None` when a side is constant (JSON has no NaN).
@@ -326,6 +329,7 @@ pub fn render_section(p: &Pareto) -> String {
     let seed_rows: Vec<(&Front, Option<f64>)> = p
         .seeds
         .iter()
+        .chain(&p.array_seeds)
         .map(|f| (f, finite(f.spearman_action_error())))
         .collect();
     for (f, rho) in [
@@ -357,6 +361,21 @@ pub fn render_section(p: &Pareto) -> String {
             opt(finite(f.hypervolume / p.array.hypervolume), 3)
         ));
     }
+    if !p.array_seeds.is_empty() {
+        let hv: Vec<f64> = std::iter::once(p.array.hypervolume)
+            .chain(p.array_seeds.iter().map(|f| f.hypervolume))
+            .collect();
+        let mean = hv.iter().sum::<f64>() / hv.len() as f64;
+        s.push_str(&format!(
+            ". Against the mean hypervolume of the {} array seeds ({mean:.1}): {}",
+            hv.len(),
+            std::iter::once(&p.conditioned)
+                .chain(&p.seeds)
+                .map(|f| format!("{:.3}", f.hypervolume / mean))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     s.push('.');
     if let Some(single) = p.single_objective_wall_s {
         s.push_str(&format!(
@@ -370,7 +389,11 @@ pub fn render_section(p: &Pareto) -> String {
     if !p.seeds.is_empty() {
         s.push_str(&seed_spread(p));
     }
-    for f in [&p.conditioned, &p.array].into_iter().chain(&p.seeds) {
+    for f in [&p.conditioned, &p.array]
+        .into_iter()
+        .chain(&p.seeds)
+        .chain(&p.array_seeds)
+    {
         s.push_str(&format!("**{}**\n\n", f.name));
         s.push_str("| w | E[R_nav] | E[R_err] | u_w | distance [m] | smoothness | action error [mm] | converged (of 15) | flew off | grid E[R_nav] | front |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
         for (i, q) in f.points.iter().enumerate() {
@@ -562,11 +585,16 @@ pub fn flight(policy: &mut Policy, wind: Vector3<f64>, w_before: f64, w_after: f
 
 /// `models/ser-array/wW.WW`, for each weight of the array.
 pub fn array_dirs(models: &Path) -> Vec<(f64, PathBuf)> {
+    array_dirs_at(models, "ser-array")
+}
+
+/// `models/<name>/wW.WW`, for each weight of the array.
+pub fn array_dirs_at(models: &Path, name: &str) -> Vec<(f64, PathBuf)> {
     SER_ARRAY
         .iter()
         .map(|&p| {
             let w = p as f64 / 100.0;
-            (w, models.join("ser-array").join(format!("w{w:.2}")))
+            (w, models.join(name).join(format!("w{w:.2}")))
         })
         .collect()
 }
@@ -647,8 +675,38 @@ pub fn run(models: &Path) -> Result<Pareto, String> {
         .chain(sruns.iter().flatten())
         .map(|r| &r.1[..])
         .collect();
+    // Further seeds of the array (models/ser-array-seedN/wW, all five members).
+    let extra_arrays: Vec<(u64, Vec<(f64, PathBuf)>)> = (1..10)
+        .map(|s| (s, array_dirs_at(models, &format!("ser-array-seed{s}"))))
+        .filter(|(_, d)| d.iter().all(|(_, d)| d.join("card.json").exists()))
+        .collect();
+    let xruns: Vec<Vec<Run>> = extra_arrays
+        .iter()
+        .map(|(_, d)| evaluate_array(d))
+        .collect::<Result<_, _>>()?;
+    let all: Vec<&[Episode]> = all
+        .into_iter()
+        .chain(xruns.iter().flatten().map(|r| &r.1[..]))
+        .collect();
     let keep = common_cases(&all);
     let (cpoints, apoints) = (points(&cruns, &keep), points(&aruns, &keep));
+    let array_seeds: Vec<Front> = extra_arrays
+        .iter()
+        .zip(&xruns)
+        .map(|((s, dirs), runs)| {
+            let train: Vec<(f64, u64)> = dirs
+                .iter()
+                .filter_map(|(w, d)| load(d, Agent::SerFixed((w * 100.0).round() as u8)).ok())
+                .map(|p| (p.card().train_wall_s, p.card().steps))
+                .collect();
+            Front::new(
+                &format!("array seed {s} (models/ser-array-seed{s})"),
+                points(runs, &keep),
+                &train,
+                0.0,
+            )
+        })
+        .collect();
     let seeds: Vec<Front> = extra
         .iter()
         .zip(&sruns)
@@ -692,6 +750,7 @@ pub fn run(models: &Path) -> Result<Pareto, String> {
         conditioned,
         array: array_front,
         seeds,
+        array_seeds,
         single_objective_wall_s: single,
         flight: Some(flight(&mut ser, Vector3::repeat(0.075), 0.5, 0.9)),
     })
@@ -722,7 +781,7 @@ pub fn write(p: &Pareto, out: &Path) -> Result<(), String> {
             pts(&p.array),
         ),
     ];
-    for f in &p.seeds {
+    for f in p.seeds.iter().chain(&p.array_seeds) {
         series.push(Series::dots(
             format!("{} (HV {:.1})", f.name, f.hypervolume),
             pts(f),
@@ -987,6 +1046,7 @@ mod tests {
             conditioned: c,
             array: a,
             seeds: vec![],
+            array_seeds: vec![],
             single_objective_wall_s: None,
             flight: None,
         }
@@ -1061,6 +1121,19 @@ mod tests {
         );
         assert!(
             md.contains("| ρ(w, action error) | -1.00 | -1.00 | -1.00 | | |"),
+            "{md}"
+        );
+        // A second array seed: its own row and table, and the ratio against the array mean.
+        p.array_seeds = vec![Front::new(
+            "array seed 1",
+            front([40.0, 39.0, 38.0]),
+            &[],
+            0.0,
+        )];
+        let md = render_section(&p);
+        assert!(md.contains("**array seed 1**"), "{md}");
+        assert!(
+            md.contains("Against the mean hypervolume of the 2 array seeds"),
             "{md}"
         );
     }
