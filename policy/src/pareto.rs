@@ -379,9 +379,9 @@ pub fn render_section(p: &Pareto) -> String {
     s.push('.');
     if let Some(single) = p.single_objective_wall_s {
         s.push_str(&format!(
-            " Training wall time from the cards (they depend on the machine's load, see docs/paper-map.md), conditioned / one single-objective agent: {:.1}× models/dist-err's ({single:.0} s); {:.1}× the mean array member's 1M-step run ({:.0} s).",
-            p.conditioned.train_wall_s / single,
-            p.conditioned.train_wall_s / (p.array.train_wall_s / p.array.policies.max(1) as f64),
+            " Training wall times from the cards, which depend on what else ran at the time (the bar's figure is the \
+             back-to-back measurement below): conditioned {:.0} s, array members {:.0} s on average, models/dist-err {single:.0} s.",
+            p.conditioned.train_wall_s,
             p.array.train_wall_s / p.array.policies.max(1) as f64
         ));
     }
