@@ -236,14 +236,17 @@ def test_plot_tlog_errors_are_one_line(tmp_path):
 
 
 def test_ctrl_c_is_one_line_and_exit_130(port):
-    with FakeVehicle(port) as fv:
+    # A slow vehicle: the flight must still be under way when the signal comes, however late a
+    # loaded machine schedules this thread.
+    with FakeVehicle(port, speed=0.02) as fv:
         p = subprocess.Popen([sys.executable, str(SCRIPTS / "goto.py"), "0", "0", "-5",
                               "--connect", url(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True)
         try:
-            # Interrupt it once it is flying (the fake has its goal), as a user would.
+            # Interrupt it once it is flying (the fake got its goal; `goal` itself clears on
+            # arrival, `_goal_at` stays), as a user would.
             deadline = time.monotonic() + 20
-            while fv.goal is None and time.monotonic() < deadline:
+            while fv._goal_at is None and time.monotonic() < deadline:
                 time.sleep(0.05)
             p.send_signal(2)  # SIGINT, as Ctrl-C
             _, err = p.communicate(timeout=10)
