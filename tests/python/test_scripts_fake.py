@@ -3,6 +3,7 @@ all, their error paths (refusals, no vehicle, lost vehicle, bad input), which th
 cannot be made to produce on demand. No binaries needed."""
 
 import re
+import signal
 import subprocess
 import sys
 import time
@@ -239,9 +240,12 @@ def test_ctrl_c_is_one_line_and_exit_130(port):
     # A slow vehicle: the flight must still be under way when the signal comes, however late a
     # loaded machine schedules this thread.
     with FakeVehicle(port, speed=0.02) as fv:
+        # As in a terminal, SIGINT starts at its default disposition: a test run started in the
+        # background inherits it ignored, and Python then installs no KeyboardInterrupt handler.
         p = subprocess.Popen([sys.executable, str(SCRIPTS / "goto.py"), "0", "0", "-5",
                               "--connect", url(port)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         try:
             # Interrupt it once it is flying (the fake got its goal; `goal` itself clears on
             # arrival, `_goal_at` stays), as a user would.
