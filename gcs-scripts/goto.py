@@ -15,7 +15,6 @@ Example (the paper's evaluation target, 1 m above home):
     ./goto.py 0 0 -1 --connect udpin:127.0.0.1:14550 --tolerance 0.05
 """
 
-import argparse
 import sys
 
 try:  # Ctrl-C while pymavlink loads is a clean exit too, not a traceback
@@ -27,9 +26,7 @@ except KeyboardInterrupt:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = marqlink.parser(__doc__)
     ap.add_argument("x", type=marqlink.finite_float, help="north (NED) or x (--enu) [m]")
     ap.add_argument("y", type=marqlink.finite_float, help="east (NED) or y (--enu) [m]")
     ap.add_argument("z", type=marqlink.finite_float, help="down (NED, negative is up) or up (--enu) [m]")

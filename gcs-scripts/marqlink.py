@@ -22,6 +22,7 @@ Example::
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import signal
@@ -534,6 +535,14 @@ def connect(url: str = DEFAULT_CONNECT, timeout: float = 10.0, **kw) -> Vehicle:
 
 
 # -------------------------------------------------------------------------------------------- CLI glue
+
+
+def parser(doc: str) -> argparse.ArgumentParser:
+    """A script's argument parser from its module docstring: the first paragraph is the
+    description, the rest (usage examples) the epilog, laid out as written."""
+    first, *rest = doc.split("\n\n")
+    return argparse.ArgumentParser(description=first, epilog="\n\n".join(rest),
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def add_common_args(parser, timeout: float = 10.0) -> None:

@@ -27,7 +27,6 @@ Example (mission.yaml):
     ./mission.py mission.yaml --connect udpin:127.0.0.1:14550
 """
 
-import argparse
 import json
 import math
 import os
@@ -186,9 +185,7 @@ def fly(v: marqlink.Vehicle, mission: dict, settle: float, arrival_timeout: floa
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = marqlink.parser(__doc__)
     ap.add_argument("file", help="mission file (.json, .yaml or .yml)")
     ap.add_argument("--settle", type=float, default=0.5, metavar="S",
                     help="a waypoint counts once the vehicle stayed within tolerance this long "

@@ -14,7 +14,6 @@ Example:
     ./plot_tlog.py runs/gcs.tlog --enu -o trajectory.png
 """
 
-import argparse
 import os
 import sys
 
@@ -181,9 +180,7 @@ def plot(d: dict, out: str, enu: bool, clock: str, title: str, tolerance: float)
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = marqlink.parser(__doc__)
     ap.add_argument("file", help=".tlog to plot")
     ap.add_argument("-o", "--out", metavar="PNG", help="output (default: FILE with .png)")
     ap.add_argument("--enu", action="store_true", help="plot in the paper's frame (x, y, z up)")

@@ -14,7 +14,6 @@ Example:
     ./set_weight.py 0.05 --param ARR_TOL --connect udpin:127.0.0.1:14550
 """
 
-import argparse
 import sys
 
 try:  # Ctrl-C while pymavlink loads is a clean exit too, not a traceback
@@ -25,9 +24,7 @@ except KeyboardInterrupt:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = marqlink.parser(__doc__)
     ap.add_argument("weight", type=marqlink.finite_float, help="new value (SER_W: 0..1)")
     ap.add_argument("--param", default="SER_W", metavar="NAME",
                     help="parameter to set (default SER_W)")

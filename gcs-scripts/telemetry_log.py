@@ -15,7 +15,6 @@ Example:
     ./telemetry_log.py --connect udpin:127.0.0.1:14551 --duration 30 --rate 2 --enu
 """
 
-import argparse
 import math
 import sys
 import time
@@ -28,9 +27,7 @@ except KeyboardInterrupt:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = marqlink.parser(__doc__)
     ap.add_argument("--out", default=None, metavar="FILE",
                     help="tlog to write (default flight-YYYYmmdd-HHMMSS.tlog here)")
     ap.add_argument("--duration", type=marqlink.positive_float, default=None, metavar="S",

@@ -457,6 +457,25 @@ pub struct Ctx<'a> {
     pub now: f64,
 }
 
+/// A COMMAND_LONG or COMMAND_INT: run it if it is addressed to us, else say why it was ignored.
+fn addressed_command(
+    sys: u8,
+    comp: u8,
+    cmd: MavCmd,
+    p: &[f32; 7],
+    ctx: &mut Ctx,
+    out: &mut Vec<Reply>,
+) {
+    if for_us(sys, comp) {
+        command(cmd, p, ctx, out);
+    } else {
+        out.push(Reply::Msg(statustext(
+            Severity::Notice,
+            &format!("ignored command for system {sys}"),
+        )));
+    }
+}
+
 fn for_us(sys: u8, comp: u8) -> bool {
     (sys == 0 || sys == AUTOPILOT_SYSID) && (comp == 0 || comp == AUTOPILOT_COMPID)
 }
@@ -485,30 +504,16 @@ pub fn handle(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
             }
         }
         MavMessage::COMMAND_LONG(c) => {
-            if !for_us(c.target_system, c.target_component) {
-                out.push(Reply::Msg(statustext(
-                    Severity::Notice,
-                    &format!("ignored command for system {}", c.target_system),
-                )));
-                return;
-            }
             let p = [
                 c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
             ];
-            command(c.command, &p, ctx, out);
+            addressed_command(c.target_system, c.target_component, c.command, &p, ctx, out);
         }
         MavMessage::COMMAND_INT(c) => {
-            if !for_us(c.target_system, c.target_component) {
-                out.push(Reply::Msg(statustext(
-                    Severity::Notice,
-                    &format!("ignored command for system {}", c.target_system),
-                )));
-                return;
-            }
             let p = [
                 c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
             ];
-            command(c.command, &p, ctx, out);
+            addressed_command(c.target_system, c.target_component, c.command, &p, ctx, out);
         }
         MavMessage::SET_MODE(m) => {
             if m.target_system == AUTOPILOT_SYSID {

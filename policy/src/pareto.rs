@@ -1212,10 +1212,10 @@ mod tests {
     fn the_ser_w_change_mid_flight_reaches_the_policy_without_a_jump() {
         let mut p = load(&models().join("ser"), Agent::Ser).unwrap();
         let f = flight(&mut p, Vector3::repeat(0.075), 0.5, 0.9);
-        // The switch happens where the demo's does (halfway along x), and from there on the
-        // policy's input carries the new w.
+        // The switch happens where the demo's does (halfway along x): before the half-episode
+        // fallback, so the halfway rule fired. From there on the policy's input carries the new w.
         assert!(
-            f.switch_step > 0 && f.switch_step < f.w.len() / 2 + 1,
+            f.switch_step > 0 && f.switch_step < f.w.len() / 2,
             "{}",
             f.switch_step
         );

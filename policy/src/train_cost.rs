@@ -29,8 +29,8 @@ pub fn sentence(c: &TrainCost) -> String {
 }
 
 /// The conditioned policy's training steps for `steps` of one agent: 2.5× (scripts/train-ser.sh
-/// uses the same), so its wall time stays under the 3× bar with the start-up and the load noise
-/// measured at exactly 3× (3.06 back to back at 1M steps).
+/// uses the same): at exactly 3× the steps the wall time sits on the 3× bar itself, so start-up and
+/// load noise would decide it (docs/paper-map.md, "Budgets").
 pub fn ser_steps(steps: u64) -> u64 {
     steps * 5 / 2
 }

@@ -435,6 +435,20 @@ impl Station {
         ));
     }
 
+    /// Arm, switch to GUIDED (custom mode 4) and send the goal: the planner lifts off toward it.
+    fn fly_to(&mut self, goal: Vector3<f64>) -> Result<(), String> {
+        self.command(
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )?;
+        self.command(
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )?;
+        self.goal(goal);
+        Ok(())
+    }
+
     fn ready(&mut self, timeout: Duration) -> Result<(), String> {
         self.wait(timeout, |m| {
             matches!(m, MavMessage::HEARTBEAT(h) if h.system_status != MavState::MAV_STATE_BOOT)
@@ -503,16 +517,8 @@ fn demo(cli: &Cli) -> Result<(), String> {
     let (_sim, mut ap, mut gcs) = pair(cli, &run, &wind, true, Some(25.0))?;
     gcs.ready(Duration::from_secs(20))?;
     let t0 = Instant::now();
-    gcs.command(
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )?;
-    gcs.command(
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )?;
     // From the floor: the planner takes off and flies, as the paper's evaluation episode.
-    gcs.goal(GOAL);
+    gcs.fly_to(GOAL)?;
     let w0 = gcs.param_set("SER_W", 0.5)?;
     // Change the preference halfway along.
     let halfway = gcs.wait(
@@ -772,15 +778,7 @@ fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
     let (_sim, _ap, mut gcs) = pair(cli, &run, &wind, true, None)?;
     gcs.echo = false;
     gcs.ready(Duration::from_secs(20))?;
-    gcs.command(
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )?;
-    gcs.command(
-        MavCmd::MAV_CMD_DO_SET_MODE,
-        [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    )?;
-    gcs.goal(GOAL);
+    gcs.fly_to(GOAL)?;
     let sim_ms = |m: &MavMessage| match m {
         MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
         _ => None,
