@@ -192,6 +192,16 @@ pub fn error_stats(agent: &str, ep: &Episode) -> ErrorStats {
     }
 }
 
+/// The autopilot's proportional go-to planner: straight at the goal at the Δ limit, speed 0 — the
+/// hand-written reference the tests fly.
+impl Actor for autopilot::planner::PController {
+    fn reset(&mut self) {}
+
+    fn act(&mut self, obs: &[f32]) -> [f32; 4] {
+        autopilot::planner::Brain::act(self, obs)
+    }
+}
+
 impl Actor for autopilot::net::Policy {
     fn reset(&mut self) {
         autopilot::net::Policy::reset(self);
@@ -207,24 +217,17 @@ impl Actor for autopilot::net::Policy {
 mod tests {
     use super::*;
 
-    /// Step straight at the goal at the 5 cm limit, speed 0: a hand-written reference planner.
-    struct Straight;
-    impl Actor for Straight {
-        fn reset(&mut self) {}
-        fn act(&mut self, obs: &[f32]) -> [f32; 4] {
-            let d = [0.0 - obs[0], 0.0 - obs[1], 1.0 - obs[2]];
-            [
-                (d[0] / 0.05).clamp(-1.0, 1.0),
-                (d[1] / 0.05).clamp(-1.0, 1.0),
-                (d[2] / 0.05).clamp(-1.0, 1.0),
-                -1.0,
-            ]
-        }
-    }
+    use autopilot::planner::PController;
 
     #[test]
     fn a_straight_planner_converges_and_its_metrics_add_up() {
-        let ep = episode(Agent::Baseline, &mut Straight, Direction::X, 0.05);
+        // Straight at the goal at the 5 cm limit, speed 0: a hand-written reference planner.
+        let ep = episode(
+            Agent::Baseline,
+            &mut PController::new(0.05),
+            Direction::X,
+            0.05,
+        );
         assert!(ep.converged, "final distance {}", ep.final_distance);
         assert_eq!(ep.positions.len(), 102);
         // It must cover at least the straight-line distance √5 from (2,0,0) to (0,0,1).

@@ -178,19 +178,9 @@ fn ratio(a: usize, b: usize) -> f64 {
 mod tests {
     use super::*;
 
-    /// Step straight at the target at the 5 cm limit, speed 0.
-    struct Straight;
-    impl Actor for Straight {
-        fn reset(&mut self) {}
-        fn act(&mut self, obs: &[f32]) -> [f32; 4] {
-            let d = [-obs[0], -obs[1], 1.0 - obs[2]];
-            [
-                (d[0] / 0.05).clamp(-1.0, 1.0),
-                (d[1] / 0.05).clamp(-1.0, 1.0),
-                (d[2] / 0.05).clamp(-1.0, 1.0),
-                -1.0,
-            ]
-        }
+    /// Step straight at the target at the 5 cm limit, speed 0 (the autopilot's go-to planner).
+    fn straight() -> autopilot::planner::PController {
+        autopilot::planner::PController::new(0.05)
     }
 
     #[test]
@@ -222,7 +212,7 @@ mod tests {
         let calm = Vector3::zeros();
         let inside = fly(
             Agent::Baseline,
-            &mut Straight,
+            &mut straight(),
             [0.05, 0.0, 1.0],
             calm,
             3.0,
@@ -232,7 +222,7 @@ mod tests {
         assert!(inside.reached && inside.min_distance < 0.051);
         let far = fly(
             Agent::DistErr,
-            &mut Straight,
+            &mut straight(),
             [1.0, 0.0, 1.0],
             calm,
             3.0,
@@ -243,7 +233,7 @@ mod tests {
         let starts = [[0.15, 0.0, 1.0], [1.0, 0.0, 1.0]];
         let f = fly_all(
             Agent::Baseline,
-            || Straight,
+            straight,
             &starts,
             WindCase::Xyz(0.0),
             6.0,
