@@ -54,6 +54,15 @@ pub struct PidGains {
     pub i_att_clip: [f64; 3],
     /// Torque clip [PWM units].
     pub torque_clip: f64,
+    /// Tilt the position loop may ask for [rad]: the horizontal force is scaled down so the thrust
+    /// direction stays within this of vertical, and the force never points below the horizon.
+    /// `None`: unbounded, as the DSL PID (which flips the vehicle to "push down" when braking hard).
+    pub max_tilt_rad: Option<f64>,
+    /// Keep the torques when a motor would leave [min_pwm, max_pwm]: shift all four motors
+    /// together instead of clipping one (Crazyflie's `powerDistributionCap` does it at the top;
+    /// here at the floor too, so an updraft that idles the motors does not take the attitude
+    /// control with it). `false`: clip each motor, as the DSL PID.
+    pub desaturate: bool,
 }
 
 impl Default for PidGains {
@@ -71,6 +80,8 @@ impl Default for PidGains {
             i_pos_clip: [2.0, 2.0, 2.0],
             i_att_clip: [1.0, 1.0, 1500.0],
             torque_clip: 3200.0,
+            max_tilt_rad: None,
+            desaturate: false,
         }
     }
 }
@@ -98,6 +109,21 @@ pub struct ExecutorConfig {
     /// Open-loop variant only: control periods one PID evaluation is held for (gym-pybullet-drones: 1,
     /// i.e. 5 physics steps at 240/48 Hz).
     pub open_loop_hold: u32,
+    /// How the target speed spreads over the axes (eq. v_target).
+    pub speed_law: SpeedLaw,
+}
+
+/// The per-axis target velocity of an action with scalar speed s and step Δ.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpeedLaw {
+    /// v_i = s·sign(Δ_i) where |Δ_i| > the deadband (the paper's code): every moving axis at full
+    /// speed, however short its step.
+    #[default]
+    Sign,
+    /// v_i = s·Δ_i/delta_m (the paper's equation, v ∝ |Δ_i|, scaled so a full step gets s): short
+    /// steps ask for proportionally less speed, so a planner near its goal does not overshoot it.
+    Proportional,
 }
 
 impl Default for ExecutorConfig {
@@ -112,6 +138,7 @@ impl Default for ExecutorConfig {
             max_duration_s: 2.0,
             arrival_tolerance_m: None,
             open_loop_hold: 1,
+            speed_law: SpeedLaw::Sign,
         }
     }
 }
@@ -126,6 +153,42 @@ pub struct Config {
 }
 
 impl Config {
+    /// The flight profile's autopilot (`Profile::Flight`): the DSL gains kept, but the cascade runs at
+    /// every physics step (240 Hz), where the attitude loop no longer sits in the 48 Hz limit cycle
+    /// (±0.9 rad/s at hover); a position integral six times stronger with a clip that reaches
+    /// 0.21 N, so the hold rejects every wind up to 0.15 N per axis with no steady-state error
+    /// (the DSL's 0.05 N/(m·s) and 0.1 N take 30–60 s and leave 4–18 cm); a motor floor of 10 000
+    /// PWM instead of 20 000, so an updraft of 0.15 N no longer outweighs the idle thrust
+    /// (4 × 28 mN at 20 000 PWM is 43 % of the weight); a 70° tilt limit and a desaturating mixer,
+    /// without which take-offs into a strong updraft tumble (the idle floor clips the torques away)
+    /// and strong steady winds blow a hovering vehicle off (the force direction passes the
+    /// horizon); and actions of 0.75 s instead of 2 s, so a flight of 2 m takes seconds, not
+    /// minutes, while the PID still completes most of each step (SER_W has an action error to
+    /// trade: at 0.5 s the PID's lag dominates it), with the speed spread over the axes in proportion
+    /// to the step (the paper's equation rather than its code). `policy inner-loop` measures each of these
+    /// against the DSL configuration (docs/paper-map.md, "Profiles").
+    pub fn flight() -> Config {
+        Config {
+            vehicle: Vehicle {
+                min_pwm: 10_000.0,
+                ..Vehicle::default()
+            },
+            pid: PidGains {
+                i_for: [0.3; 3],
+                i_pos_clip: [0.7; 3],
+                max_tilt_rad: Some(70f64.to_radians()),
+                desaturate: true,
+                ..PidGains::default()
+            },
+            executor: ExecutorConfig {
+                control_hz: 240.0,
+                max_duration_s: 0.75,
+                speed_law: SpeedLaw::Proportional,
+                ..ExecutorConfig::default()
+            },
+        }
+    }
+
     /// Parse a JSON configuration; missing fields take the CF2X defaults, unknown fields are refused
     /// so a typo does not silently fly the default.
     pub fn from_json(text: &str) -> Result<Config, String> {

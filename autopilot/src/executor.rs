@@ -9,7 +9,7 @@
 //! - open loop (gym-pybullet-drones' PID action): one PID evaluation, its RPMs held for a fixed number
 //!   of control periods.
 
-use crate::config::ExecutorConfig;
+use crate::config::{ExecutorConfig, SpeedLaw};
 use crate::pid::{Pid, Target};
 use crate::plant::{Plant, PlantError};
 use nalgebra::Vector3;
@@ -32,12 +32,19 @@ impl Action {
         let a = a.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) });
         let delta = Vector3::new(a[0], a[1], a[2]) * cfg.delta_m;
         let speed = cfg.speed_scale * (a[3] + cfg.speed_offset);
+        Action::toward(delta, speed, cfg)
+    }
+
+    /// The action that moves by `delta` at `speed` along each axis that moves more than the
+    /// deadband (eq. v_target as the paper's code computed it).
+    pub fn toward(delta: Vector3<f64>, speed: f64, cfg: &ExecutorConfig) -> Action {
         let vel = delta.map(|d| {
-            if d.abs() > cfg.speed_deadband_m {
-                (speed * d.signum()).clamp(-cfg.v_max, cfg.v_max)
-            } else {
-                0.0
-            }
+            let v = match cfg.speed_law {
+                SpeedLaw::Sign if d.abs() > cfg.speed_deadband_m => speed * d.signum(),
+                SpeedLaw::Sign => 0.0,
+                SpeedLaw::Proportional => speed * d / cfg.delta_m,
+            };
+            v.clamp(-cfg.v_max, cfg.v_max)
         });
         Action { delta, vel, speed }
     }
@@ -196,6 +203,26 @@ mod tests {
         assert_eq!(wild.delta, Vector3::new(0.05, 0.0, -0.05));
         assert_eq!(wild.speed, 0.0);
         assert_eq!(wild.scaled(), [0.05, 0.0, -0.05, 0.0]);
+    }
+
+    #[test]
+    fn the_proportional_speed_law_scales_with_the_step() {
+        let cfg = ExecutorConfig {
+            speed_law: SpeedLaw::Proportional,
+            ..ExecutorConfig::default()
+        };
+        let a = Action::from_raw(&[1.0, -0.2, 0.0, 0.0], &cfg);
+        assert_eq!(a.speed, 0.25);
+        assert!(
+            (a.vel - Vector3::new(0.25, -0.05, 0.0)).norm() < 1e-15,
+            "{:?}",
+            a.vel
+        );
+        let fast = Action::from_raw(
+            &[1.0, 1.0, -1.0, 1.0],
+            &ExecutorConfig { v_max: 0.3, ..cfg },
+        );
+        assert_eq!(fast.vel, Vector3::new(0.3, 0.3, -0.3), "clipped to v_max");
     }
 
     #[test]

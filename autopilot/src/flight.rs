@@ -6,6 +6,7 @@
 //! only means "motors idle on the ground"), GUIDED 4 (the RL planner flies to the goal), LOITER 5
 //! (the PID holds a point), LAND 9 (descend, disarm on touchdown).
 
+use crate::fence::Fence;
 use crate::params::{self, Params};
 use nalgebra::Vector3;
 
@@ -96,6 +97,15 @@ pub enum GcsFailsafe {
     Landing,
 }
 
+/// The geofence failsafe's progress (breach → hold inside, then land).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FenceFailsafe {
+    Clear,
+    /// Holding inside since this sim time [s].
+    Holding(f64),
+    Landing,
+}
+
 /// The vehicle's mode state.
 #[derive(Clone, Debug)]
 pub struct Fsm {
@@ -121,6 +131,11 @@ pub struct Fsm {
     pub goal_reached: bool,
     touchdown_s: f64,
     pub notices: Vec<Notice>,
+    pub fence_failsafe: FenceFailsafe,
+    /// Every motor was commanded at its floor in the last control period (set by the flight loop;
+    /// the land detector reads it).
+    pub motors_at_floor: bool,
+    floor_s: f64,
 }
 
 impl Default for Fsm {
@@ -141,6 +156,9 @@ impl Default for Fsm {
             goal_reached: false,
             touchdown_s: 0.0,
             notices: Vec::new(),
+            fence_failsafe: FenceFailsafe::Clear,
+            motors_at_floor: false,
+            floor_s: 0.0,
         }
     }
 }
@@ -152,6 +170,12 @@ const REST_V: f64 = 0.1;
 const AIRBORNE_Z: f64 = 0.05;
 /// Resting this long in LAND counts as touchdown [s of sim time].
 const TOUCHDOWN_S: f64 = 0.3;
+/// The land detector: motors at their floor this long in LAND without descending faster than
+/// FLOOR_SINK_MPS counts as touchdown too (ArduPilot's detector waits 1 s on the same signs).
+const FLOOR_S: f64 = 1.0;
+const FLOOR_SINK_MPS: f64 = 0.05;
+/// How far inside the fence a breach holds [m].
+const FENCE_HOLD_MARGIN_M: f64 = 0.5;
 
 impl Fsm {
     fn say(&mut self, severity: Severity, text: impl Into<String>) {
@@ -213,6 +237,7 @@ impl Fsm {
         self.goal = None;
         self.hold = None;
         self.gcs_failsafe = GcsFailsafe::Clear;
+        self.fence_failsafe = FenceFailsafe::Clear;
         self.interrupt();
         self.say(Severity::Info, "disarmed");
         Verdict::Accepted
@@ -347,22 +372,71 @@ impl Fsm {
             self.landed = false;
         }
         let resting = pos.z < GROUND_Z && vel.norm() < REST_V;
-        if self.mode == FlightMode::Land && self.armed && !self.landed && resting {
+        let landing = self.mode == FlightMode::Land && self.armed && !self.landed;
+        // Motors idle and not sinking: on the ground, or held up by an updraft the idle thrust
+        // cannot beat; either way LAND is over.
+        let stalled = landing && self.motors_at_floor && vel.z > -FLOOR_SINK_MPS;
+        self.floor_s = if stalled { self.floor_s + dt } else { 0.0 };
+        if landing && resting {
             self.touchdown_s += dt;
-            if self.touchdown_s >= TOUCHDOWN_S {
-                self.landed = true;
-                self.armed = false;
-                self.goal = None;
-                self.hold = None;
-                self.gcs_failsafe = GcsFailsafe::Clear;
-                self.interrupt();
-                self.say(Severity::Info, "landed, disarmed");
-            }
         } else {
             self.touchdown_s = 0.0;
         }
+        if landing && (self.touchdown_s >= TOUCHDOWN_S || self.floor_s >= FLOOR_S) {
+            let how = if self.touchdown_s >= TOUCHDOWN_S {
+                "landed, disarmed"
+            } else {
+                "landed (motors at their floor, not descending), disarmed"
+            };
+            self.landed = resting;
+            self.armed = false;
+            self.goal = None;
+            self.hold = None;
+            self.gcs_failsafe = GcsFailsafe::Clear;
+            self.fence_failsafe = FenceFailsafe::Clear;
+            self.touchdown_s = 0.0;
+            self.floor_s = 0.0;
+            self.interrupt();
+            self.say(Severity::Info, how);
+        }
         if !self.armed && resting {
             self.landed = true;
+        }
+    }
+
+    /// The geofence failsafe, once per control period at sim time `now` [s]: the vehicle outside
+    /// the fence (FENCE_RAD, FENCE_ALT) holds at the nearest point half a metre inside, then lands
+    /// after FS_LAND_TMO, as the GCS-loss failsafe does.
+    pub fn check_fence(&mut self, now: f64, pos: &Vector3<f64>, p: &Params) {
+        if !self.flying() {
+            return;
+        }
+        let fence = Fence {
+            radius_m: p.get(params::FENCE_RAD),
+            alt_m: p.get(params::FENCE_ALT),
+        };
+        match self.fence_failsafe {
+            FenceFailsafe::Clear if !fence.contains(pos) => {
+                let inside = fence.clamp(pos, FENCE_HOLD_MARGIN_M);
+                self.fence_failsafe = FenceFailsafe::Holding(now);
+                self.mode = FlightMode::Loiter;
+                self.hold = Some(inside);
+                self.interrupt();
+                self.say(
+                    Severity::Critical,
+                    format!(
+                        "fence breached at {:.1} {:.1} {:.1}: holding",
+                        pos.x, pos.y, pos.z
+                    ),
+                );
+            }
+            FenceFailsafe::Holding(since) if now - since > p.get(params::FS_LAND_TMO) => {
+                self.fence_failsafe = FenceFailsafe::Landing;
+                self.mode = FlightMode::Land;
+                self.interrupt();
+                self.say(Severity::Critical, "fence breached: landing");
+            }
+            _ => {}
         }
     }
 
@@ -435,6 +509,7 @@ impl Fsm {
             self.goal = None;
             self.hold = None;
             self.gcs_failsafe = GcsFailsafe::Clear;
+            self.fence_failsafe = FenceFailsafe::Clear;
         }
         if !self.sim_ok || restarted {
             self.sim_ok = true;
@@ -454,7 +529,9 @@ impl Fsm {
 
     /// In a failsafe (MAV_STATE_CRITICAL): the sim link lost after it was up, or the GCS lost.
     pub fn critical(&self) -> bool {
-        (self.sim_seen && !self.sim_ok) || self.gcs_failsafe != GcsFailsafe::Clear
+        (self.sim_seen && !self.sim_ok)
+            || self.gcs_failsafe != GcsFailsafe::Clear
+            || self.fence_failsafe != FenceFailsafe::Clear
     }
 }
 
@@ -586,6 +663,86 @@ mod tests {
         assert_eq!(f.mode, FlightMode::Land);
         f.gcs_heartbeat(104.0);
         assert!(!f.critical());
+    }
+
+    #[test]
+    fn a_fence_breach_holds_inside_then_lands() {
+        let mut p = Params::default();
+        p.set(params::FS_LAND_TMO, 2.0).unwrap();
+        let mut f = ready();
+        f.arm();
+        f.set_mode(4, &GROUND);
+        f.set_goal(&Vector3::new(0.0, 0.0, 1.0), &p).unwrap();
+        let inside = Vector3::new(4.0, 0.0, 1.0);
+        f.update(&inside, &Vector3::zeros(), 0.02);
+        f.check_fence(10.0, &inside, &p);
+        assert_eq!(f.mode, FlightMode::Guided, "inside: nothing happens");
+        let out = Vector3::new(5.5, 0.0, 1.0);
+        let epoch = f.epoch;
+        f.check_fence(11.0, &out, &p);
+        assert_eq!(f.mode, FlightMode::Loiter);
+        assert!(f.epoch > epoch, "the running action stops");
+        let Activity::Hold(h) = f.activity() else {
+            panic!("holds")
+        };
+        assert!(
+            (h - Vector3::new(4.5, 0.0, 1.0)).norm() < 1e-9,
+            "half a metre inside: {h:?}"
+        );
+        assert!(f.critical());
+        assert!(f
+            .notices
+            .iter()
+            .any(|n| n.text.starts_with("fence breached") && n.text.len() <= 50));
+        f.check_fence(12.5, &h, &p);
+        assert_eq!(f.mode, FlightMode::Loiter, "holds for FS_LAND_TMO");
+        f.check_fence(13.5, &h, &p);
+        assert_eq!(f.mode, FlightMode::Land);
+        // Too high is a breach as well.
+        let mut g = ready();
+        g.arm();
+        g.takeoff(1.0, &GROUND, &p);
+        g.update(&Vector3::new(2.0, 0.0, 0.5), &Vector3::zeros(), 0.02);
+        g.check_fence(1.0, &Vector3::new(2.0, 0.0, 3.2), &p);
+        assert_eq!(g.hold, Some(Vector3::new(2.0, 0.0, 2.5)));
+    }
+
+    #[test]
+    fn the_land_detector_disarms_when_idle_motors_cannot_bring_it_down() {
+        let p = Params::default();
+        let mut f = ready();
+        f.arm();
+        f.takeoff(1.0, &GROUND, &p);
+        let up = Vector3::new(2.0, 0.0, 0.6);
+        f.update(&up, &Vector3::zeros(), 1.0 / 48.0);
+        f.land();
+        // Descending with idle motors is landing, not landed.
+        f.motors_at_floor = true;
+        for _ in 0..96 {
+            f.update(&up, &Vector3::new(0.0, 0.0, -0.3), 1.0 / 48.0);
+        }
+        assert!(f.armed, "still sinking");
+        // Held up by an updraft: motors at the floor and no descent for a second.
+        for _ in 0..47 {
+            f.update(&up, &Vector3::new(0.0, 0.0, 0.01), 1.0 / 48.0);
+        }
+        assert!(f.armed, "not yet a second");
+        f.update(&up, &Vector3::new(0.0, 0.0, 0.01), 1.0 / 48.0);
+        assert!(!f.armed);
+        assert!(f
+            .notices
+            .iter()
+            .any(|n| n.text.contains("motors at their floor")));
+        // Motors above the floor (still fighting) do not count.
+        let mut g = ready();
+        g.arm();
+        g.takeoff(1.0, &GROUND, &p);
+        g.update(&up, &Vector3::zeros(), 1.0 / 48.0);
+        g.land();
+        for _ in 0..200 {
+            g.update(&up, &Vector3::zeros(), 1.0 / 48.0);
+        }
+        assert!(g.armed);
     }
 
     #[test]

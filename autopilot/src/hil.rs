@@ -23,6 +23,9 @@ pub enum HilError {
     Lost,
     /// The sim's clock went backwards: a new sim process (the vehicle is back at its start).
     Restarted,
+    /// The sim advanced this many µs for one control period, not the autopilot's period: the two
+    /// run at different control rates, and flying on would fly the wrong vehicle model.
+    Period(u64),
 }
 
 /// The link to the sim.
@@ -43,7 +46,17 @@ pub struct HilLink {
     pub custom_mode: u32,
     /// Samples received (new ones).
     pub samples: u64,
+    /// The control period this autopilot runs [µs]; each exchange must advance the sim by it.
+    period_us: Option<f64>,
+    /// The smallest sim step seen between consecutive samples, and how many were seen (a lost
+    /// datagram in real time makes one step a multiple of the period; a sim at another rate makes
+    /// every step one).
+    min_step_us: u64,
+    steps_seen: u32,
 }
+
+/// Samples after which a sim that never stepped by one period is at another rate.
+const RATE_SAMPLES: u32 = 24;
 
 /// Resend the answer (and a heartbeat) when the sim has been silent this long.
 const NUDGE: Duration = Duration::from_millis(100);
@@ -74,7 +87,16 @@ impl HilLink {
             armed: false,
             custom_mode: 0,
             samples: 0,
+            period_us: None,
+            min_step_us: u64::MAX,
+            steps_seen: 0,
         })
+    }
+
+    /// Check that every exchange advances the sim by `period_s` (the sim's `--control-hz` must be
+    /// this autopilot's rate).
+    pub fn expect_period(&mut self, period_s: f64) {
+        self.period_us = Some(period_s * 1e6);
     }
 
     pub fn sim_addr(&self) -> SocketAddr {
@@ -174,6 +196,8 @@ impl HilLink {
     /// Wait for a first (or a fresh) sample, up to `timeout`. Used at start and to reconnect.
     pub fn wait_sample(&mut self, timeout: Duration) -> Result<(), HilError> {
         let start = Instant::now();
+        self.min_step_us = u64::MAX;
+        self.steps_seen = 0;
         self.heartbeat(true);
         loop {
             let left = timeout.saturating_sub(start.elapsed());
@@ -193,6 +217,22 @@ impl HilLink {
         }
     }
 
+    /// A sim step shorter than the period, or no step of one period in `RATE_SAMPLES`, is a sim at
+    /// another control rate (time_usec is whole µs: 1/240 s alternates 4166 and 4167).
+    fn check_rate(&mut self, step: u64) -> Result<(), HilError> {
+        let Some(p) = self.period_us else {
+            return Ok(());
+        };
+        self.min_step_us = self.min_step_us.min(step);
+        self.steps_seen += 1;
+        let short = (step as f64) < p - 1.5;
+        let never_one = self.steps_seen >= RATE_SAMPLES && self.min_step_us as f64 > p + 1.5;
+        if short || never_one {
+            return Err(HilError::Period(self.min_step_us));
+        }
+        Ok(())
+    }
+
     /// Hold `rpm` for one control period: answer the current sample, wait for the next one.
     pub fn step(&mut self, rpm: &[f64; 4], timeout: Duration) -> Result<(), HilError> {
         let cmd = hilmsg::actuator_message(self.time_usec, rpm, self.full_scale, self.armed);
@@ -207,6 +247,7 @@ impl HilLink {
             }
             match self.receive(left.min(NUDGE)) {
                 Some(t) if t.time_usec > self.time_usec => {
+                    self.check_rate(t.time_usec - self.time_usec)?;
                     self.accept(&t);
                     return Ok(());
                 }

@@ -4,9 +4,12 @@
 
 pub mod config;
 pub mod executor;
+pub mod fence;
 pub mod flight;
 pub mod frames;
 pub mod gcs;
+pub mod guided;
+pub mod handover;
 pub mod hil;
 pub mod hilmsg;
 pub mod link;
@@ -16,7 +19,9 @@ pub mod params;
 pub mod pid;
 pub mod planner;
 pub mod plant;
+pub mod profile;
 pub mod reward;
+pub mod rl_step;
 pub mod runner;
 pub mod tlog;
 
@@ -25,3 +30,5 @@ pub use executor::{Action, Executor, Mode, Outcome};
 pub use observe::{Layout, Observer};
 pub use pid::{Pid, Target};
 pub use plant::{Estimate, Plant, PlantError};
+pub use profile::Profile;
+pub use rl_step::{IdealModel, StepRecord, Stepper};

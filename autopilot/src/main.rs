@@ -3,7 +3,7 @@
 //! udpout:127.0.0.1:14550`).
 
 use autopilot::runner::{Autopilot, Options};
-use autopilot::Config;
+use autopilot::{Config, Profile};
 use clap::Parser;
 use sha2::{Digest, Sha256};
 use std::net::SocketAddr;
@@ -28,17 +28,22 @@ struct Cli {
     /// Local address of the GCS socket; whoever sends here gets answers (loopback unless told).
     #[arg(long, default_value = "127.0.0.1:14580")]
     gcs_listen: SocketAddr,
-    /// Planner: a model directory (models/NAME), p-controller, or auto = models/default when it
-    /// ships, the p-controller until then.
+    /// Planner: a model directory (models/NAME), p-controller, or auto = the shipped default
+    /// (models/default; the p-controller if it is missing).
     #[arg(long, default_value = "auto")]
     policy: String,
+    /// The profile to fly (physical, flight): picks the p-controller's autopilot, and a model of
+    /// another profile is refused. A model flies with the autopilot its card records.
+    #[arg(long, value_name = "NAME")]
+    profile: Option<Profile>,
     /// Write a .tlog of the GCS link (both directions) into this directory.
     #[arg(long, value_name = "DIR")]
     tlog: Option<PathBuf>,
     /// Write trajectory.csv (control rate, while armed) and actions.csv (every RL step) here.
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
-    /// Autopilot configuration (JSON: vehicle, PID gains, executor); CF2X defaults otherwise.
+    /// Autopilot configuration (JSON: vehicle, PID gains, executor) instead of the one the
+    /// model's card records (or the profile's, for the p-controller).
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// MAVLink 2 signing key on the GCS link, 64 hex digits; unsigned frames are then refused.
@@ -74,12 +79,12 @@ fn main() -> ExitCode {
         Err(e) => return marq_cli::exit(e, "autopilot"),
     };
     let config = match &cli.config {
-        None => Config::default(),
+        None => None,
         Some(p) => match std::fs::read_to_string(p)
             .map_err(|e| format!("cannot read {}: {e}", p.display()))
             .and_then(|t| Config::from_json(&t))
         {
-            Ok(c) => c,
+            Ok(c) => Some(c),
             Err(e) => return usage(&e),
         },
     };
@@ -91,9 +96,10 @@ fn main() -> ExitCode {
         (None, Some(p)) => Some(Sha256::digest(p.as_bytes()).into()),
         (None, None) => None,
     };
-    if let Err(e) = autopilot::planner::from_arg(&cli.policy, &config.executor) {
-        return usage(&e);
-    }
+    let hz = match autopilot::planner::choose(&cli.policy, cli.profile, config.clone()) {
+        Ok(c) => c.config.executor.control_hz,
+        Err(e) => return usage(&e),
+    };
     let gcs = if cli.gcs.is_empty() {
         vec!["127.0.0.1:14550".parse().expect("literal address")]
     } else {
@@ -107,10 +113,10 @@ fn main() -> ExitCode {
         tlog_dir: cli.tlog,
         record_dir: cli.record,
         config,
+        profile: cli.profile,
         signing_key,
         speed: cli.speed,
     };
-    let hz = opts.config.executor.control_hz;
     if !(hz.is_finite() && hz > 0.0 && hz <= 1000.0) {
         return usage(&format!(
             "control_hz {hz} in the config is not a control rate"
@@ -149,8 +155,13 @@ fn main() -> ExitCode {
             std::process::exit(0);
         });
     }
-    ap.run(&stop);
-    ExitCode::SUCCESS
+    match ap.run(&stop) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
 }
 
 fn usage(msg: &str) -> ExitCode {

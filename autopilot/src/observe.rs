@@ -8,6 +8,11 @@
 //! any other goal looks like it. The values are clipped as the paper's code clipped them
 //! (reference/rl.md §3.1): x, y to ±6 m, z to [0, 2] m, roll and pitch to ±π, vx, vy to ±3 m/s,
 //! vz to ±1 m/s.
+//!
+//! The flight profile's planner takes `Layout::Flight` (20-d): `[x, y, z]` = p − goal (no offset, no
+//! floor clip: goals anywhere in the fence, clipped to ±3 m per axis), roll, pitch, yaw, velocity,
+//! world angular velocity, the action errors, w, the height above the floor, and the PID's integral
+//! force ×10 [N] — what the inner loop has learnt of the wind, carried from action to action.
 
 use crate::plant::Estimate;
 use nalgebra::Vector3;
@@ -26,6 +31,8 @@ pub enum Layout {
     Extended,
     /// 16-d: extended + the preference weight (multi-objective).
     Preference,
+    /// 20-d: the flight profile's planner (module docs).
+    Flight,
 }
 
 impl Layout {
@@ -34,6 +41,15 @@ impl Layout {
             Layout::Kinematic => 12,
             Layout::Extended => 15,
             Layout::Preference => 16,
+            Layout::Flight => 20,
+        }
+    }
+
+    /// Where the preference weight w sits in the observation (layouts that take one).
+    pub fn preference_index(self) -> Option<usize> {
+        match self {
+            Layout::Preference | Layout::Flight => Some(15),
+            _ => None,
         }
     }
 
@@ -41,7 +57,7 @@ impl Layout {
     pub fn names(self) -> Vec<&'static str> {
         let all = [
             "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz", "ex", "ey",
-            "ez", "w",
+            "ez", "w", "height", "ix", "iy", "iz",
         ];
         all[..self.dim()].to_vec()
     }
@@ -55,8 +71,10 @@ pub struct Observer {
     pub alpha: f64,
     /// Where the vehicle should go, in the world frame.
     pub goal: Vector3<f64>,
-    /// SER preference weight w ∈ [0, 1] (only read by the preference layout).
+    /// SER preference weight w ∈ [0, 1] (only read by the preference and flight layouts).
     pub preference: f64,
+    /// The PID's integral force [N] (only read by the flight layout; the RL step sets it).
+    pub pid_force: Vector3<f64>,
     error: Vector3<f64>,
 }
 
@@ -67,6 +85,7 @@ impl Observer {
             alpha: 0.5,
             goal,
             preference: 0.5,
+            pid_force: Vector3::zeros(),
             error: Vector3::zeros(),
         }
     }
@@ -82,9 +101,14 @@ impl Observer {
         self.error
     }
 
-    /// Goal-relative position in the policy's frame, p − goal + (0, 0, 1), clipped.
+    /// Goal-relative position in the policy's frame, clipped: p − goal + (0, 0, 1) for the paper's
+    /// layouts, p − goal for the flight layout.
     pub fn policy_position(&self, pos: &Vector3<f64>) -> Vector3<f64> {
-        clip_position(&(pos - self.goal + TRAINED_GOAL))
+        if self.layout == Layout::Flight {
+            (pos - self.goal).map(|x| x.clamp(-FLIGHT_CLIP_M, FLIGHT_CLIP_M))
+        } else {
+            clip_position(&(pos - self.goal + TRAINED_GOAL))
+        }
     }
 
     /// After an action moved the vehicle from `start` to `end` while aiming at `start + delta`:
@@ -132,11 +156,18 @@ impl Observer {
         if self.layout != Layout::Kinematic {
             obs.extend(self.error.iter().map(|&x| x as f32));
         }
-        if self.layout == Layout::Preference {
+        if matches!(self.layout, Layout::Preference | Layout::Flight) {
             obs.push(self.preference as f32);
+        }
+        if self.layout == Layout::Flight {
+            obs.push(est.pos.z.clamp(0.0, 5.0) as f32);
+            obs.extend(self.pid_force.iter().map(|&f| (10.0 * f) as f32));
         }
     }
 }
+
+/// The flight layout's relative-position clip per axis [m] (above the 2.25 m carrot).
+const FLIGHT_CLIP_M: f64 = 3.0;
 
 fn clip_position(p: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(
@@ -182,6 +213,29 @@ mod tests {
             12
         );
         assert_eq!(Layout::Extended.names().last(), Some(&"ez"));
+        assert_eq!(Layout::Flight.names().len(), Layout::Flight.dim());
+    }
+
+    #[test]
+    fn the_flight_layout_is_goal_relative_with_height_and_the_pid_integral() {
+        let mut o = Observer::new(Layout::Flight, Vector3::new(1.0, 2.0, 2.5));
+        o.preference = 0.7;
+        o.pid_force = Vector3::new(0.01, -0.02, 0.2);
+        let obs = o.observe(&est(Vector3::new(2.0, -5.0, 0.5)));
+        assert_eq!(obs.len(), 20);
+        // p − goal, no +1 offset and no floor clip; −7 m clipped to −3.
+        assert_eq!(&obs[0..3], &[1.0, -3.0, -2.0]);
+        assert_eq!(&obs[12..15], &[0.0, 0.0, 0.0]);
+        assert!((obs[15] - 0.7).abs() < 1e-7);
+        assert_eq!(obs[16], 0.5, "height above the floor");
+        assert!(
+            (obs[17] - 0.1).abs() < 1e-6
+                && (obs[18] + 0.2).abs() < 1e-6
+                && (obs[19] - 2.0).abs() < 1e-6
+        );
+        assert_eq!(Layout::Flight.preference_index(), Some(15));
+        assert_eq!(Layout::Preference.preference_index(), Some(15));
+        assert_eq!(Layout::Extended.preference_index(), None);
     }
 
     #[test]

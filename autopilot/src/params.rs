@@ -52,6 +52,10 @@ pub const FS_LAND_TMO: &str = "FS_LAND_TMO";
 pub const FS_SIM_TMO: &str = "FS_SIM_TMO";
 pub const LAND_SPEED: &str = "LAND_SPEED";
 pub const PLN_CARROT: &str = "PLN_CARROT";
+pub const PLN_HOLD_RAD: &str = "PLN_HOLD_RAD";
+
+/// PLN_HOLD_RAD's default [m]: the paper's convergence radius.
+pub const DEFAULT_HOLD_RAD_M: f64 = 0.1;
 
 impl Default for Params {
     fn default() -> Self {
@@ -111,7 +115,7 @@ impl Default for Params {
                     10.0,
                     0.0,
                     600.0,
-                    "then land after holding this long [s]",
+                    "after a failsafe hold (GCS loss, fence), land after [s]",
                 ),
                 p(
                     FS_SIM_TMO,
@@ -127,6 +131,13 @@ impl Default for Params {
                     0.1,
                     6.0,
                     "farthest goal the policy is shown; beyond, a carrot [m]",
+                ),
+                p(
+                    PLN_HOLD_RAD,
+                    DEFAULT_HOLD_RAD_M as f32,
+                    0.0,
+                    1.0,
+                    "within this of the goal the PID holds it; 0: planner only [m]",
                 ),
             ],
         }

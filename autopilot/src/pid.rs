@@ -4,6 +4,10 @@
 //! One deliberate change from the reference: the attitude loop's derivative uses the measured body
 //! rates instead of finite differences of Euler angles, which spike at yaw wrap-around and on the first
 //! call after a reset. Everything else (gains, clips, PWM limits, the un-halved rotation error) is kept.
+//!
+//! Two switches, off in the DSL configuration and on in the flight profile's (`PidGains`): a tilt
+//! limit on the position loop's force, and a desaturating mixer that keeps the torques when a
+//! motor would leave its PWM range.
 
 use crate::config::{PidGains, Vehicle};
 use crate::plant::Estimate;
@@ -70,6 +74,12 @@ impl Pid {
         (self.i_pos, self.i_att)
     }
 
+    /// The force the position integral adds [N, world frame]: what the loop has learnt of a steady
+    /// disturbance such as wind.
+    pub fn integral_force(&self) -> Vector3<f64> {
+        Vector3::from(self.gains.i_for).component_mul(&self.i_pos)
+    }
+
     /// The control period [s].
     pub fn dt(&self) -> f64 {
         self.dt
@@ -88,10 +98,13 @@ impl Pid {
         for k in 0..3 {
             self.i_pos[k] = self.i_pos[k].clamp(-g.i_pos_clip[k], g.i_pos_clip[k]);
         }
-        let force = Vector3::from(g.p_for).component_mul(&e_pos)
+        let mut force = Vector3::from(g.p_for).component_mul(&e_pos)
             + Vector3::from(g.i_for).component_mul(&self.i_pos)
             + Vector3::from(g.d_for).component_mul(&e_vel)
             + Vector3::new(0.0, 0.0, v.mass * v.g);
+        if let Some(tilt) = g.max_tilt_rad {
+            force = limit_tilt(&force, tilt, v.mass * v.g);
+        }
         let thrust = force.dot(&r.column(2)).max(0.0);
         let pwm_thrust = ((thrust / (4.0 * v.kf)).sqrt() - v.pwm2rpm_const) / v.pwm2rpm_scale;
 
@@ -124,10 +137,85 @@ impl Pid {
             + Vector3::from(g.i_tor).component_mul(&self.i_att);
         let torque = torque.map(|t| t.clamp(-g.torque_clip, g.torque_clip));
 
-        std::array::from_fn(|i| {
+        let mut pwm: [f64; 4] = std::array::from_fn(|i| {
             let mix = MIXER[i];
-            let pwm = pwm_thrust + mix[0] * torque.x + mix[1] * torque.y + mix[2] * torque.z;
-            v.pwm2rpm_scale * pwm.clamp(v.min_pwm, v.max_pwm) + v.pwm2rpm_const
-        })
+            pwm_thrust + mix[0] * torque.x + mix[1] * torque.y + mix[2] * torque.z
+        });
+        if g.desaturate {
+            desaturate(&mut pwm, v.min_pwm, v.max_pwm);
+        }
+        pwm.map(|p| v.pwm2rpm_scale * p.clamp(v.min_pwm, v.max_pwm) + v.pwm2rpm_const)
+    }
+}
+
+/// The force with its horizontal part scaled down so its direction is within `tilt` of vertical,
+/// and its vertical part at least 5 % of the weight (never below the horizon).
+fn limit_tilt(force: &Vector3<f64>, tilt: f64, weight: f64) -> Vector3<f64> {
+    let fz = force.z.max(0.05 * weight);
+    let h = force.xy().norm();
+    let h_max = fz * tilt.tan();
+    let s = if h > h_max { h_max / h } else { 1.0 };
+    Vector3::new(force.x * s, force.y * s, fz)
+}
+
+/// Shift all four motor commands together so none leaves [lo, hi] when the spread allows (the
+/// top wins when it does not): the torques, which live in the differences, survive.
+fn desaturate(pwm: &mut [f64; 4], lo: f64, hi: f64) {
+    let min = pwm.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = pwm.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let shift = if max > hi {
+        hi - max
+    } else if min < lo {
+        (lo - min).min(hi - max)
+    } else {
+        0.0
+    };
+    pwm.iter_mut().for_each(|p| *p += shift);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tilt_limit_scales_the_horizontal_force_and_keeps_it_above_the_horizon() {
+        let w = 0.27;
+        let f = limit_tilt(&Vector3::new(0.3, 0.4, 0.25), 45f64.to_radians(), w);
+        assert!((f.xy().norm() - 0.25).abs() < 1e-12, "|h| = fz·tan 45°");
+        assert!((f.x / f.y - 0.75).abs() < 1e-12, "direction kept");
+        let small = Vector3::new(0.01, 0.0, 0.3);
+        assert_eq!(
+            limit_tilt(&small, 1.0, w),
+            small,
+            "inside the limit: unchanged"
+        );
+        let down = limit_tilt(&Vector3::new(0.1, 0.0, -0.5), 1.0, w);
+        assert!(
+            (down.z - 0.05 * w).abs() < 1e-12 && down.x > 0.0,
+            "never below the horizon"
+        );
+    }
+
+    #[test]
+    fn desaturation_keeps_the_differences() {
+        let mut p = [9000.0, 11000.0, 10000.0, 12000.0];
+        desaturate(&mut p, 10_000.0, 65_535.0);
+        assert_eq!(p, [10_000.0, 12_000.0, 11_000.0, 13_000.0]);
+        let mut p = [60_000.0, 66_535.0, 62_000.0, 61_000.0];
+        desaturate(&mut p, 10_000.0, 65_535.0);
+        assert_eq!(
+            p,
+            [59_000.0, 65_535.0, 61_000.0, 60_000.0],
+            "the top is capped as the firmware does"
+        );
+        let mut p = [20_000.0; 4];
+        desaturate(&mut p, 10_000.0, 65_535.0);
+        assert_eq!(p, [20_000.0; 4], "in range: untouched");
+    }
+
+    #[test]
+    fn the_dsl_configuration_has_both_switches_off() {
+        let g = PidGains::default();
+        assert!(g.max_tilt_rad.is_none() && !g.desaturate);
     }
 }

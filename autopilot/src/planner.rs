@@ -5,11 +5,15 @@
 //! tested on its own. Goal handling lives here too: the policy only ever saw goals about a metre
 //! away (2.24 m at evaluation), so a farther goal is fed as a carrot on the line toward it.
 
-use crate::config::ExecutorConfig;
+use crate::config::{Config, ExecutorConfig};
+use crate::net::dynamics::LearnedDynamics;
 use crate::net::Policy;
 use crate::observe::{Layout, TRAINED_GOAL};
+use crate::profile::Profile;
+use crate::rl_step::IdealModel;
 use nalgebra::Vector3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// An RL policy as the flight loop sees it. Deterministic: the same observations give the same
 /// actions, which the HIL equivalence test relies on.
@@ -41,21 +45,37 @@ impl PController {
             layout: Layout::Extended,
         }
     }
+
+    /// The p-controller reading observations laid out as `layout`.
+    pub fn with_layout(delta_m: f64, layout: Layout) -> Self {
+        PController { delta_m, layout }
+    }
+}
+
+/// The p-controller's raw action for the goal `rel` = goal − p away: each axis a = clamp(rel/Δ),
+/// speed a[3] = −1 (0 m/s). Garbage in gives no motion out.
+pub fn p_step(rel: &Vector3<f64>, delta_m: f64) -> [f32; 4] {
+    let a = rel.map(|x| {
+        let v = x / delta_m;
+        if v.is_finite() {
+            v.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        }
+    });
+    [a.x as f32, a.y as f32, a.z as f32, -1.0]
 }
 
 impl Brain for PController {
     fn act(&mut self, obs: &[f32]) -> [f32; 4] {
         let p = |i: usize| obs.get(i).copied().unwrap_or(0.0) as f64;
-        let d = TRAINED_GOAL - Vector3::new(p(0), p(1), p(2));
-        let a = d.map(|x| {
-            let v = x / self.delta_m;
-            if v.is_finite() {
-                v.clamp(-1.0, 1.0)
-            } else {
-                0.0
-            }
-        });
-        [a.x as f32, a.y as f32, a.z as f32, -1.0]
+        // Where the goal sits in the observation's position frame.
+        let goal = if self.layout == Layout::Flight {
+            Vector3::zeros()
+        } else {
+            TRAINED_GOAL
+        };
+        p_step(&(goal - Vector3::new(p(0), p(1), p(2))), self.delta_m)
     }
 
     fn reset(&mut self) {}
@@ -82,11 +102,21 @@ impl NetBrain {
     pub fn load(dir: &Path, exec: &ExecutorConfig) -> Result<NetBrain, String> {
         let policy =
             Policy::load(dir).map_err(|e| format!("cannot load {}: {e}", dir.display()))?;
+        Self::from_policy(policy, dir, exec)
+    }
+
+    /// A loaded policy as a brain (the checks of `load`).
+    pub fn from_policy(
+        policy: Policy,
+        dir: &Path,
+        exec: &ExecutorConfig,
+    ) -> Result<NetBrain, String> {
         let card = policy.card();
         let layout = match (card.obs_dim, card.preference_input) {
             (12, false) => Layout::Kinematic,
             (15, false) => Layout::Extended,
             (16, true) => Layout::Preference,
+            (20, true) => Layout::Flight,
             (d, p) => {
                 return Err(format!(
                     "{}: observation of {d} entries (preference input {p}) is not one the autopilot builds",
@@ -143,7 +173,7 @@ impl Brain for NetBrain {
     }
 }
 
-/// Where the shipped default model lives.
+/// Where the shipped default model lives, relative to the repository (or `MARQ_MODELS`).
 pub const DEFAULT_MODEL: &str = "models/default";
 
 /// Default longest goal distance the policy is shown [m]: just above the paper's evaluation
@@ -162,21 +192,113 @@ pub fn carrot(pos: &Vector3<f64>, goal: &Vector3<f64>, max_dist: f64) -> Vector3
     }
 }
 
-/// Pick a brain from the `--policy` argument: `p-controller`, a model directory, or `auto` (the
-/// shipped `models/default` when it exists, the p-controller until then).
-pub fn from_arg(arg: &str, exec: &ExecutorConfig) -> Result<Box<dyn Brain>, String> {
-    match arg {
-        "p-controller" => Ok(Box::new(PController::new(exec.delta_m))),
-        "auto"
-            if Path::new(DEFAULT_MODEL)
-                .join(crate::net::CARD_FILE)
-                .exists() =>
-        {
-            Ok(Box::new(NetBrain::load(Path::new(DEFAULT_MODEL), exec)?))
-        }
-        "auto" => Ok(Box::new(PController::new(exec.delta_m))),
-        dir => Ok(Box::new(NetBrain::load(Path::new(dir), exec)?)),
+/// The shipped default model directory: `$MARQ_MODELS/default`, else `models/default` below the
+/// working directory, else below any ancestor of the running executable (so `target/release/sil`
+/// finds the repository's models from anywhere). `None` when none exists.
+pub fn default_model_dir() -> Option<PathBuf> {
+    let has_card = |d: &Path| d.join(crate::net::CARD_FILE).exists();
+    if let Ok(root) = std::env::var("MARQ_MODELS") {
+        let d = Path::new(&root).join("default");
+        return has_card(&d).then_some(d);
     }
+    let here = PathBuf::from(DEFAULT_MODEL);
+    if has_card(&here) {
+        return Some(here);
+    }
+    let exe = std::env::current_exe().ok()?;
+    exe.ancestors()
+        .skip(1)
+        .map(|a| a.join(DEFAULT_MODEL))
+        .find(|d| has_card(d))
+}
+
+/// A planner ready to fly: the brain, the autopilot it must fly with, and what its action error
+/// is measured against.
+pub struct Choice {
+    pub brain: Box<dyn Brain>,
+    /// The profile it belongs to (a model's card says; the p-controller takes the asked one).
+    pub profile: Profile,
+    pub config: Config,
+    pub ideal: Option<Arc<dyn IdealModel>>,
+    /// Its outputs are corrections to the p-controller's step (`rl_step`).
+    pub residual: bool,
+    /// The model directory it came from.
+    pub dir: Option<PathBuf>,
+}
+
+impl Choice {
+    /// The RL step this planner flies through, configured as it was trained.
+    pub fn stepper(&self, goal: Vector3<f64>) -> crate::rl_step::Stepper {
+        let mut s = crate::rl_step::Stepper::new(
+            &self.config,
+            self.brain.layout(),
+            crate::executor::Mode::ClosedLoop,
+            goal,
+        );
+        s.ideal = self.ideal.clone();
+        s.residual = self.residual;
+        s
+    }
+}
+
+/// Pick the planner from the `--policy` argument: `p-controller`, a model directory, or `auto`
+/// (the shipped `models/default`; the p-controller if no such directory is found). A model flies
+/// with the autopilot its card records unless `config` overrides it; `profile` is the profile asked
+/// for (a model of another profile is refused; the p-controller flies it, the flight profile by
+/// default).
+pub fn choose(
+    arg: &str,
+    profile: Option<Profile>,
+    config: Option<Config>,
+) -> Result<Choice, String> {
+    let dir = match arg {
+        "p-controller" => None,
+        "auto" => default_model_dir(),
+        dir => Some(PathBuf::from(dir)),
+    };
+    let Some(dir) = dir else {
+        let profile = profile.unwrap_or(Profile::Flight);
+        let config = config.unwrap_or_else(|| profile.autopilot());
+        let layout = if profile == Profile::Flight {
+            Layout::Flight
+        } else {
+            Layout::Extended
+        };
+        return Ok(Choice {
+            brain: Box::new(PController::with_layout(config.executor.delta_m, layout)),
+            profile,
+            config,
+            ideal: None,
+            residual: false,
+            dir: None,
+        });
+    };
+    let policy = Policy::load(&dir).map_err(|e| format!("cannot load {}: {e}", dir.display()))?;
+    let card = policy.card().clone();
+    if let Some(p) = profile.filter(|p| *p != card.profile) {
+        return Err(format!(
+            "{} was trained in the {} profile, not {}: drop --profile or pick another model",
+            dir.display(),
+            card.profile.name(),
+            p.name()
+        ));
+    }
+    let config = config.unwrap_or_else(|| card.autopilot_config());
+    let ideal: Option<Arc<dyn IdealModel>> = match card.ideal_model_dir(&dir) {
+        Some(d) => Some(Arc::new(LearnedDynamics::load(&d).map_err(|e| {
+            format!("{}: its ideal-dynamics model: {e}", dir.display())
+        })?)),
+        None => None,
+    };
+    let brain = NetBrain::from_policy(policy, &dir, &config.executor)?;
+    Ok(Choice {
+        brain: Box::new(brain),
+        profile: card.profile,
+        config,
+        ideal,
+        residual: card.residual,
+        dir: Some(dir),
+    })
 }
 
 #[cfg(test)]
@@ -221,21 +343,36 @@ mod tests {
 
     #[test]
     fn policy_argument() {
-        let exec = ExecutorConfig::default();
+        let c = choose("p-controller", None, None).unwrap();
+        assert_eq!(c.brain.name(), "p-controller");
         assert_eq!(
-            from_arg("p-controller", &exec).unwrap().name(),
-            "p-controller"
+            c.profile,
+            Profile::Flight,
+            "the product's autopilot by default"
         );
-        let e = from_arg("no/such/model", &exec).err().unwrap();
+        assert_eq!(c.config, Config::flight());
+        assert_eq!(c.brain.layout(), Layout::Flight);
+        let c = choose("p-controller", Some(Profile::Physical), None).unwrap();
+        assert_eq!(c.config, Config::default());
+        let e = choose("no/such/model", None, None).err().unwrap();
         assert!(e.contains("no/such/model"), "{e}");
     }
 
     #[test]
-    fn a_trained_model_loads_as_a_brain_when_one_is_shipped() {
+    fn the_p_controller_steps_to_the_goal_in_the_flight_frame() {
+        let mut b = PController::with_layout(0.05, Layout::Flight);
+        // p − goal = (0.02, −1, 0): 2 cm past on x, a metre short on y.
+        let a = b.act(&[0.02, -1.0, 0.0]);
+        assert!((a[0] + 0.4).abs() < 1e-6 && a[1] == 1.0 && a[2] == 0.0 && a[3] == -1.0);
+    }
+
+    #[test]
+    fn a_shipped_model_loads_as_a_brain() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/dist-err");
-        if !dir.join("card.json").exists() {
-            return;
-        }
+        assert!(
+            dir.join("card.json").exists(),
+            "models/dist-err ships with the repository"
+        );
         let mut b = NetBrain::load(&dir, &ExecutorConfig::default()).unwrap();
         assert_eq!(b.layout(), Layout::Extended);
         let mut obs = vec![0f32; 15];

@@ -5,23 +5,30 @@
 //! - off: zero RPM, and in lockstep paced to the wall clock, so an idle SIL does not burn two cores;
 //! - hold (LOITER, takeoff): the PID toward a point;
 //! - land: the PID toward a point sinking at LAND_SPEED, disarm on touchdown;
-//! - GUIDED: one RL step exactly as `policy::env::QuadEnv::step_full` does it (observe, act,
-//!   `Action::from_raw`, `Executor::execute`, `Observer::record_action`), with the PID, observer and
-//!   planner reset at the start of a flight as `QuadEnv::reset` does. The executor flies through
-//!   `FlightPlant`, which services the GCS between control periods and aborts the action when the
-//!   mode changes, so a flight over UDP reproduces an in-process episode and still obeys the GCS.
+//! - GUIDED: the planner flies one RL step through `rl_step::Stepper`, the very function the
+//!   training env calls (observe, act, scale, fence, execute, record), with the PID, observer and
+//!   planner reset at the start of a flight as `QuadEnv::reset` does; within `PLN_HOLD_RAD` of the
+//!   goal (and slow) the PID holds the goal itself until the vehicle is pushed out again
+//!   (`handover`). The executor flies through `FlightPlant`, which services the GCS between control
+//!   periods and aborts the action when the mode changes, so a flight over UDP reproduces an
+//!   in-process episode and still obeys the GCS.
 //!
 //! Telemetry `time_boot_ms` is the simulation clock (as in PX4 lockstep SITL); telemetry rates and
 //! the GCS failsafe run on the wall clock, which is what a person at a GCS lives by.
 
 use crate::config::Config;
+use crate::fence::Fence;
 use crate::flight::{Activity, Fsm, Severity};
 use crate::gcs::{self, Ctx, GcsLink, Rates, Reply, Snapshot};
+use crate::guided::{Guided, Tick};
+use crate::handover::Handover;
 use crate::hil::{HilError, HilLink};
+use crate::params::DEFAULT_HOLD_RAD_M;
 use crate::params::{self, Params};
-use crate::planner::{self, Brain};
+use crate::planner;
+use crate::profile::Profile;
 use crate::tlog::TlogWriter;
-use crate::{Action, Estimate, Executor, Mode, Observer, Pid, Plant, PlantError, Target};
+use crate::{Action, Estimate, Plant, PlantError, Target};
 use nalgebra::Vector3;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -40,7 +47,11 @@ pub struct Options {
     /// Directory for `trajectory.csv` (every control period while armed) and `actions.csv` (every
     /// RL step).
     pub record_dir: Option<PathBuf>,
-    pub config: Config,
+    /// The autopilot to fly with; `None`: the one the model's card records (the profile's for the
+    /// p-controller).
+    pub config: Option<Config>,
+    /// The profile asked for (`--profile`); a model of another profile is refused.
+    pub profile: Option<Profile>,
     pub signing_key: Option<[u8; 32]>,
     /// Lockstep only: fly at most this many times real time (None: as fast as the pair goes).
     pub speed: Option<f64>,
@@ -228,6 +239,8 @@ struct FlightPlant<'a> {
     io: &'a mut Io,
     epoch: u64,
     dt: f64,
+    /// The motors' floor [RPM] (the land detector watches for it).
+    min_rpm: f64,
     fail: Option<HilError>,
 }
 
@@ -246,7 +259,9 @@ impl FlightPlant<'_> {
             return Err(PlantError(format!("HIL link: {e:?}")));
         }
         if let Some(e) = self.hil.estimate() {
+            self.io.fsm.motors_at_floor = rpm.iter().all(|r| *r <= self.min_rpm + 1.0);
             self.io.fsm.update(&e.pos, &e.vel, self.dt);
+            self.io.fsm.check_fence(e.time, &e.pos, &self.io.params);
             if self.io.fsm.armed {
                 let (mode, armed) = (self.io.fsm.mode.custom_mode(), self.io.fsm.armed);
                 if let Some(r) = &mut self.io.recorder {
@@ -300,35 +315,39 @@ impl Plant for FlightPlant<'_> {
 pub struct Autopilot {
     hil: HilLink,
     io: Io,
-    pid: Pid,
-    executor: Executor,
-    observer: Observer,
-    brain: Box<dyn Brain>,
+    /// The planner, the RL step shared with the training env (PID, executor, observer), and the
+    /// hold near the goal.
+    guided: Guided,
+    min_rpm: f64,
     dt: f64,
     /// The epoch whose activity is running (to notice a new one).
     seen_epoch: Option<u64>,
     land_target: Vector3<f64>,
     next_idle: Instant,
+    /// Why the autopilot must stop flying (a sim at another control rate).
+    fatal: Option<String>,
 }
 
 impl Autopilot {
     pub fn new(o: Options) -> Result<Autopilot, String> {
-        let cfg = o.config;
+        let choice = planner::choose(&o.policy, o.profile, o.config)?;
+        let cfg = choice.config.clone();
         let hz = cfg.executor.control_hz;
         if !(hz.is_finite() && hz > 0.0 && hz <= 1000.0) {
             return Err(format!(
-                "control_hz {hz} is not a control rate (the sim runs 48 Hz)"
+                "control_hz {hz} is not a control rate (the sim runs 48 Hz or 240 Hz)"
             ));
         }
-        let brain = planner::from_arg(&o.policy, &cfg.executor)?;
+        let brain_name = choice.brain.name();
         let full_scale = crate::hilmsg::full_scale_rpm(
             crate::hilmsg::CF2X_THRUST2WEIGHT,
             cfg.vehicle.mass,
             cfg.vehicle.g,
             cfg.vehicle.kf,
         );
-        let hil = HilLink::connect(o.sim, full_scale)
+        let mut hil = HilLink::connect(o.sim, full_scale)
             .map_err(|e| format!("cannot open the HIL link to {}: {e}", o.sim))?;
+        hil.expect_period(1.0 / hz);
         let tlog = match &o.tlog_dir {
             Some(d) => Some(
                 TlogWriter::create_in(d)
@@ -352,7 +371,7 @@ impl Autopilot {
             })?;
         let dt = 1.0 / cfg.executor.control_hz;
         eprintln!(
-            "autopilot: sim {}, GCS port {} → {}, policy {}{}{}",
+            "autopilot: sim {}, GCS port {} → {}, policy {} ({} profile, control {hz} Hz){}{}",
             o.sim,
             gcs.local_addr().map(|a| a.to_string()).unwrap_or_default(),
             o.gcs
@@ -360,7 +379,8 @@ impl Autopilot {
                 .map(|a| a.to_string())
                 .collect::<Vec<_>>()
                 .join(", "),
-            brain.name(),
+            brain_name,
+            choice.profile.name(),
             if o.signing_key.is_some() {
                 ", signing on"
             } else {
@@ -371,7 +391,10 @@ impl Autopilot {
                 .map(|t| format!(", tlog {}", t.path().display()))
                 .unwrap_or_default(),
         );
-        let observer = Observer::new(brain.layout(), Vector3::zeros());
+        let stepper = choice.stepper(Vector3::zeros());
+        let guided = Guided::new(stepper, choice.brain, Handover::within(DEFAULT_HOLD_RAD_M));
+        let v = &cfg.vehicle;
+        let min_rpm = v.pwm2rpm_scale * v.min_pwm + v.pwm2rpm_const;
         Ok(Autopilot {
             hil,
             io: Io {
@@ -387,14 +410,13 @@ impl Autopilot {
                 speed: o.speed,
                 pace_anchor: None,
             },
-            pid: Pid::new(cfg.vehicle.clone(), cfg.pid.clone(), dt),
-            executor: Executor::new(cfg.executor.clone(), Mode::ClosedLoop),
-            observer,
-            brain,
+            guided,
+            min_rpm,
             dt,
             seen_epoch: None,
             land_target: Vector3::zeros(),
             next_idle: Instant::now(),
+            fatal: None,
         })
     }
 
@@ -403,9 +425,10 @@ impl Autopilot {
         self.io.gcs.local_addr().ok()
     }
 
-    /// Fly until `stop` is set.
-    pub fn run(&mut self, stop: &AtomicBool) {
-        while !stop.load(Ordering::Relaxed) {
+    /// Fly until `stop` is set, or until the link shows a sim this autopilot must not fly (the
+    /// error says why and how to fix it).
+    pub fn run(&mut self, stop: &AtomicBool) -> Result<(), String> {
+        while !stop.load(Ordering::Relaxed) && self.fatal.is_none() {
             if !self.io.fsm.sim_ok {
                 self.reconnect(stop);
                 continue;
@@ -418,6 +441,7 @@ impl Autopilot {
         if let Some(t) = &mut self.io.gcs.tlog {
             t.flush();
         }
+        self.fatal.take().map_or(Ok(()), Err)
     }
 
     fn reconnect(&mut self, stop: &AtomicBool) {
@@ -435,7 +459,7 @@ impl Autopilot {
                     self.io.fsm.sim_back(true);
                     break;
                 }
-                Err(HilError::Lost) => {}
+                Err(HilError::Lost | HilError::Period(_)) => {}
             }
         }
         self.io.send_notices();
@@ -446,6 +470,20 @@ impl Autopilot {
         match e {
             HilError::Lost => self.io.fsm.sim_lost(),
             HilError::Restarted => self.io.fsm.sim_back(true),
+            HilError::Period(us) => {
+                let hz = 1.0 / self.dt;
+                let text = format!(
+                    "the sim steps {:.2} ms per control period, this autopilot runs at {hz} Hz ({:.2} ms): start sim with --control-hz {hz}",
+                    us as f64 / 1000.0,
+                    self.dt * 1000.0
+                );
+                self.io.gcs.send(&gcs::statustext(
+                    Severity::Critical,
+                    "sim control rate mismatch: not flying",
+                ));
+                self.fatal = Some(text);
+                self.io.fsm.sim_lost();
+            }
         }
         self.io.send_notices();
     }
@@ -464,9 +502,7 @@ impl Autopilot {
             // A flight starts from the ground: a fresh episode, as QuadEnv::reset.
             self.io.fsm.episode_start = false;
             self.io.fsm.new_goal = false;
-            self.pid.reset();
-            self.observer.reset();
-            self.brain.reset();
+            self.guided.start_flight();
         }
         let epoch = self.io.fsm.epoch;
         let mut plant = FlightPlant {
@@ -474,6 +510,7 @@ impl Autopilot {
             io: &mut self.io,
             epoch,
             dt: self.dt,
+            min_rpm: self.min_rpm,
             fail: None,
         };
         match activity {
@@ -494,7 +531,7 @@ impl Autopilot {
                 plant.io.pace_anchor = None;
             }
             Activity::Hold(p) => {
-                let rpm = self.pid.control(&est, &Target::hold(p));
+                let rpm = self.guided.stepper.pid.control(&est, &Target::hold(p));
                 let _ = plant.period(&rpm);
             }
             Activity::Land => {
@@ -505,48 +542,60 @@ impl Autopilot {
                     vel: Vector3::new(0.0, 0.0, -speed),
                     yaw: 0.0,
                 };
-                let rpm = self.pid.control(&est, &target);
+                let rpm = self.guided.stepper.pid.control(&est, &target);
                 let _ = plant.period(&rpm);
             }
             Activity::Guided(goal) => {
                 let io = &mut *plant.io;
+                let g = &mut self.guided;
                 if io.fsm.new_goal {
                     io.fsm.new_goal = false;
-                    self.observer.reset();
-                    self.brain.reset();
+                    g.new_goal(goal);
                 }
-                let ser_w = io.params.get(params::SER_W);
-                self.observer.goal =
-                    planner::carrot(&est.pos, &goal, io.params.get(params::PLN_CARROT));
-                self.observer.preference = ser_w;
-                self.executor.cfg.v_max = io.params.get(params::V_MAX);
-                let arrival = io.params.get(params::ARR_TOL);
-                let obs = self.observer.observe(&est);
-                let a = self.brain.act(&obs);
-                let raw = a.map(|x| x as f64);
-                let action = Action::from_raw(&raw, &self.executor.cfg);
-                // An interrupted or failed action records nothing; `plant.fail` says why.
-                if let Ok(outcome) = self.executor.execute(&mut plant, &mut self.pid, &action) {
-                    self.observer
-                        .record_action(&outcome.start, &action.delta, &outcome.end);
-                    let io = &mut *plant.io;
-                    let t1 = plant.hil.estimate().map_or(0.0, |e| e.time);
-                    if let Some(r) = &mut io.recorder {
-                        r.rl_step(
-                            est.time,
-                            t1,
-                            &goal,
-                            &a,
-                            &action,
-                            &outcome,
-                            &self.observer.error(),
-                            ser_w,
-                        );
+                // Parameters apply at once, as the training env's settings do.
+                let p = &io.params;
+                let ser_w = p.get(params::SER_W);
+                let arrival = p.get(params::ARR_TOL);
+                g.handover.radius_m = p.get(params::PLN_HOLD_RAD);
+                g.stepper.set_goal(goal);
+                g.stepper.carrot_m = Some(p.get(params::PLN_CARROT));
+                g.stepper.fence = Some(Fence {
+                    radius_m: p.get(params::FENCE_RAD),
+                    alt_m: p.get(params::FENCE_ALT),
+                });
+                g.stepper.observer.preference = ser_w;
+                g.stepper.executor.cfg.v_max = p.get(params::V_MAX);
+                // An interrupted or failed tick records nothing; `plant.fail` says why.
+                match g.tick(&mut plant) {
+                    Ok(Tick::Held) => {
+                        if let Some(e) = plant.hil.estimate() {
+                            let err = (e.pos - goal).norm();
+                            if err <= arrival {
+                                plant.io.fsm.arrived(err);
+                            }
+                        }
                     }
-                    let err = (outcome.end - goal).norm();
-                    if err <= arrival {
-                        io.fsm.arrived(err);
+                    Ok(Tick::Stepped(rec)) => {
+                        let io = &mut *plant.io;
+                        let t1 = plant.hil.estimate().map_or(0.0, |e| e.time);
+                        if let Some(r) = &mut io.recorder {
+                            r.rl_step(
+                                est.time,
+                                t1,
+                                &goal,
+                                &rec.raw,
+                                &rec.action,
+                                &rec.outcome,
+                                &rec.error_state,
+                                ser_w,
+                            );
+                        }
+                        let err = (rec.outcome.end - goal).norm();
+                        if err <= arrival {
+                            io.fsm.arrived(err);
+                        }
                     }
+                    Err(_) => {}
                 }
             }
         }

@@ -1,5 +1,7 @@
-//! The environment interface PPO trains against, and (with the policy-training issue) the paper's
-//! quadrotor navigation environment built from the `sim` world and the autopilot's executor.
+//! The environment interface PPO trains against, and the quadrotor navigation environment built from
+//! the `sim` world and the autopilot's one RL step (`autopilot::rl_step::Stepper`): the paper's
+//! episodes (a fixed start, goal and wind schedule) or the flight profile's task (`flight_task`:
+//! anywhere to anywhere under any flyable wind, ending at the handover to the PID hold).
 
 /// What one environment step returns.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,10 +28,15 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f32]) -> Step;
 }
 
+use crate::flight_task::{self, FlightTask};
 use crate::sim_plant::SimPlant;
 use autopilot::config::Config;
-use autopilot::{reward, Action, Executor, Layout, Mode, Observer, Outcome, Pid, Plant};
+use autopilot::fence::Fence;
+use autopilot::handover::{Handover, Phase};
+pub use autopilot::rl_step::IdealModel;
+use autopilot::{reward, Action, Layout, Mode, Outcome, Plant, Profile, Stepper};
 use nalgebra::Vector3;
+use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use sim::{Params, Wind, World};
 use std::str::FromStr;
@@ -229,13 +236,19 @@ pub struct EnvConfig {
     /// What the action error is measured against: `None` = the paper's p_t + Δ; a learned model of
     /// the ideal dynamics otherwise (section "Connection to Model-based RL").
     pub ideal: Option<Arc<dyn IdealModel>>,
-}
-
-/// A model of where an action should take the vehicle under ideal conditions (the mean of eq.
-/// state_trans), learned where no closed form exists.
-pub trait IdealModel: Send + Sync + std::fmt::Debug {
-    /// Predicted displacement p_{t+1} − p_t for the 12-d kinematic observation and the raw action.
-    fn displacement(&self, kinematic_obs: &[f32], action: &[f32; 4]) -> Vector3<f64>;
+    /// The named configuration this env reproduces (recorded on the model card).
+    pub profile: Profile,
+    /// `Some`: every episode draws its start, goal and wind from the flight task (`start`, `goal`
+    /// and `wind` above are then overwritten at each reset) and is rewarded by it.
+    pub task: Option<FlightTask>,
+    /// An episode ends as a success when this rule hands the vehicle to the PID hold.
+    pub handover: Option<Handover>,
+    /// Farthest goal distance the policy is shown [m] (the flight loop's carrot).
+    pub carrot_m: Option<f64>,
+    /// The geofence the RL step keeps targets inside.
+    pub fence: Option<Fence>,
+    /// The policy's outputs are corrections to the p-controller's step (`autopilot::rl_step`).
+    pub residual: bool,
 }
 
 impl EnvConfig {
@@ -252,6 +265,60 @@ impl EnvConfig {
             mode: Mode::ClosedLoop,
             physics: Params::cf2x(),
             ideal: None,
+            profile: Profile::Physical,
+            task: None,
+            handover: None,
+            carrot_m: None,
+            fence: None,
+            residual: false,
+        }
+    }
+
+    /// The flight profile's training task for a preference-conditioned planner: the product's
+    /// autopilot (`Config::flight`), the flight observation, the handover, carrot and fence the
+    /// flight loop applies, 40 s episodes (53 actions of 0.75 s).
+    pub fn flight() -> Self {
+        let profile = Profile::Flight;
+        let task = FlightTask::default();
+        let autopilot = profile.autopilot();
+        let episode_steps = (40.0 / autopilot.executor.max_duration_s).round() as u32;
+        let mut physics = Params::cf2x();
+        physics.physics_hz = profile.physics_hz();
+        EnvConfig {
+            layout: profile.preference_layout(),
+            weights: RewardWeights {
+                nav: 1.0,
+                err: task.lambda,
+                action: 0.0,
+            },
+            wind: Wind::Calm,
+            start: Vector3::zeros(),
+            goal: Vector3::new(0.0, 0.0, 1.0),
+            episode_steps,
+            autopilot,
+            mode: Mode::ClosedLoop,
+            physics,
+            ideal: None,
+            profile,
+            task: Some(task),
+            handover: profile.training_handover(),
+            carrot_m: Some(autopilot::planner::DEFAULT_CARROT_M),
+            fence: Some(Fence {
+                radius_m: 5.0,
+                alt_m: 3.0,
+            }),
+            residual: true,
+        }
+    }
+
+    /// A flight-profile episode with a fixed start, goal and wind (evaluation).
+    pub fn flight_fixed(start: Vector3<f64>, goal: Vector3<f64>, wind: Wind) -> Self {
+        EnvConfig {
+            start,
+            goal,
+            wind,
+            task: None,
+            ..Self::flight()
         }
     }
 
@@ -281,12 +348,13 @@ pub struct StepInfo {
 pub struct QuadEnv {
     pub cfg: EnvConfig,
     plant: SimPlant,
-    pid: Pid,
-    executor: Executor,
-    observer: Observer,
+    stepper: Stepper,
     t: u32,
     /// Draws w per episode (the conditioned agent's training); `None`: w stays where it is set.
     preference_rng: Option<rand_chacha::ChaCha8Rng>,
+    /// Draws the flight task's episodes.
+    task_rng: rand_chacha::ChaCha8Rng,
+    phase: Phase,
 }
 
 impl QuadEnv {
@@ -294,22 +362,30 @@ impl QuadEnv {
         let ap = &cfg.autopilot;
         let world = World::new(cfg.physics.clone(), cfg.start, cfg.wind.clone());
         let plant = SimPlant::new(world, ap.executor.control_hz);
-        let pid = Pid::new(
-            ap.vehicle.clone(),
-            ap.pid.clone(),
-            1.0 / ap.executor.control_hz,
-        );
-        let executor = Executor::new(ap.executor.clone(), cfg.mode);
-        let observer = Observer::new(cfg.layout, cfg.goal);
+        let mut stepper = Stepper::new(ap, cfg.layout, cfg.mode, cfg.goal);
+        stepper.ideal = cfg.ideal.clone();
+        stepper.carrot_m = cfg.carrot_m;
+        stepper.fence = cfg.fence;
+        stepper.residual = cfg.residual;
         QuadEnv {
             cfg,
             plant,
-            pid,
-            executor,
-            observer,
+            stepper,
             t: 0,
             preference_rng: None,
+            task_rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
+            phase: Phase::Plan,
         }
+    }
+
+    /// Seed the stream the flight task draws its episodes from.
+    pub fn seed_task(&mut self, seed: u64) {
+        self.task_rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    }
+
+    /// The goal of the current episode.
+    pub fn goal(&self) -> Vector3<f64> {
+        self.stepper.goal()
     }
 
     /// Sample the preference w anew at every reset ([`sample_preference`]), from a stream seeded
@@ -328,55 +404,76 @@ impl QuadEnv {
         self.plant.world.rl_step = rl_step;
     }
 
-    pub fn observer_mut(&mut self) -> &mut Observer {
-        &mut self.observer
+    pub fn observer_mut(&mut self) -> &mut autopilot::Observer {
+        &mut self.stepper.observer
+    }
+
+    /// The flight code the env runs (PID, executor, observer).
+    pub fn stepper(&self) -> &Stepper {
+        &self.stepper
     }
 
     /// One RL step with everything that happened.
     pub fn step_full(&mut self, a: &[f32]) -> (Step, StepInfo) {
-        let raw_f32: [f32; 4] = std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0));
-        let raw = raw_f32.map(f64::from);
-        let action = Action::from_raw(&raw, &self.cfg.autopilot.executor);
-        let expected = match &self.cfg.ideal {
-            None => action.delta,
-            Some(model) => {
-                let kin =
-                    Observer::new(Layout::Kinematic, self.cfg.goal).observe(&self.plant.estimate());
-                model.displacement(&kin, &raw_f32.map(|x| x.clamp(-1.0, 1.0)))
-            }
-        };
-        let outcome = self
-            .executor
-            .execute(&mut self.plant, &mut self.pid, &action)
+        let goal = self.stepper.goal();
+        let d_before = (self.plant.estimate().pos - goal).norm();
+        let rec = self
+            .stepper
+            .step(&mut self.plant, a)
             .expect("the in-process plant cannot fail");
-        self.observer
-            .record_action(&outcome.start, &expected, &outcome.end);
         self.plant.world.rl_step += 1;
         self.t += 1;
 
-        let nav = reward::nav(&outcome.end, &self.cfg.goal);
-        let err = reward::err(&self.observer.error());
-        let act = reward::action_l2(&action.scaled());
+        let est = self.plant.estimate();
+        let arrived = self.cfg.handover.is_some_and(|h| {
+            self.phase = h.next(self.phase, &est.pos, &est.vel, &goal);
+            self.phase == Phase::Hold
+        });
+        // Out of the fence or upside down: in flight the failsafe takes over; here the episode ends.
+        let crashed = !arrived
+            && self.cfg.task.is_some()
+            && (self.cfg.fence.is_some_and(|f| !f.contains(&est.pos))
+                || est.att.to_rotation_matrix()[(2, 2)] < 0.0);
+        let outcome = if crashed {
+            flight_task::Outcome::Crashed
+        } else if arrived {
+            flight_task::Outcome::Arrived
+        } else {
+            flight_task::Outcome::Flying
+        };
+        let err = reward::err(&rec.error_state);
+        let nav = match &self.cfg.task {
+            Some(task) => {
+                let r = flight_task::nav_reward(task, d_before, (est.pos - goal).norm(), outcome);
+                if self.cfg.residual {
+                    r - task.residual_penalty(&rec.raw)
+                } else {
+                    r
+                }
+            }
+            None => reward::nav(&rec.outcome.end, &goal),
+        };
+        let act = reward::action_l2(&rec.action.scaled());
         let w = self.cfg.weights;
         // A preference-conditioned policy's scalar reward is its episode's utility u_w.
-        let pref = if self.cfg.layout == Layout::Preference {
-            self.observer.preference
+        let pref = if self.cfg.layout.preference_index().is_some() {
+            self.stepper.observer.preference
         } else {
             1.0
         };
         let r = w.nav * nav + w.err * pref * err + w.action * act;
-        let obs = self.observer.observe(&self.plant.estimate());
+        let obs = self.stepper.observe(&est);
         let step = Step {
             obs,
             reward: r as f32,
             objectives: [nav as f32, err as f32],
-            terminated: false,
-            truncated: self.t >= self.cfg.episode_steps,
+            terminated: arrived || crashed,
+            truncated: !arrived && !crashed && self.t >= self.cfg.episode_steps,
         };
         let info = StepInfo {
-            action,
-            outcome,
-            error_state: self.observer.error(),
+            action: rec.action,
+            outcome: rec.outcome,
+            error_state: rec.error_state,
         };
         (step, info)
     }
@@ -392,14 +489,25 @@ impl Env for QuadEnv {
     }
 
     fn reset(&mut self) -> Vec<f32> {
+        if let Some(task) = &self.cfg.task {
+            let horizon =
+                self.cfg.episode_steps as f64 * self.cfg.autopilot.executor.max_duration_s;
+            let d = task.draw(&mut self.task_rng, horizon);
+            self.cfg.start = d.start;
+            self.cfg.goal = d.goal;
+            self.plant.world.wind = d.wind;
+            self.plant.world.wind_frame = d.frame;
+        }
         self.plant.world.reset(self.cfg.start);
-        self.pid.reset();
-        self.observer.reset();
+        self.stepper.set_goal(self.cfg.goal);
+        self.stepper.reset(false);
+        self.phase = Phase::Plan;
         if let Some(rng) = &mut self.preference_rng {
-            self.observer.preference = sample_preference(rng);
+            self.stepper.observer.preference = sample_preference(rng);
         }
         self.t = 0;
-        self.observer.observe(&self.plant.estimate())
+        let est = self.plant.estimate();
+        self.stepper.observe(&est)
     }
 
     fn step(&mut self, action: &[f32]) -> Step {

@@ -8,6 +8,7 @@ pub mod dynamics;
 pub mod env;
 pub mod experiments;
 pub mod figures;
+pub mod flight_task;
 pub mod init;
 pub mod learner;
 pub mod output;

@@ -1,5 +1,6 @@
 //! The `policy` command: training, the paper's experiments, reachability and the report.
 
+use autopilot::Profile;
 use clap::{Parser, Subcommand};
 use policy::env::Agent;
 use policy::experiments::random_walk;
@@ -71,6 +72,18 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// physical (the paper's experiment at 240 Hz, the default) or flight (the product's
+        /// planner: `--agent ser`, written to models/flight).
+        #[arg(long, default_value = "physical")]
+        profile: Profile,
+        /// λ of the SER utility u_w = R_nav + λ·w·R_err (ser, ser-wW); default: 10 in the physical
+        /// profile, the flight task's in the flight profile.
+        #[arg(long, value_parser = parse_positive)]
+        lambda: Option<f64>,
+        /// The flight profile's task as JSON (distributions, reward scales, λ; missing fields keep
+        /// their defaults); recorded on the model card.
+        #[arg(long, value_name = "FILE")]
+        task: Option<PathBuf>,
     },
     /// The random-walk experiment: error statistics of the PID executing uniform random actions.
     RandomWalk {
@@ -118,6 +131,49 @@ enum Command {
     },
     /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
     Reach(Box<policy::reach::cli::ReachArgs>),
+    /// Fly planners as the product does (RL steps, the PID hold near the goal, the fence) over the
+    /// paper's 15 evaluation winds and a seeded random set (wind up to 0.15 N per axis, start and
+    /// goal anywhere in the fence): arrival rate (within 5 cm for 10 s), time to arrive, final
+    /// and held error, path over straight line, action error, fence breaches, and SER_W 0 vs 1.
+    Arrival {
+        /// Planners: model directories or p-controller, each optionally @physical or @flight
+        /// (the autopilot the p-controller flies). Default: models/default, models/dist-err,
+        /// p-controller, p-controller@physical.
+        #[arg(long = "policy", value_name = "PLANNER")]
+        policies: Vec<policy::experiments::arrival::Planner>,
+        /// Random cases besides the 15 evaluation winds.
+        #[arg(long, default_value_t = 200)]
+        random: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The preference weight SER_W the conditioned planners fly at.
+        #[arg(long, default_value_t = 0.5, value_parser = parse_unit)]
+        w: f64,
+        /// The PID hold takes over within this of the goal [m] (the autopilot's PLN_HOLD_RAD;
+        /// 0: the planner flies to the end).
+        #[arg(long, default_value_t = autopilot::params::DEFAULT_HOLD_RAD_M, value_parser = parse_positive)]
+        hold_radius: f64,
+        /// Print one JSON object (summaries; per-flight records with --out).
+        #[arg(long)]
+        json: bool,
+        /// Also write everything, every flight included, to this JSON file.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+}
+
+fn parse_positive(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a non-negative number")),
+    }
+}
+
+fn parse_unit(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if (0.0..=1.0).contains(&x) => Ok(x),
+        _ => Err(format!("`{s}` is not a weight in [0, 1]")),
+    }
 }
 
 fn main() -> ExitCode {
@@ -133,6 +189,23 @@ fn main() -> ExitCode {
             json,
         } => report_result(fit_model(steps as usize, seed, &out, json)),
         Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+        Command::Arrival {
+            policies,
+            random,
+            seed,
+            w,
+            hold_radius,
+            json,
+            out,
+        } => report_result(arrival(
+            policies,
+            random,
+            seed,
+            w,
+            hold_radius,
+            json,
+            out.as_deref(),
+        )),
         Command::Report { models, out } => report_result(report(&models, &out)),
         Command::Train {
             agent,
@@ -141,7 +214,38 @@ fn main() -> ExitCode {
             out,
             resume,
             quiet,
-        } => train(agent, steps, seed, out, resume, quiet),
+            profile,
+            lambda,
+            task,
+        } => {
+            let task = match task
+                .map(|p| {
+                    std::fs::read_to_string(&p)
+                        .map_err(|e| format!("cannot read {}: {e}", p.display()))
+                        .and_then(|t| policy::flight_task::FlightTask::from_json(&t))
+                })
+                .transpose()
+            {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            train(
+                policy::agents::Run {
+                    agent,
+                    profile,
+                    lambda,
+                    task,
+                },
+                steps,
+                seed,
+                out,
+                resume,
+                quiet,
+            )
+        }
         Command::RandomWalk {
             steps,
             seed,
@@ -306,21 +410,61 @@ fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String> {
 
 /// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
 /// or failed run never leaves a half-written model where the autopilot would load it.
+fn arrival(
+    policies: Vec<policy::experiments::arrival::Planner>,
+    random: usize,
+    seed: u64,
+    w: f64,
+    hold_radius: f64,
+    json: bool,
+    out: Option<&Path>,
+) -> Result<(), String> {
+    use policy::experiments::arrival;
+    let policies = if policies.is_empty() {
+        [
+            "models/default",
+            "models/dist-err",
+            "p-controller",
+            "p-controller@physical",
+        ]
+        .iter()
+        .map(|s| s.parse())
+        .collect::<Result<Vec<_>, _>>()?
+    } else {
+        policies
+    };
+    let mut cases = arrival::grid_cases();
+    cases.extend(arrival::random_cases(random, seed));
+    let report = arrival::report(&policies, &cases, w, hold_radius, random, seed)?;
+    if let Some(path) = out {
+        policy::output::write_json(path, &report)?;
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&report.without_flights()).map_err(|e| e.to_string())?
+        );
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(())
+}
+
 fn train(
-    agent: Agent,
+    run: policy::agents::Run,
     steps: u64,
     seed: u64,
     out: Option<PathBuf>,
     resume: bool,
     quiet: bool,
 ) -> ExitCode {
+    let agent = run.agent;
+    if let Err(e) = policy::agents::check_profile(agent, run.profile) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     let out = out.unwrap_or_else(|| {
-        let name = if seed == 0 {
-            agent.name().to_string()
-        } else {
-            format!("{}-seed{seed}", agent.name())
-        };
-        PathBuf::from("models").join(name)
+        PathBuf::from("models").join(policy::agents::model_name(agent, run.profile, seed))
     });
     let staging = PathBuf::from(format!("{}.partial", out.display()));
     if let Err(e) = std::fs::create_dir_all(&staging) {
@@ -337,8 +481,8 @@ fn train(
         );
         return ExitCode::from(2);
     }
-    let cfg = policy::agents::train_config(agent, steps, seed, staging.clone(), resume, !quiet);
-    let envs = match policy::agents::envs(agent, seed) {
+    let cfg = policy::agents::train_config(&run, steps, seed, staging.clone(), resume, !quiet);
+    let envs = match policy::agents::envs(&run, seed) {
         Ok(e) => e,
         Err(e) => {
             eprintln!("error: {e}");

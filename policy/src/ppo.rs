@@ -41,9 +41,16 @@ pub enum Objectives {
     /// `weights[0]·A_nav + w·weights[1]·A_err` with w = `obs[pref_obs_index]` if given (a
     /// preference-conditioned policy: w is the weight on the action-error objective, as the
     /// autopilot's `SER_W`; w = 0 is navigation alone), else `weights[0]·A_nav + weights[1]·A_err`.
+    /// With `normalized` the two weights are divided by their sum: each w's utility is scaled by
+    /// a positive factor, which leaves its optimal policy unchanged but stops the high-w steps'
+    /// larger advantages from drowning the low-w ones in a shared minibatch (without it the
+    /// conditioned flight planner at w = 0 and 1 differed by a quarter of what two fixed-w
+    /// policies did).
     Vector {
         weights: [f32; 2],
         pref_obs_index: Option<usize>,
+        #[serde(default)]
+        normalized: bool,
     },
 }
 
@@ -70,37 +77,67 @@ impl Objectives {
             Objectives::Vector {
                 weights,
                 pref_obs_index: Some(i),
+                normalized,
             } => {
                 let w = obs.get(i).copied().unwrap_or(0.5);
-                [weights[0], w * weights[1]]
+                let c = [weights[0], w * weights[1]];
+                let sum = c[0] + c[1];
+                if normalized && sum > 0.0 {
+                    [c[0] / sum, c[1] / sum]
+                } else {
+                    c
+                }
             }
             Objectives::Vector { weights, .. } => weights,
         }
     }
 }
 
+/// PPO's settings; the defaults are stable-baselines3's (reference/rl.md §1.1), with 8 envs × 256
+/// steps standing in for SB3's 1 env × 2048.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct PpoConfig {
+    /// Seeds the initial weights, the minibatch shuffles and the action noise.
     pub seed: u64,
+    /// Environments stepped per rollout (in parallel).
     pub n_envs: usize,
     /// Steps per env per rollout; the buffer holds n_envs × n_steps.
     pub n_steps: usize,
+    /// Transitions per gradient step.
     pub batch_size: usize,
+    /// Passes over each rollout.
     pub n_epochs: usize,
+    /// Adam's step size (before annealing).
     pub learning_rate: f32,
+    /// Discount γ.
     pub gamma: f32,
+    /// GAE's λ (bias–variance trade of the advantage).
     pub gae_lambda: f32,
+    /// The probability-ratio clip ε of the surrogate objective.
     pub clip_range: f32,
+    /// Weight of the entropy bonus.
     pub ent_coef: f32,
+    /// Weight of the value loss.
     pub vf_coef: f32,
+    /// Global gradient-norm clip.
     pub max_grad_norm: f32,
+    /// Normalise the advantages per minibatch (SB3 does).
     pub normalize_advantage: bool,
     /// On `truncated` (and not `terminated`): reward += γ·V(final obs), as SB3 does.
     pub bootstrap_timeouts: bool,
     /// Tanh layers of actor and critic (separate networks).
     pub hidden: Vec<usize>,
+    /// Initial log standard deviation of the Gaussian actions.
     pub log_std_init: f32,
+    /// A scalar reward, or a vector of objectives combined with a (preference) weight.
     pub objectives: Objectives,
+    /// Stop a rollout's epochs once a minibatch's approximate KL exceeds 1.5 × this (SB3's
+    /// `target_kl`); `None`: always run every epoch (SB3's default).
+    pub target_kl: Option<f32>,
+    /// Anneal the learning rate linearly to 0 over this many env steps (CleanRL's `anneal_lr`);
+    /// `None`: constant (SB3's default).
+    pub anneal_lr_steps: Option<u64>,
 }
 
 impl Default for PpoConfig {
@@ -123,7 +160,27 @@ impl Default for PpoConfig {
             hidden: vec![64, 64],
             log_std_init: 0.0,
             objectives: Objectives::Scalar,
+            target_kl: None,
+            anneal_lr_steps: None,
         }
+    }
+}
+
+impl PpoConfig {
+    /// The learning rate after `timesteps` env steps (annealed when asked).
+    pub fn learning_rate_at(&self, timesteps: u64) -> f32 {
+        match self.anneal_lr_steps {
+            Some(n) => {
+                let done = (timesteps as f64 / n.max(1) as f64).min(1.0);
+                self.learning_rate * (1.0 - done) as f32
+            }
+            None => self.learning_rate,
+        }
+    }
+
+    /// A minibatch moved the policy too far: stop this rollout's epochs (SB3's 1.5 × target_kl).
+    pub fn kl_exceeded(&self, approx_kl: f64) -> bool {
+        self.target_kl.is_some_and(|t| approx_kl > 1.5 * t as f64)
     }
 }
 
@@ -867,7 +924,8 @@ impl<E: Env> Ppo<E> {
         let mut ids: Vec<usize> = (0..total).collect();
         let mut st = IterStats::default();
         let mut count = 0.0;
-        for _ in 0..self.cfg.n_epochs {
+        self.agent.adam.lr = self.cfg.learning_rate_at(self.timesteps);
+        'epochs: for _ in 0..self.cfg.n_epochs {
             ids.shuffle(&mut self.rng);
             for chunk in ids.clone().chunks(self.cfg.batch_size) {
                 self.gather(chunk);
@@ -878,6 +936,9 @@ impl<E: Env> Ppo<E> {
                 st.approx_kl += m.pg.approx_kl;
                 st.clip_fraction += m.pg.clip_fraction;
                 count += 1.0;
+                if self.cfg.kl_exceeded(m.pg.approx_kl) {
+                    break 'epochs;
+                }
             }
         }
         for v in [
@@ -1061,6 +1122,7 @@ mod tests {
             Objectives::Vector {
                 weights: [0.7, 0.3],
                 pref_obs_index: None,
+                normalized: false,
             },
         ] {
             let cfg = PpoConfig {
@@ -1213,6 +1275,7 @@ mod tests {
         let o = Objectives::Vector {
             weights: [1.0, 100.0],
             pref_obs_index: Some(2),
+            normalized: false,
         };
         // w = obs[2] multiplies the second objective (R_err); R_nav keeps its weight.
         assert_eq!(o.weights(&[9.0, 9.0, 0.0]), [1.0, 0.0]);
@@ -1221,6 +1284,7 @@ mod tests {
         let fixed = Objectives::Vector {
             weights: [1.0, 50.0],
             pref_obs_index: None,
+            normalized: false,
         };
         assert_eq!(fixed.weights(&[0.3]), [1.0, 50.0]);
         // Through GAE: with w = 0 the combined advantage is A_nav alone, with w = 1 A_nav + 100·A_err.
@@ -1245,6 +1309,7 @@ mod tests {
             objectives: Objectives::Vector {
                 weights: [1.0, 4.0],
                 pref_obs_index: Some(1),
+                normalized: false,
             },
             ..PpoConfig::default()
         };
@@ -1270,6 +1335,7 @@ mod tests {
             objectives: Objectives::Vector {
                 weights: [1.0, 0.0],
                 pref_obs_index: None,
+                normalized: false,
             },
             ..PpoConfig::default()
         };
@@ -1284,6 +1350,7 @@ mod tests {
             objectives: Objectives::Vector {
                 weights: [1.0, 0.0],
                 pref_obs_index: Some(3),
+                normalized: false,
             },
             ..cfg.clone()
         };

@@ -666,18 +666,23 @@ impl<E: Env> RecurrentPpo<E> {
         let total = p.n_envs * p.n_steps;
         let mut st = IterStats::default();
         let mut count = 0.0;
-        for _ in 0..p.n_epochs {
+        self.agent.adam.lr = p.learning_rate_at(self.timesteps);
+        'epochs: for _ in 0..p.n_epochs {
             let split = self.rng.random_range(0..total);
             let ids: Vec<usize> = (split..total).chain(0..split).collect();
             for chunk in ids.chunks(p.batch_size) {
                 self.gather(chunk);
                 let m = self.agent.update_minibatch(&self.seq, &self.mb, &p);
+                let stop = p.kl_exceeded(m.pg.approx_kl);
                 st.pg_loss += m.pg.loss;
                 st.value_loss += m.value_loss;
                 st.entropy += m.pg.entropy;
                 st.approx_kl += m.pg.approx_kl;
                 st.clip_fraction += m.pg.clip_fraction;
                 count += 1.0;
+                if stop {
+                    break 'epochs;
+                }
             }
         }
         for v in [
@@ -846,6 +851,7 @@ mod tests {
         let vector = ppo::Objectives::Vector {
             weights: [0.6, 0.4],
             pref_obs_index: None,
+            normalized: false,
         };
         for objectives in [ppo::Objectives::Scalar, vector] {
             let mut cfg = tiny();

@@ -106,6 +106,39 @@ mod tests {
     }
 
     #[test]
+    fn the_flight_autopilot_takes_off_into_an_updraft_upright_and_holds_every_strong_wind() {
+        let c = Config::flight();
+        let hz = c.executor.control_hz;
+        let winds = [
+            Vector3::new(-0.137, 0.0, 0.148),
+            Vector3::new(0.1, -0.083, 0.144),
+            Vector3::new(0.15, 0.15, 0.15),
+            Vector3::new(-0.15, 0.15, -0.15),
+            Vector3::new(0.0, 0.12, 0.0),
+        ];
+        for w in winds {
+            for start in [Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0)] {
+                let world = World::new(Params::cf2x(), start, Wind::Constant(w));
+                let mut plant = SimPlant::new(world, hz);
+                let mut pid = Pid::new(c.vehicle.clone(), c.pid.clone(), 1.0 / hz);
+                let goal = Vector3::new(0.0, 0.0, 1.0);
+                let mut trace = Vec::new();
+                for _ in 0..(15.0 * hz) as usize {
+                    let rpm = pid.control(&plant.estimate(), &Target::hold(goal));
+                    plant.actuate(&rpm, &mut trace).unwrap();
+                    let tilt = plant.estimate().att.to_rotation_matrix()[(2, 2)].acos();
+                    assert!(
+                        tilt < 85f64.to_radians(),
+                        "{w:?} from {start:?}: tilted {tilt}"
+                    );
+                }
+                let err = (plant.estimate().pos - goal).norm();
+                assert!(err < 0.02, "{w:?} from {start:?}: {err} m off after 15 s");
+            }
+        }
+    }
+
+    #[test]
     fn integral_action_removes_steady_state_error_under_wind() {
         for axis in 0..3 {
             let mut f = Vector3::zeros();

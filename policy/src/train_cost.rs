@@ -56,8 +56,22 @@ pub struct TrainCost {
 pub fn measure(steps: u64) -> Result<TrainCost, String> {
     let scratch = std::env::temp_dir().join(format!("marq-train-cost-{}", std::process::id()));
     let run = |agent: Agent, steps: u64| -> Result<(u64, f64), String> {
-        let cfg = train_config(agent, steps, 0, scratch.join(agent.name()), false, false);
-        let r = crate::train::train(&cfg, envs(agent, 0)?).map_err(|e| e.to_string())?;
+        let cfg = train_config(
+            &crate::agents::Run::new(agent, autopilot::Profile::Physical),
+            steps,
+            0,
+            scratch.join(agent.name()),
+            false,
+            false,
+        );
+        let r = crate::train::train(
+            &cfg,
+            envs(
+                &crate::agents::Run::new(agent, autopilot::Profile::Physical),
+                0,
+            )?,
+        )
+        .map_err(|e| e.to_string())?;
         Ok((r.steps, r.wall_s))
     };
     let single = run(Agent::DistErr, steps);

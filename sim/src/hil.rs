@@ -37,9 +37,13 @@ pub struct HilConfig {
     pub resend: Duration,
     /// Report dropped-datagram counts on stderr at most this often.
     pub report_every: Duration,
-    /// Control periods per RL step, for step-indexed wind schedules (96 = the executor's 2 s).
+    /// Control periods per RL step, for step-indexed wind schedules (`RL_STEP_S` of control).
     pub periods_per_rl_step: u64,
 }
+
+/// How long an RL step lasts for the sim's step-indexed wind schedules [s]: the paper's 2 s
+/// closed-loop action (the sim cannot see where the autopilot's actions begin).
+pub const RL_STEP_S: f64 = 2.0;
 
 impl HilConfig {
     pub fn new(listen: SocketAddr) -> Self {

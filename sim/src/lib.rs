@@ -9,7 +9,7 @@ pub mod world;
 
 pub use params::Params;
 pub use physics::State;
-pub use wind::{Wind, WindSpec};
+pub use wind::{Frame, Wind, WindSpec};
 pub use world::World;
 
 // The wire modules are the autopilot's files, compiled here too so both ends share one definition.

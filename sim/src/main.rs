@@ -25,7 +25,7 @@ struct Cli {
     /// A wind schedule instead of a constant wind: paper-training (the training cycle, every 20 RL
     /// steps), paper-shuffled (the same vectors in seeded random order), random-steps[:PERIOD]
     /// (a new seeded random force up to 0.05 N per axis every PERIOD s, default 2). RL steps count
-    /// as 2 s of simulated time each, the executor's full action.
+    /// as 2 s of simulated time each, the paper's closed-loop action.
     #[arg(long, value_name = "NAME", conflicts_with = "wind", value_parser = parse_wind_model)]
     wind_model: Option<String>,
     /// UDP address the HIL server binds (loopback unless told otherwise).
@@ -46,6 +46,11 @@ struct Cli {
     /// Delay each HIL datagram, each way, by this many milliseconds (real-time mode only).
     #[arg(long, value_name = "MS", default_value_t = 0, requires = "realtime", value_parser = clap::value_parser!(u64).range(0..=10_000))]
     latency: u64,
+    /// Control rate of the autopilot flying it [Hz]: one HIL exchange is physics_hz / control_hz
+    /// physics steps. 240 for the flight profile (the default planner), 48 for the physical
+    /// profile's DSL PID; `sil` picks it from the planner. The autopilot refuses a mismatch.
+    #[arg(long, default_value_t = 240.0, value_parser = parse_control_hz)]
+    control_hz: f64,
     /// Exit when standard input closes (set by `sil` and the tests so no sim outlives its parent).
     #[arg(long, hide = true)]
     die_with_parent: bool,
@@ -74,6 +79,16 @@ fn wind_model(name: &str, seed: u64) -> Wind {
             "paper-shuffled" => Wind::paper_training_shuffled(seed),
             _ => Wind::random_steps(seed, 2.0),
         },
+    }
+}
+
+fn parse_control_hz(s: &str) -> Result<f64, String> {
+    let physics = Params::cf2x().physics_hz;
+    match s.parse::<f64>() {
+        Ok(hz) if hz > 0.0 && (physics / hz).fract() == 0.0 => Ok(hz),
+        _ => Err(format!(
+            "--control-hz {s}: the {physics} Hz physics must be a whole multiple of it (240, 120, 80, 60, 48, …)"
+        )),
     }
 }
 
@@ -169,6 +184,8 @@ fn serve(cli: Cli) -> ExitCode {
     cfg.loss = cli.loss;
     cfg.latency = Duration::from_millis(cli.latency);
     cfg.seed = cli.seed;
+    cfg.control_hz = cli.control_hz;
+    cfg.periods_per_rl_step = (sim::hil::RL_STEP_S * cli.control_hz).round() as u64;
     let world = World::new(params, start, wind);
     let mut server = match HilServer::bind(cfg, world) {
         Ok(s) => s,
@@ -181,13 +198,14 @@ fn serve(cli: Cli) -> ExitCode {
         exit_when_stdin_closes();
     }
     eprintln!(
-        "sim: HIL server on udp {} ({}), start {:?}",
+        "sim: HIL server on udp {} ({}, control {} Hz), start {:?}",
         cli.listen,
         if cli.realtime {
             "real time"
         } else {
             "lockstep"
         },
+        cli.control_hz,
         [start.x, start.y, start.z]
     );
     let stop = AtomicBool::new(false);

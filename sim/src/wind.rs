@@ -1,4 +1,4 @@
-//! Wind disturbances: world-frame forces on the body's centre of mass. Owns the `MAG,AXES` spec parser
+//! Wind disturbances: forces on the body's centre of mass, in the world frame or the body's. Owns the `MAG,AXES` spec parser
 //! shared by `sim`, `autopilot` and `policy`, the paper's training schedule (seven vectors cycled every
 //! 20 RL steps, "Training Disturbances" figure), and seeded random step/pulse schedules.
 //!
@@ -156,6 +156,33 @@ pub enum Wind {
         max: Vector3<f64>,
         duty: f64,
     },
+    /// Piecewise-constant in time: segment `k` acts from `segments[k].0` seconds until the next
+    /// segment starts (nothing before the first). Steps and gusts of a training episode are written
+    /// this way, drawn once at reset, so the schedule is data, not a generator.
+    Piecewise { segments: Vec<(f64, Vector3<f64>)> },
+}
+
+/// The frame a wind force is given in: the world's axes (marq's physical profile, the paper's text)
+/// or the body's, rotating with the vehicle (PyBullet's `LINK_FRAME`, as the paper's code applied it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    #[default]
+    World,
+    Body,
+}
+
+impl FromStr for Frame {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "world" => Ok(Frame::World),
+            "body" => Ok(Frame::Body),
+            other => Err(format!(
+                "unknown wind frame `{other}`: world (fixed axes) or body (rotates with the vehicle)"
+            )),
+        }
+    }
 }
 
 impl Wind {
@@ -200,7 +227,7 @@ impl Wind {
         }
     }
 
-    /// The force [N, world frame] at simulation time `t` [s] during RL step `rl_step`.
+    /// The force [N, in the wind's frame] at simulation time `t` [s] during RL step `rl_step`.
     pub fn force(&self, t: f64, rl_step: u64) -> Vector3<f64> {
         match self {
             Wind::Calm => Vector3::zeros(),
@@ -240,6 +267,11 @@ impl Wind {
                 };
                 Vector3::new(uniform() * max.x, uniform() * max.y, uniform() * max.z)
             }
+            Wind::Piecewise { segments } => segments
+                .iter()
+                .rev()
+                .find(|(start, _)| *start <= t)
+                .map_or(Vector3::zeros(), |(_, f)| *f),
         }
     }
 }
@@ -355,6 +387,26 @@ mod tests {
             seen[vectors.iter().position(|v| *v == f).unwrap()] = true;
         }
         assert!(seen.iter().all(|&s| s));
+    }
+
+    #[test]
+    fn piecewise_wind_holds_each_segment_until_the_next() {
+        let a = Vector3::new(0.1, 0.0, 0.0);
+        let b = Vector3::new(0.0, -0.05, 0.02);
+        let w = Wind::Piecewise {
+            segments: vec![(1.0, a), (2.5, b)],
+        };
+        assert_eq!(
+            w.force(0.5, 0),
+            Vector3::zeros(),
+            "nothing before the first"
+        );
+        assert_eq!(w.force(1.0, 0), a);
+        assert_eq!(w.force(2.49, 7), a);
+        assert_eq!(w.force(2.5, 0), b);
+        assert_eq!(w.force(1e6, 0), b);
+        assert_eq!("body".parse::<Frame>(), Ok(Frame::Body));
+        assert!("link".parse::<Frame>().unwrap_err().contains("world"));
     }
 
     #[test]

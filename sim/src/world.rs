@@ -3,7 +3,7 @@
 
 use crate::params::Params;
 use crate::physics::{self, State};
-use crate::wind::Wind;
+use crate::wind::{Frame, Wind};
 use nalgebra::Vector3;
 
 /// A quadrotor in a windy world, advanced at the physics rate.
@@ -12,6 +12,8 @@ pub struct World {
     pub params: Params,
     pub state: State,
     pub wind: Wind,
+    /// The frame `wind` is given in (a body-frame force turns with the vehicle).
+    pub wind_frame: Frame,
     /// Index of the current RL step, for step-indexed wind schedules (the paper's training cycle).
     /// The caller advances it; the physics never reads it.
     pub rl_step: u64,
@@ -25,6 +27,7 @@ impl World {
             params,
             state: State::at_rest(start),
             wind,
+            wind_frame: Frame::World,
             rl_step: 0,
             steps: 0,
         }
@@ -42,7 +45,11 @@ impl World {
 
     /// The wind force acting now [N, world frame].
     pub fn wind_force(&self) -> Vector3<f64> {
-        self.wind.force(self.time(), self.rl_step)
+        let f = self.wind.force(self.time(), self.rl_step);
+        match self.wind_frame {
+            Frame::World => f,
+            Frame::Body => self.state.att * f,
+        }
     }
 
     /// One physics step with the rotors commanded to `rpm`.
@@ -82,5 +89,25 @@ mod tests {
             (w.state.vel.x - 1.0).abs() < 1e-9,
             "a = F/m = 1 m/s² for 1 s"
         );
+    }
+
+    #[test]
+    fn a_body_frame_wind_turns_with_the_vehicle() {
+        let mut w = World::new(
+            Params::cf2x_ideal(),
+            Vector3::new(0.0, 0.0, 1.0),
+            Wind::Constant(Vector3::x() * 0.01),
+        );
+        w.wind_frame = Frame::Body;
+        assert!(
+            (w.wind_force() - Vector3::x() * 0.01).norm() < 1e-15,
+            "level: as given"
+        );
+        // Yawed by 90°, the body x axis points along world y.
+        w.state.att =
+            nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+        assert!((w.wind_force() - Vector3::y() * 0.01).norm() < 1e-12);
+        w.wind_frame = Frame::World;
+        assert_eq!(w.wind_force(), Vector3::x() * 0.01);
     }
 }

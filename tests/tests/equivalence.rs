@@ -37,23 +37,27 @@ fn fly_sil(
     policy: Option<&str>,
     steps: usize,
 ) -> Vec<Vector3<f64>> {
-    let mut ap_args = Vec::new();
+    // The paper's experiment: the physical profile's 48 Hz autopilot (and the p-controller on its
+    // observation layout), and no PID hold near the goal (the in-process episodes have none).
+    let mut ap_args = vec!["--profile".to_string(), "physical".into()];
     if let Some(c) = config {
         let path = scratch(&format!("{tag}-config")).join("config.json");
         std::fs::write(&path, serde_json::to_string(c).unwrap()).unwrap();
-        ap_args = vec!["--config".into(), path.display().to_string()];
+        ap_args.extend(["--config".into(), path.display().to_string()]);
     }
     let mut sil = Sil::start(
         tag,
         SilOpts {
             wind: Some(wind.into()),
             start: Some("2,0,0".into()),
+            sim_args: vec!["--control-hz".into(), "48".into()],
             autopilot_args: ap_args,
             policy: policy.map(str::to_string),
             ..Default::default()
         },
     );
     sil.gcs.connect(Duration::from_secs(20));
+    assert_eq!(sil.gcs.param_set("PLN_HOLD_RAD", 0.0), Some(0.0));
     // Arm on the floor, GUIDED, goal: the planner flies from rest, exactly as an episode starts.
     assert_eq!(
         sil.gcs.arm(),

@@ -42,8 +42,10 @@ fn arm_takeoff_guided_goal_ser_w_land_disarm_and_the_tlog_reads_back() {
     assert!(hit.is_some(), "goal not reached\n{}", sil.logs());
     assert!(sil.gcs.wait_text(T, "goal reached").is_some());
     assert_eq!(sil.gcs.param_set("SER_W", 0.8), Some(0.8));
-    // The running policy sees it at once: from some RL step on, every step records the new
-    // weight (actions.csv is flushed twice a second, so wait for it to show).
+    // At the goal the PID holds it; a new goal gives the planner work again, and the running
+    // policy sees the new weight at once: from some RL step on, every step records it
+    // (actions.csv is flushed twice a second, so wait for it to show).
+    sil.gcs.goal(Vector3::new(0.5, 0.0, 1.0));
     let deadline = std::time::Instant::now() + T;
     let changed = |rows: &[Vec<f64>]| rows.iter().position(|r| (r[26] - 0.8).abs() < 1e-6);
     while changed(&sil.actions()).is_none() && std::time::Instant::now() < deadline {

@@ -4,7 +4,10 @@
 //! validates it before any weight is read.
 
 use super::NetError;
+use crate::config::Config;
+use crate::profile::Profile;
 use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
 
 pub const FORMAT_VERSION: u32 = 1;
 
@@ -80,6 +83,24 @@ pub struct ModelCard {
     pub final_mean_return: Option<f64>,
     /// UTC time of writing, RFC 3339.
     pub created: String,
+    /// The named configuration the policy was trained in (cards older than profiles: physical).
+    #[serde(default)]
+    pub profile: Profile,
+    /// The autopilot it was trained with (vehicle, gains, rates, action duration); the flight stack
+    /// flies with exactly this. Absent on older cards: the profile's.
+    #[serde(default)]
+    pub autopilot: Option<Config>,
+    /// The learned ideal-dynamics model its action error is measured against, relative to the
+    /// model directory (dist-err-learned: `../dynamics`).
+    #[serde(default)]
+    pub ideal_model: Option<String>,
+    /// The actor outputs corrections to the p-controller's step (`rl_step`), not actions.
+    #[serde(default)]
+    pub residual: bool,
+    /// The training task's settings (the flight profile's start, goal and wind distributions and
+    /// reward scales), as the trainer wrote them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task: Option<serde_json::Value>,
 }
 
 fn one() -> usize {
@@ -116,6 +137,28 @@ impl ModelCard {
             train_wall_s: 0.0,
             final_mean_return: None,
             created: String::new(),
+            profile: Profile::Physical,
+            autopilot: None,
+            ideal_model: None,
+            residual: false,
+            task: None,
+        }
+    }
+
+    /// The autopilot this policy flies with.
+    pub fn autopilot_config(&self) -> Config {
+        self.autopilot
+            .clone()
+            .unwrap_or_else(|| self.profile.autopilot())
+    }
+
+    /// Where its ideal-dynamics model lives, for a model in `dir` (cards of dist-err-learned
+    /// written before the field existed point at `../dynamics`, where the trainer read it).
+    pub fn ideal_model_dir(&self, dir: &Path) -> Option<PathBuf> {
+        match &self.ideal_model {
+            Some(rel) => Some(dir.join(rel)),
+            None if self.agent == "dist-err-learned" => Some(dir.join("../dynamics")),
+            None => None,
         }
     }
 

@@ -12,6 +12,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod card;
+pub mod dynamics;
 pub mod io;
 pub mod lstm;
 pub mod mlp;

@@ -1,5 +1,6 @@
 //! The paper's experiments: the random walk, the evaluation grid and its metrics, error statistics.
 
+pub mod arrival;
 pub mod eval;
 pub mod metrics;
 pub mod random_walk;

@@ -1,0 +1,173 @@
+//! The one RL step of marq: observe → (the planner acts) → execute → record. The training
+//! environment and the autopilot's GUIDED loop both call this, so a policy flies on exactly the
+//! observation and the action-error state it trained on — including `dist-err-learned`, whose error
+//! is measured against the learned ideal dynamics in flight as in training.
+//!
+//! Per step: the goal shown to the policy is the goal itself or a carrot on the line toward it
+//! (`planner::carrot`); the raw action is scaled (`Action::from_raw`), its target pulled inside the
+//! fence, flown closed-loop by the executor and PID, and the leaky action error updated against
+//! p_t + Δ (eqs. c1–c3, err_states) or against the ideal model's prediction.
+//!
+//! A residual planner (the flight profile's) outputs a correction to the p-controller's step: the
+//! action flown is clip(p-step + raw) on Δ, and clip(−1 + 2·raw) on the speed (so raw ∈ [0, 1]
+//! spans the whole speed range), so a zero output is the p-controller itself — speed 0, at most
+//! 5 cm per axis toward the goal, at rest on it — and what the network learns is only what beats
+//! it (speed, aim-off against the wind).
+
+use crate::config::Config;
+use crate::executor::{Action, Executor, Mode, Outcome};
+use crate::fence::Fence;
+use crate::observe::{Layout, Observer};
+use crate::pid::Pid;
+use crate::planner;
+use crate::plant::{Estimate, Plant, PlantError};
+use nalgebra::Vector3;
+use std::sync::Arc;
+
+/// A model of where an action should take the vehicle under ideal conditions (the mean of eq.
+/// state_trans), learned where no closed form exists (section "Connection to Model-based RL").
+pub trait IdealModel: Send + Sync + std::fmt::Debug {
+    /// Predicted displacement p_{t+1} − p_t for the 12-d kinematic observation and the raw action.
+    fn displacement(&self, kinematic_obs: &[f32], action: &[f32; 4]) -> Vector3<f64>;
+}
+
+/// How far inside the fence a planner's target is pulled [m].
+pub const FENCE_MARGIN_M: f64 = 0.25;
+
+/// What one RL step did.
+#[derive(Clone, Debug)]
+pub struct StepRecord {
+    /// The planner's raw output.
+    pub raw: [f32; 4],
+    /// The action in [-1, 1]⁴ that was scaled and flown (the raw output, or for a residual
+    /// planner the p-controller's step plus it).
+    pub applied: [f32; 4],
+    /// The action as flown (after the fence).
+    pub action: Action,
+    /// The displacement the action error is measured against (Δ, or the ideal model's).
+    pub expected: Vector3<f64>,
+    pub outcome: Outcome,
+    /// The leaky action-error state after the step.
+    pub error_state: Vector3<f64>,
+}
+
+/// The flight code one RL step runs: PID, executor, observer, and what the step is measured against.
+#[derive(Clone, Debug)]
+pub struct Stepper {
+    pub pid: Pid,
+    pub executor: Executor,
+    pub observer: Observer,
+    /// Measure the action error against this model instead of p_t + Δ.
+    pub ideal: Option<Arc<dyn IdealModel>>,
+    /// Farthest goal distance the policy is shown [m]; `None` shows the goal as it is.
+    pub carrot_m: Option<f64>,
+    /// Pull every target inside this fence (by [`FENCE_MARGIN_M`]).
+    pub fence: Option<Fence>,
+    /// The planner outputs corrections to the p-controller's step (module docs).
+    pub residual: bool,
+    goal: Vector3<f64>,
+}
+
+impl Stepper {
+    pub fn new(cfg: &Config, layout: Layout, mode: Mode, goal: Vector3<f64>) -> Self {
+        Stepper {
+            pid: Pid::new(
+                cfg.vehicle.clone(),
+                cfg.pid.clone(),
+                1.0 / cfg.executor.control_hz,
+            ),
+            executor: Executor::new(cfg.executor.clone(), mode),
+            observer: Observer::new(layout, goal),
+            ideal: None,
+            carrot_m: None,
+            fence: None,
+            residual: false,
+            goal,
+        }
+    }
+
+    /// The goal in the world frame.
+    pub fn goal(&self) -> Vector3<f64> {
+        self.goal
+    }
+
+    pub fn set_goal(&mut self, goal: Vector3<f64>) {
+        self.goal = goal;
+        self.observer.goal = goal;
+    }
+
+    /// A new episode: the action-error state starts at zero, and the PID's integrators too unless
+    /// `keep_integrators` (the paper's code never reset them).
+    pub fn reset(&mut self, keep_integrators: bool) {
+        if !keep_integrators {
+            self.pid.reset();
+        }
+        self.observer.reset();
+    }
+
+    /// The goal the policy is shown from `pos`.
+    pub fn shown_goal(&self, pos: &Vector3<f64>) -> Vector3<f64> {
+        match self.carrot_m {
+            Some(m) => planner::carrot(pos, &self.goal, m),
+            None => self.goal,
+        }
+    }
+
+    /// The observation at `est`.
+    pub fn observe(&mut self, est: &Estimate) -> Vec<f32> {
+        let mut obs = Vec::with_capacity(self.observer.layout.dim());
+        self.observe_into(est, &mut obs);
+        obs
+    }
+
+    /// Like `observe`, into a reused buffer.
+    pub fn observe_into(&mut self, est: &Estimate, obs: &mut Vec<f32>) {
+        self.observer.goal = self.shown_goal(&est.pos);
+        self.observer.pid_force = self.pid.integral_force();
+        self.observer.observe_into(est, obs);
+    }
+
+    /// Fly the raw action `raw` (missing entries are 0) from the plant's current state.
+    pub fn step<P: Plant>(&mut self, plant: &mut P, raw: &[f32]) -> Result<StepRecord, PlantError> {
+        let raw: [f32; 4] = std::array::from_fn(|i| raw.get(i).copied().unwrap_or(0.0));
+        let start = plant.estimate();
+        let applied = if self.residual {
+            let rel = self.shown_goal(&start.pos) - start.pos;
+            let base = planner::p_step(&rel, self.executor.cfg.delta_m);
+            std::array::from_fn(|i| {
+                let r = if raw[i].is_finite() { raw[i] } else { 0.0 };
+                let gain = if i == 3 { 2.0 } else { 1.0 };
+                (base[i] + gain * r).clamp(-1.0, 1.0)
+            })
+        } else {
+            raw
+        };
+        let cfg = &self.executor.cfg;
+        let mut action = Action::from_raw(&applied.map(f64::from), cfg);
+        if let Some(fence) = &self.fence {
+            let target = fence.clamp(&(start.pos + action.delta), FENCE_MARGIN_M);
+            if target != start.pos + action.delta {
+                action = Action::toward(target - start.pos, action.speed, cfg);
+            }
+        }
+        let expected = match &self.ideal {
+            None => action.delta,
+            Some(model) => {
+                let kin = Observer::new(Layout::Kinematic, self.shown_goal(&start.pos));
+                let kin = kin.observe(&start);
+                model.displacement(&kin, &applied.map(|x| x.clamp(-1.0, 1.0)))
+            }
+        };
+        let outcome = self.executor.execute(plant, &mut self.pid, &action)?;
+        self.observer
+            .record_action(&outcome.start, &expected, &outcome.end);
+        Ok(StepRecord {
+            raw,
+            applied,
+            action,
+            expected,
+            outcome,
+            error_state: self.observer.error(),
+        })
+    }
+}

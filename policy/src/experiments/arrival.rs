@@ -1,0 +1,554 @@
+//! The arrival test of a planner as the product flies it: the whole GUIDED loop (`autopilot::
+//! guided`: the RL step, the handover to the PID hold, the fence-bounded targets) flown in-process
+//! on the `sim` world from a start to a goal under a constant wind, until the vehicle has been
+//! within ARR_TOL of the goal for 10 s or the time runs out. The case set is the paper's 15
+//! evaluation winds from (2, 0, 0) on the floor to (0, 0, 1), and a seeded random set: a wind vector
+//! up to 0.15 N per axis, a start (on the floor or hovering) and a goal anywhere in the fence.
+//!
+//! Per flight: arrived, time to arrive, the error held over the last 10 s, the final error, path
+//! length over straight-line distance, the mean action error ‖p_{t+1} − (p_t + Δ)‖, fence breaches,
+//! and how the arrival splits between the planner and the hold (time and distance under each).
+
+use crate::experiments::eval::Direction;
+use crate::sim_plant::SimPlant;
+use autopilot::fence::Fence;
+use autopilot::guided::{Guided, Tick};
+use autopilot::handover::{Handover, Phase};
+use autopilot::planner::{self, DEFAULT_CARROT_M};
+use autopilot::{Plant, Profile};
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sim::{Params, Wind, World};
+
+/// Arrival: within this of the goal [m] (the autopilot's ARR_TOL default) ...
+pub const ARR_TOL_M: f64 = 0.05;
+/// ... for this long [s].
+pub const HOLD_S: f64 = 10.0;
+/// The fence the flights are flown in (the autopilot's FENCE_RAD, FENCE_ALT defaults).
+pub const FENCE: Fence = Fence {
+    radius_m: 5.0,
+    alt_m: 3.0,
+};
+
+/// One flight to fly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Case {
+    pub name: String,
+    pub start: [f64; 3],
+    pub goal: [f64; 3],
+    /// Constant world-frame wind [N].
+    pub wind: [f64; 3],
+}
+
+/// The paper's 15 evaluation winds, (2, 0, 0) on the floor → (0, 0, 1).
+pub fn grid_cases() -> Vec<Case> {
+    Direction::ALL
+        .iter()
+        .flat_map(|d| {
+            d.magnitudes().map(|m| Case {
+                name: format!("{} {m:+.3}", d.name()),
+                start: [2.0, 0.0, 0.0],
+                goal: [0.0, 0.0, 1.0],
+                wind: d.force(m).into(),
+            })
+        })
+        .collect()
+}
+
+/// `n` seeded random cases: wind uniform in ±0.15 N per axis, a start on the floor (half) or
+/// hovering anywhere 1 m inside the fence's edge, a goal anywhere 0.5 m inside it at 0.3–2.5 m.
+/// (A start closer to the edge under 0.2 N blowing outward is pushed across it at take-off,
+/// before any integrator has learnt the wind: the p-controller breaches as the planners do.)
+pub fn random_cases(n: usize, seed: u64) -> Vec<Case> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let disc = |rng: &mut rand_chacha::ChaCha8Rng, r: f64| {
+        let rho = r * rng.random::<f64>().sqrt();
+        let th = rng.random_range(0.0..std::f64::consts::TAU);
+        (rho * th.cos(), rho * th.sin())
+    };
+    (0..n)
+        .map(|i| {
+            let wind = [0; 3].map(|_| rng.random_range(-0.15..=0.15));
+            let (sx, sy) = disc(&mut rng, FENCE.radius_m - 1.0);
+            let sz = if rng.random::<bool>() {
+                0.0
+            } else {
+                rng.random_range(0.3..=2.5)
+            };
+            let (gx, gy) = disc(&mut rng, FENCE.radius_m - 0.5);
+            let gz = rng.random_range(0.3..=2.5);
+            Case {
+                name: format!("random {i}"),
+                start: [sx, sy, sz],
+                goal: [gx, gy, gz],
+                wind,
+            }
+        })
+        .collect()
+}
+
+/// What one flight did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Flight {
+    pub case: String,
+    pub arrived: bool,
+    /// When the 10 s within ARR_TOL began [s of flight].
+    pub time_to_arrive_s: Option<f64>,
+    /// Largest error over the 10 s flown after arrival (the hold as a user sees it), or over the
+    /// last 10 s flown when it did not arrive [m].
+    pub held_error_m: f64,
+    pub final_error_m: f64,
+    /// Path flown until arrival (or the end) over the straight-line distance.
+    pub path_ratio: f64,
+    pub mean_action_error_m: f64,
+    pub rl_steps: usize,
+    /// Control periods spent outside the fence.
+    pub breach_periods: usize,
+    /// Of the flight until arrival: time under the hold, and the share of the distance to the goal
+    /// closed while the planner flew.
+    pub hold_time_s: f64,
+    pub planner_distance_share: f64,
+}
+
+/// How long a case may take to arrive: a minute plus a minute per metre (the paper's planners take
+/// 2 s per 5 cm step), and the 10 s hold.
+pub fn time_limit_s(start: &Vector3<f64>, goal: &Vector3<f64>) -> f64 {
+    60.0 + 60.0 * (goal - start).norm() + HOLD_S
+}
+
+/// Fly `case` with the planner `policy` (a model directory or `p-controller`) at preference `w`,
+/// handing over to the PID hold within `hold_radius_m` (the autopilot's PLN_HOLD_RAD).
+pub fn fly(
+    policy: &str,
+    profile: Option<Profile>,
+    case: &Case,
+    w: f64,
+    hold_radius_m: f64,
+) -> Result<Flight, String> {
+    let choice = planner::choose(policy, profile, None)?;
+    let cfg = choice.config.clone();
+    let start = Vector3::from(case.start);
+    let goal = Vector3::from(case.goal);
+    let mut params = Params::cf2x();
+    params.physics_hz = choice.profile.physics_hz();
+    let world = World::new(params, start, Wind::Constant(Vector3::from(case.wind)));
+    let mut plant = SimPlant::new(world, cfg.executor.control_hz);
+    let mut stepper = choice.stepper(goal);
+    stepper.carrot_m = Some(DEFAULT_CARROT_M);
+    stepper.fence = Some(FENCE);
+    stepper.observer.preference = w;
+    let mut g = Guided::new(stepper, choice.brain, Handover::within(hold_radius_m));
+    g.start_flight();
+    g.new_goal(goal);
+
+    let limit = time_limit_s(&start, &goal);
+    let mut f = Flight {
+        case: case.name.clone(),
+        ..Flight::default()
+    };
+    let (mut path, mut last) = (0.0, start);
+    let mut within_since: Option<f64> = None;
+    let mut arrived_at: Option<f64> = None;
+    let mut held_max: f64 = 0.0;
+    let mut window: std::collections::VecDeque<(f64, f64)> = Default::default();
+    let mut action_err = 0.0;
+    let (d0, mut planner_closed) = ((goal - start).norm(), 0.0);
+    loop {
+        let before = plant.estimate();
+        if before.time >= limit || arrived_at.is_some_and(|t| before.time >= t + HOLD_S) {
+            break;
+        }
+        let phase_before = g.phase();
+        let tick = g.tick(&mut plant).map_err(|e| e.to_string())?;
+        let est = plant.estimate();
+        let (d_before, d_after) = ((goal - before.pos).norm(), (goal - est.pos).norm());
+        let trace: Vec<Vector3<f64>> = match &tick {
+            Tick::Stepped(rec) => {
+                action_err += rec.outcome.error().norm();
+                f.rl_steps += 1;
+                if arrived_at.is_none() {
+                    planner_closed += d_before - d_after;
+                }
+                rec.outcome.trajectory[1..].to_vec()
+            }
+            Tick::Held => {
+                if arrived_at.is_none() && (phase_before == Phase::Hold || g.phase() == Phase::Hold)
+                {
+                    f.hold_time_s += est.time - before.time;
+                }
+                vec![est.pos]
+            }
+        };
+        for p in trace {
+            if arrived_at.is_none() {
+                path += (p - last).norm();
+            }
+            last = p;
+            if !FENCE.contains(&p) {
+                f.breach_periods += 1;
+            }
+        }
+        // Arrival: 10 s within ARR_TOL, judged at every tick's end.
+        let err = d_after;
+        window.push_back((est.time, err));
+        while window.front().is_some_and(|(t, _)| est.time - t > HOLD_S) {
+            window.pop_front();
+        }
+        if arrived_at.is_some() {
+            held_max = held_max.max(err);
+        } else if err <= ARR_TOL_M {
+            let since = *within_since.get_or_insert(before.time.max(0.0));
+            if est.time - since >= HOLD_S {
+                f.arrived = true;
+                f.time_to_arrive_s = Some(since);
+                arrived_at = Some(est.time);
+            }
+        } else {
+            within_since = None;
+        }
+    }
+    let end = plant.estimate().pos;
+    f.final_error_m = (goal - end).norm();
+    f.held_error_m = if f.arrived {
+        held_max
+    } else {
+        window.iter().map(|w| w.1).fold(0.0, f64::max)
+    };
+    f.path_ratio = path / d0.max(1e-9);
+    f.mean_action_error_m = action_err / f.rl_steps.max(1) as f64;
+    f.planner_distance_share = (planner_closed / d0.max(1e-9)).clamp(0.0, 1.0);
+    Ok(f)
+}
+
+/// A planner to fly: a model directory or `p-controller`, optionally `@profile`
+/// (`p-controller@physical` flies the paper's autopilot).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Planner {
+    pub policy: String,
+    pub profile: Option<Profile>,
+}
+
+impl std::str::FromStr for Planner {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.rsplit_once('@') {
+            Some((p, prof)) => Ok(Planner {
+                policy: p.to_string(),
+                profile: Some(prof.parse()?),
+            }),
+            None => Ok(Planner {
+                policy: s.to_string(),
+                profile: None,
+            }),
+        }
+    }
+}
+
+impl std::fmt::Display for Planner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.profile {
+            Some(p) => write!(f, "{}@{}", self.policy, p.name()),
+            None => f.write_str(&self.policy),
+        }
+    }
+}
+
+/// A planner's figures over a case set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub planner: String,
+    pub profile: String,
+    pub w: f64,
+    pub cases: usize,
+    pub arrived: usize,
+    pub arrival_rate: f64,
+    /// Of the paper's 15 evaluation winds.
+    pub grid_arrived: usize,
+    pub random_arrived: usize,
+    /// Over the arrived flights.
+    pub median_time_to_arrive_s: Option<f64>,
+    pub mean_time_to_arrive_s: Option<f64>,
+    pub mean_final_error_m: f64,
+    pub max_final_error_m: f64,
+    pub median_path_ratio: f64,
+    /// Mean over the flights of each flight's mean action error (blown-away flights dominate it).
+    pub mean_action_error_m: f64,
+    /// Median over the flights of the same.
+    pub median_action_error_m: f64,
+    /// Flights that left the fence at any time.
+    pub breaches: usize,
+    /// The error held over 10 s in the evaluation case xyz +0.075 (the README's first command).
+    pub held_error_xyz_0075_m: Option<f64>,
+    /// Means over the arrived flights: seconds under the hold before the 10 s began, and the share
+    /// of the distance the planner closed.
+    pub mean_hold_time_s: Option<f64>,
+    pub mean_planner_distance_share: Option<f64>,
+    pub flights: Vec<Flight>,
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Fly every case with `planner` at preference `w` (cases in parallel; the figures do not depend
+/// on the thread count).
+pub fn run(
+    planner: &Planner,
+    cases: &[Case],
+    w: f64,
+    hold_radius_m: f64,
+) -> Result<Summary, String> {
+    let probe = planner::choose(&planner.policy, planner.profile, None)?;
+    let flights: Vec<Flight> = cases
+        .par_iter()
+        .map(|c| fly(&planner.policy, planner.profile, c, w, hold_radius_m))
+        .collect::<Result<_, _>>()?;
+    let arrived: Vec<&Flight> = flights.iter().filter(|f| f.arrived).collect();
+    let is_grid = |f: &Flight| !f.case.starts_with("random");
+    let t: Vec<f64> = arrived.iter().filter_map(|f| f.time_to_arrive_s).collect();
+    let finals: Vec<f64> = flights.iter().map(|f| f.final_error_m).collect();
+    Ok(Summary {
+        planner: planner.to_string(),
+        profile: probe.profile.name().into(),
+        w,
+        cases: flights.len(),
+        arrived: arrived.len(),
+        arrival_rate: arrived.len() as f64 / flights.len().max(1) as f64,
+        grid_arrived: arrived.iter().filter(|f| is_grid(f)).count(),
+        random_arrived: arrived.iter().filter(|f| !is_grid(f)).count(),
+        median_time_to_arrive_s: median(t.clone()),
+        mean_time_to_arrive_s: mean(&t),
+        mean_final_error_m: mean(&finals).unwrap_or(0.0),
+        max_final_error_m: finals.iter().copied().fold(0.0, f64::max),
+        median_path_ratio: median(flights.iter().map(|f| f.path_ratio).collect()).unwrap_or(0.0),
+        mean_action_error_m: mean(
+            &flights
+                .iter()
+                .map(|f| f.mean_action_error_m)
+                .collect::<Vec<_>>(),
+        )
+        .unwrap_or(0.0),
+        median_action_error_m: median(flights.iter().map(|f| f.mean_action_error_m).collect())
+            .unwrap_or(0.0),
+        breaches: flights.iter().filter(|f| f.breach_periods > 0).count(),
+        held_error_xyz_0075_m: flights
+            .iter()
+            .find(|f| f.case == "xyz +0.075")
+            .map(|f| f.held_error_m),
+        mean_hold_time_s: mean(&arrived.iter().map(|f| f.hold_time_s).collect::<Vec<_>>()),
+        mean_planner_distance_share: mean(
+            &arrived
+                .iter()
+                .map(|f| f.planner_distance_share)
+                .collect::<Vec<_>>(),
+        ),
+        flights,
+    })
+}
+
+/// How far SER_W moves a conditioned planner's mean action error over the same cases.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PreferenceEffect {
+    pub planner: String,
+    pub mean_action_error_w0_m: f64,
+    pub mean_action_error_w1_m: f64,
+    /// (w0 − w1) / w0: the share of the action error w = 1 removes.
+    pub reduction: f64,
+    pub arrival_rate_w0: f64,
+    pub arrival_rate_w1: f64,
+}
+
+/// Everything `policy arrival` measures.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// PLN_HOLD_RAD the flights handed over at [m].
+    pub hold_radius_m: f64,
+    pub grid_cases: usize,
+    pub random_cases: usize,
+    pub seed: u64,
+    pub arrival_tolerance_m: f64,
+    pub hold_s: f64,
+    pub planners: Vec<Summary>,
+    pub preference: Vec<PreferenceEffect>,
+}
+
+/// Fly every planner over `cases` at `w`, and the preference-conditioned ones at w = 0 and 1 too.
+pub fn report(
+    planners: &[Planner],
+    cases: &[Case],
+    w: f64,
+    hold_radius_m: f64,
+    random: usize,
+    seed: u64,
+) -> Result<Report, String> {
+    let mut out = Report {
+        hold_radius_m,
+        grid_cases: cases.len() - random.min(cases.len()),
+        random_cases: random,
+        seed,
+        arrival_tolerance_m: ARR_TOL_M,
+        hold_s: HOLD_S,
+        planners: Vec::new(),
+        preference: Vec::new(),
+    };
+    for p in planners {
+        out.planners.push(run(p, cases, w, hold_radius_m)?);
+        let conditioned = planner::choose(&p.policy, p.profile, None)?
+            .brain
+            .layout()
+            .preference_index()
+            .is_some();
+        if conditioned && p.policy != "p-controller" {
+            let (lo, hi) = (
+                run(p, cases, 0.0, hold_radius_m)?,
+                run(p, cases, 1.0, hold_radius_m)?,
+            );
+            out.preference.push(PreferenceEffect {
+                planner: p.to_string(),
+                mean_action_error_w0_m: lo.mean_action_error_m,
+                mean_action_error_w1_m: hi.mean_action_error_m,
+                reduction: (lo.mean_action_error_m - hi.mean_action_error_m)
+                    / lo.mean_action_error_m.max(1e-12),
+                arrival_rate_w0: lo.arrival_rate,
+                arrival_rate_w1: hi.arrival_rate,
+            });
+        }
+    }
+    Ok(out)
+}
+
+impl Report {
+    /// The report without the per-flight records (for printing).
+    pub fn without_flights(&self) -> Report {
+        let mut r = self.clone();
+        for s in &mut r.planners {
+            s.flights.clear();
+        }
+        r
+    }
+
+    /// A plain-text table.
+    pub fn table(&self) -> String {
+        let mut t = format!(
+            "{} cases ({} evaluation winds + {} random, seed {}); arrived = within {} cm for {} s; PID hold within {} cm\n",
+            self.grid_cases + self.random_cases,
+            self.grid_cases,
+            self.random_cases,
+            self.seed,
+            self.arrival_tolerance_m * 100.0,
+            self.hold_s,
+            self.hold_radius_m * 100.0
+        );
+        t += &format!(
+            "{:<26} {:>9} {:>8} {:>9} {:>10} {:>10} {:>7} {:>9} {:>8}\n",
+            "planner",
+            "arrived",
+            "grid",
+            "median t",
+            "final err",
+            "held .075",
+            "path",
+            "act err*",
+            "breach"
+        );
+        for s in &self.planners {
+            let opt = |x: Option<f64>, scale: f64, unit: &str| {
+                x.map_or("-".to_string(), |v| format!("{:.1} {unit}", v * scale))
+            };
+            t += &format!(
+                "{:<26} {:>8.1}% {:>5}/{:<2} {:>9} {:>7.1} cm {:>10} {:>7.2} {:>6.1} mm {:>8}\n",
+                s.planner,
+                100.0 * s.arrival_rate,
+                s.grid_arrived,
+                self.grid_cases,
+                opt(s.median_time_to_arrive_s, 1.0, "s"),
+                100.0 * s.mean_final_error_m,
+                opt(s.held_error_xyz_0075_m, 100.0, "cm"),
+                s.median_path_ratio,
+                1000.0 * s.median_action_error_m,
+                s.breaches
+            );
+        }
+        t += "* median over the flights of each flight's mean ‖p_t+1 − (p_t + Δ)‖\n";
+        for p in &self.preference {
+            t += &format!(
+                "{}: SER_W 0 → 1 mean action error {:.1} → {:.1} mm ({:+.0} %), arrival {:.1} % → {:.1} %\n",
+                p.planner,
+                1000.0 * p.mean_action_error_w0_m,
+                1000.0 * p.mean_action_error_w1_m,
+                -100.0 * p.reduction,
+                100.0 * p.arrival_rate_w0,
+                100.0 * p.arrival_rate_w1
+            );
+        }
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_case_sets_are_the_grid_and_a_seeded_random_draw_inside_the_fence() {
+        let g = grid_cases();
+        assert_eq!(g.len(), 15);
+        assert!(g
+            .iter()
+            .any(|c| c.name == "xyz +0.075" && c.wind == [0.075; 3]));
+        let r = random_cases(300, 1);
+        assert_eq!(r, random_cases(300, 1));
+        assert_ne!(r, random_cases(300, 2));
+        for c in &r {
+            assert!(
+                FENCE.contains(&Vector3::from(c.start)) && FENCE.contains(&Vector3::from(c.goal))
+            );
+            assert!(c.wind.iter().all(|w| w.abs() <= 0.15));
+        }
+        assert!(
+            r.iter().filter(|c| c.start[2] == 0.0).count() > 100,
+            "half start on the floor"
+        );
+        assert!(
+            "p-controller@physical".parse::<Planner>().unwrap().profile == Some(Profile::Physical)
+        );
+        assert!("p-controller@paper".parse::<Planner>().is_err());
+    }
+
+    #[test]
+    fn the_p_controller_arrives_in_calm_air_and_the_figures_add_up() {
+        let case = Case {
+            name: "calm".into(),
+            start: [0.5, 0.0, 0.0],
+            goal: [0.0, 0.0, 1.0],
+            wind: [0.0; 3],
+        };
+        let f = fly("p-controller", None, &case, 0.5, 0.1).unwrap();
+        assert!(f.arrived, "{f:?}");
+        assert!(f.final_error_m <= ARR_TOL_M && f.held_error_m <= ARR_TOL_M);
+        assert!(
+            f.path_ratio >= 1.0 - 1e-9,
+            "no path is shorter than the straight line"
+        );
+        assert!(f.time_to_arrive_s.unwrap() > 0.0 && f.rl_steps > 0);
+        assert_eq!(f.breach_periods, 0);
+        assert!(f.hold_time_s > 0.0, "the hold took over near the goal");
+        // A wind the motors cannot beat: 0.6 N sideways needs more than the CF2X's thrust.
+        let storm = Case {
+            wind: [0.6, 0.0, 0.0],
+            ..case
+        };
+        let f = fly("p-controller", None, &storm, 0.5, 0.1).unwrap();
+        assert!(!f.arrived && f.final_error_m > ARR_TOL_M);
+    }
+}
