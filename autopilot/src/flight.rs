@@ -3,9 +3,11 @@
 //! (times come in as arguments), so every transition is tested directly.
 //!
 //! Modes use ArduCopter's custom-mode numbers: STABILIZE 0 (no manual input exists here, so it
-//! only means "motors idle on the ground"), GUIDED 4 (the RL planner flies to the goal), LOITER 5
-//! (the PID holds a point), LAND 9 (descend, disarm on touchdown).
+//! only means "motors idle on the ground"), AUTO 3 (the RL planner flies the uploaded mission, leg by
+//! leg, as GUIDED flies a goal), GUIDED 4 (the RL planner flies to the goal), LOITER 5 (the PID holds
+//! a point), LAND 9 (descend, disarm on touchdown).
 
+use crate::mission::Mission;
 use crate::params::{self, Params};
 use nalgebra::Vector3;
 
@@ -13,6 +15,7 @@ use nalgebra::Vector3;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FlightMode {
     Stabilize,
+    Auto,
     Guided,
     Loiter,
     Land,
@@ -22,6 +25,7 @@ impl FlightMode {
     pub fn custom_mode(self) -> u32 {
         match self {
             FlightMode::Stabilize => 0,
+            FlightMode::Auto => 3,
             FlightMode::Guided => 4,
             FlightMode::Loiter => 5,
             FlightMode::Land => 9,
@@ -31,6 +35,7 @@ impl FlightMode {
     pub fn from_custom_mode(m: u32) -> Option<FlightMode> {
         match m {
             0 => Some(FlightMode::Stabilize),
+            3 => Some(FlightMode::Auto),
             4 => Some(FlightMode::Guided),
             5 => Some(FlightMode::Loiter),
             9 => Some(FlightMode::Land),
@@ -41,6 +46,7 @@ impl FlightMode {
     pub fn name(self) -> &'static str {
         match self {
             FlightMode::Stabilize => "STABILIZE",
+            FlightMode::Auto => "AUTO",
             FlightMode::Guided => "GUIDED",
             FlightMode::Loiter => "LOITER",
             FlightMode::Land => "LAND",
@@ -121,6 +127,12 @@ pub struct Fsm {
     pub goal_reached: bool,
     touchdown_s: f64,
     pub notices: Vec<Notice>,
+    /// The uploaded mission and AUTO's place in it.
+    pub mission: Mission,
+    /// Parameters mission DO items set, waiting for `auto_step` to apply them.
+    pub(crate) mission_params: Vec<(&'static str, f64)>,
+    /// The mode the GCS-loss failsafe interrupted, resumed when the GCS comes back during the hold.
+    resume: Option<FlightMode>,
 }
 
 impl Default for Fsm {
@@ -141,6 +153,9 @@ impl Default for Fsm {
             goal_reached: false,
             touchdown_s: 0.0,
             notices: Vec::new(),
+            mission: Mission::default(),
+            mission_params: Vec::new(),
+            resume: None,
         }
     }
 }
@@ -154,14 +169,14 @@ const AIRBORNE_Z: f64 = 0.05;
 const TOUCHDOWN_S: f64 = 0.3;
 
 impl Fsm {
-    fn say(&mut self, severity: Severity, text: impl Into<String>) {
+    pub(crate) fn say(&mut self, severity: Severity, text: impl Into<String>) {
         self.notices.push(Notice {
             severity,
             text: text.into(),
         });
     }
 
-    fn interrupt(&mut self) {
+    pub(crate) fn interrupt(&mut self) {
         self.epoch += 1;
     }
 
@@ -172,7 +187,10 @@ impl Fsm {
         }
         match self.mode {
             FlightMode::Stabilize => Activity::Off,
-            FlightMode::Guided => self.goal.map_or(Activity::Off, Activity::Guided),
+            // AUTO's goal is the current mission leg, flown exactly as a GUIDED goal.
+            FlightMode::Guided | FlightMode::Auto => {
+                self.goal.map_or(Activity::Off, Activity::Guided)
+            }
             FlightMode::Loiter => self.hold.map_or(Activity::Off, Activity::Hold),
             FlightMode::Land if self.landed => Activity::Off,
             FlightMode::Land => Activity::Land,
@@ -268,13 +286,15 @@ impl Fsm {
         let Some(mode) = FlightMode::from_custom_mode(custom) else {
             self.say(
                 Severity::Warning,
-                format!("mode {custom} not supported (0, 4, 5, 9)"),
+                format!("mode {custom} not supported (0, 3, 4, 5, 9)"),
             );
             return Verdict::Denied;
         };
         if mode == self.mode {
             return Verdict::Accepted;
         }
+        // A mode the operator chose ends whatever the failsafe would have resumed.
+        self.resume = None;
         match mode {
             FlightMode::Stabilize if self.flying() => {
                 self.say(
@@ -284,6 +304,7 @@ impl Fsm {
                 return Verdict::Denied;
             }
             FlightMode::Land => return self.land_or_set(),
+            FlightMode::Auto => return self.enter_auto(pos),
             FlightMode::Guided => {
                 // In the air GUIDED starts by holding where it is until a goal arrives.
                 self.goal = self.flying().then_some(*pos);
@@ -314,12 +335,8 @@ impl Fsm {
         if !goal.iter().all(|x| x.is_finite()) {
             return Err("goal refused: not a finite position".into());
         }
-        let rad = p.get(params::FENCE_RAD);
-        let alt = p.get(params::FENCE_ALT);
-        if goal.xy().norm() > rad || goal.z < 0.0 || goal.z > alt {
-            return Err(format!(
-                "goal refused: outside the geofence ({rad} m, 0..{alt} m up)"
-            ));
+        if !crate::mission::in_fence(goal, p) {
+            return Err(format!("goal refused: {}", crate::mission::fence_words(p)));
         }
         if self.mode != FlightMode::Guided {
             return Err("goal refused: not in GUIDED".into());
@@ -377,13 +394,41 @@ impl Fsm {
         }
     }
 
-    /// A heartbeat from a GCS at time `now` [s].
+    /// A heartbeat, or any command, from a GCS at time `now` [s]: the link is alive. A GCS that
+    /// connects after another left therefore starts a fresh clock with its first message, and one
+    /// that comes back while the failsafe holds gets its goal or mission resumed.
     pub fn gcs_heartbeat(&mut self, now: f64) {
-        let was_lost = self.gcs_failsafe != GcsFailsafe::Clear;
+        let was = self.gcs_failsafe;
         self.last_gcs = Some(now);
-        if was_lost {
-            self.gcs_failsafe = GcsFailsafe::Clear;
-            self.say(Severity::Notice, "GCS heartbeat back");
+        if was == GcsFailsafe::Clear {
+            return;
+        }
+        self.gcs_failsafe = GcsFailsafe::Clear;
+        let resume = self.resume.take();
+        match resume {
+            Some(mode)
+                if matches!(was, GcsFailsafe::Holding(_))
+                    && self.mode == FlightMode::Loiter
+                    && self.armed
+                    && self.goal.is_some() =>
+            {
+                self.mode = mode;
+                self.new_goal = true;
+                self.goal_reached = false;
+                self.interrupt();
+                self.say(
+                    Severity::Notice,
+                    if mode == FlightMode::Auto {
+                        "GCS heartbeat back: resuming the mission"
+                    } else {
+                        "GCS heartbeat back: resuming the goal"
+                    },
+                );
+            }
+            _ if was == GcsFailsafe::Landing && self.armed => {
+                self.say(Severity::Notice, "GCS heartbeat back: still landing")
+            }
+            _ => self.say(Severity::Notice, "GCS heartbeat back"),
         }
     }
 
@@ -394,10 +439,12 @@ impl Fsm {
         let silent = now - last;
         match self.gcs_failsafe {
             GcsFailsafe::Clear => {
-                let flying_goal =
-                    self.flying() && self.mode == FlightMode::Guided && self.goal.is_some();
+                let flying_goal = self.flying()
+                    && matches!(self.mode, FlightMode::Guided | FlightMode::Auto)
+                    && self.goal.is_some();
                 if flying_goal && silent > p.get(params::FS_GCS_TMO) {
                     self.gcs_failsafe = GcsFailsafe::Holding(now);
+                    self.resume = Some(self.mode);
                     self.mode = FlightMode::Loiter;
                     self.hold = Some(*pos);
                     self.interrupt();
@@ -413,6 +460,24 @@ impl Fsm {
                 }
             }
             GcsFailsafe::Landing => {}
+        }
+    }
+
+    /// A goal was refused for `why`: a vehicle flying GUIDED stops and holds where it is rather than
+    /// fly on toward a goal the operator no longer wants; on the ground it stays there. The text
+    /// says which (the caller sends it).
+    pub fn goal_refused(&mut self, pos: &Vector3<f64>, why: &str) -> String {
+        if self.mode == FlightMode::Guided && self.flying() {
+            if self.goal.is_none_or(|g| (g - pos).norm() > 1e-6) {
+                self.goal = Some(*pos);
+                self.new_goal = true;
+                self.goal_reached = false;
+            }
+            format!("{why}: holding here")
+        } else if self.mode == FlightMode::Guided && self.armed {
+            format!("{why}: staying on the ground")
+        } else {
+            why.to_string()
         }
     }
 
@@ -560,8 +625,8 @@ mod tests {
         );
     }
 
-    #[test]
-    fn gcs_loss_holds_then_lands_and_only_with_a_gcs_seen() {
+    /// Flying a GUIDED goal at (0, 0, 1), now at `air`, with short failsafe timeouts.
+    fn flying_a_goal() -> (Fsm, Params, Vector3<f64>) {
         let mut p = Params::default();
         p.set(params::FS_GCS_TMO, 1.0).unwrap();
         p.set(params::FS_LAND_TMO, 2.0).unwrap();
@@ -571,6 +636,12 @@ mod tests {
         f.set_goal(&Vector3::new(0.0, 0.0, 1.0), &p).unwrap();
         let air = Vector3::new(1.0, 0.0, 0.5);
         f.update(&air, &Vector3::zeros(), 0.02);
+        (f, p, air)
+    }
+
+    #[test]
+    fn gcs_loss_holds_then_lands_and_only_with_a_gcs_seen() {
+        let (mut f, p, air) = flying_a_goal();
         f.check_gcs(100.0, &air, &p);
         assert_eq!(f.gcs_failsafe, GcsFailsafe::Clear, "no GCS ever seen");
         f.gcs_heartbeat(100.0);
@@ -586,6 +657,35 @@ mod tests {
         assert_eq!(f.mode, FlightMode::Land);
         f.gcs_heartbeat(104.0);
         assert!(!f.critical());
+    }
+
+    #[test]
+    fn a_gcs_back_during_the_hold_resumes_the_goal_and_one_back_while_landing_does_not() {
+        let (mut f, p, air) = flying_a_goal();
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        f.gcs_heartbeat(100.0);
+        f.check_gcs(101.5, &air, &p);
+        assert_eq!(f.mode, FlightMode::Loiter);
+        f.gcs_heartbeat(102.0);
+        assert_eq!(f.mode, FlightMode::Guided);
+        assert_eq!(f.activity(), Activity::Guided(goal));
+        assert!(f
+            .notices
+            .iter()
+            .any(|n| n.text == "GCS heartbeat back: resuming the goal"));
+        // Lost again, this time until the failsafe lands: coming back then does not take off again.
+        f.check_gcs(103.5, &air, &p);
+        f.check_gcs(106.0, &air, &p);
+        assert_eq!(f.mode, FlightMode::Land);
+        f.gcs_heartbeat(106.5);
+        assert_eq!(f.mode, FlightMode::Land);
+        // An operator's mode change during the hold is not undone by the failsafe's resume.
+        let (mut g, _, _) = flying_a_goal();
+        g.gcs_heartbeat(0.0);
+        g.check_gcs(1.5, &air, &p);
+        g.set_mode(9, &air);
+        g.gcs_heartbeat(2.0);
+        assert_eq!(g.mode, FlightMode::Land);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! action executor, the paper's observation and rewards. The `autopilot` binary flies it over MAVLink;
 //! the training environment runs the very same code in-process.
 
+pub mod auto;
 pub mod config;
 pub mod executor;
 pub mod flight;
@@ -9,9 +10,12 @@ pub mod frames;
 pub mod gcs;
 pub mod hil;
 pub mod hilmsg;
+pub mod home;
 pub mod link;
+pub mod mission;
 pub mod net;
 pub mod observe;
+pub mod param_file;
 pub mod params;
 pub mod pid;
 pub mod planner;

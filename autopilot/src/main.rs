@@ -2,6 +2,8 @@
 //! link and answering ground control over UDP (`autopilot --sim 127.0.0.1:4560 --gcs
 //! udpout:127.0.0.1:14550`).
 
+use autopilot::gcs::Endpoint;
+use autopilot::param_file::ParamFile;
 use autopilot::runner::{Autopilot, Options};
 use autopilot::Config;
 use clap::Parser;
@@ -22,12 +24,18 @@ struct Cli {
     /// The sim's HIL server.
     #[arg(long, default_value = "127.0.0.1:4560")]
     sim: SocketAddr,
-    /// A ground station to send to (repeatable): udpout:IP:PORT or IP:PORT.
-    #[arg(long, value_name = "udpout:IP:PORT", value_parser = parse_gcs)]
-    gcs: Vec<SocketAddr>,
-    /// Local address of the GCS socket; whoever sends here gets answers (loopback unless told).
-    #[arg(long, default_value = "127.0.0.1:14580")]
-    gcs_listen: SocketAddr,
+    /// A ground station link (repeatable): udpout:IP:PORT (or IP:PORT) sends telemetry there, as
+    /// to a QGroundControl listening on 14550; udpin:IP:PORT listens there instead (the same as
+    /// --gcs-listen) and answers whoever sends.
+    #[arg(long, value_name = "udpout:IP:PORT|udpin:IP:PORT")]
+    gcs: Vec<Endpoint>,
+    /// Local address of the GCS socket; whoever sends here gets answers [default: 127.0.0.1:14580].
+    #[arg(long, value_name = "IP:PORT")]
+    gcs_listen: Option<SocketAddr>,
+    /// Parameter file (MAVProxy .parm: NAME VALUE a line): loaded at start, rewritten whenever a
+    /// ground station sets a parameter. A file that does not exist yet is created on the first set.
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
     /// Planner: a model directory (models/NAME), p-controller, or auto = models/default when it
     /// ships, the p-controller until then.
     #[arg(long, default_value = "auto")]
@@ -62,12 +70,6 @@ fn parse_speed(s: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_gcs(s: &str) -> Result<SocketAddr, String> {
-    let addr = s.strip_prefix("udpout:").unwrap_or(s);
-    addr.parse()
-        .map_err(|_| format!("`{s}` is not udpout:IP:PORT (udpin is the GCS's side)"))
-}
-
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -94,14 +96,29 @@ fn main() -> ExitCode {
     if let Err(e) = autopilot::planner::from_arg(&cli.policy, &config.executor) {
         return usage(&e);
     }
-    let gcs = if cli.gcs.is_empty() {
-        vec!["127.0.0.1:14550".parse().expect("literal address")]
-    } else {
-        cli.gcs
+    let (listen, gcs) = match autopilot::gcs::resolve_endpoints(&cli.gcs, cli.gcs_listen) {
+        Ok(x) => x,
+        Err(e) => return usage(&e),
+    };
+    let (params, param_file) = match &cli.params {
+        None => (autopilot::params::Params::default(), None),
+        Some(path) => match ParamFile::open(path) {
+            Ok((file, params, loaded)) => {
+                match loaded {
+                    Some(n) => eprintln!("autopilot: {n} parameters from {}", path.display()),
+                    None => eprintln!(
+                        "autopilot: {} does not exist yet: defaults, saved there on the first set",
+                        path.display()
+                    ),
+                }
+                (params, Some(file))
+            }
+            Err(e) => return usage(&e),
+        },
     };
     let opts = Options {
         sim: cli.sim,
-        gcs_listen: cli.gcs_listen,
+        gcs_listen: listen,
         gcs,
         policy: cli.policy,
         tlog_dir: cli.tlog,
@@ -109,6 +126,8 @@ fn main() -> ExitCode {
         config,
         signing_key,
         speed: cli.speed,
+        params,
+        param_file,
     };
     let hz = opts.config.executor.control_hz;
     if !(hz.is_finite() && hz > 0.0 && hz <= 1000.0) {

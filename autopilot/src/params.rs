@@ -1,6 +1,7 @@
 //! The autopilot's parameters as the MAVLink PARAM protocol exposes them: a fixed table of REAL32
-//! values with ranges. Pure: the GCS endpoint turns requests into calls here and the answers into
-//! PARAM_VALUE; the flight loop reads the values each RL step, so a set applies at once.
+//! values with ranges, and their text form, MAVProxy's `.parm` (`NAME VALUE` a line, `#` comments),
+//! which `param_file` keeps on disk. Pure: the GCS endpoint turns requests into calls here and the
+//! answers into PARAM_VALUE; the flight loop reads the values each RL step, so a set applies at once.
 
 /// One parameter.
 #[derive(Clone, Debug, PartialEq)]
@@ -40,6 +41,8 @@ impl std::fmt::Display for SetError {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Params {
     params: Vec<Param>,
+    /// A ground station changed a value since the parameter file was last written.
+    dirty: bool,
 }
 
 pub const SER_W: &str = "SER_W";
@@ -129,6 +132,7 @@ impl Default for Params {
                     "farthest goal the policy is shown; beyond, a carrot [m]",
                 ),
             ],
+            dirty: false,
         }
     }
 }
@@ -159,6 +163,62 @@ impl Params {
         self.by_name(name)
             .map(|(_, p)| p.value as f64)
             .unwrap_or(f64::NAN)
+    }
+
+    /// [min, max] of a parameter that exists by construction.
+    pub fn range(&self, name: &str) -> (f32, f32) {
+        self.by_name(name)
+            .map_or((f32::NAN, f32::NAN), |(_, p)| (p.min, p.max))
+    }
+
+    /// A ground station's set: like `set`, and the change is due to be saved.
+    pub fn set_saved(&mut self, name: &str, value: f32) -> Result<(usize, &Param), SetError> {
+        let i = self.set(name, value)?.0;
+        self.dirty = true;
+        Ok((i, &self.params[i]))
+    }
+
+    /// Whether a ground station's set is waiting to be saved; clears the mark.
+    pub fn take_dirty(&mut self) -> bool {
+        std::mem::take(&mut self.dirty)
+    }
+
+    /// The table as a MAVProxy `.parm` file.
+    pub fn to_parm(&self) -> String {
+        let mut out = String::from("# marq autopilot parameters (MAVProxy .parm: NAME VALUE)\n");
+        for p in &self.params {
+            out.push_str(&format!("{:<16} {}\n", p.name, p.value));
+        }
+        out
+    }
+
+    /// Apply a `.parm` file's values. All or nothing: a malformed line, an unknown name or a value
+    /// out of range is an error naming the line, and the table is left as it was.
+    pub fn load_parm(&mut self, text: &str) -> Result<usize, String> {
+        let mut next = self.clone();
+        let mut n = 0;
+        for (i, line) in text.lines().enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            // MAVProxy writes `NAME VALUE`; Mission Planner's files use `NAME,VALUE`.
+            let mut parts = line
+                .split(|c: char| c.is_whitespace() || c == ',')
+                .filter(|s| !s.is_empty());
+            let (Some(name), Some(value), None) = (parts.next(), parts.next(), parts.next()) else {
+                return Err(format!("line {}: want `NAME VALUE`, got `{line}`", i + 1));
+            };
+            let value: f32 = value
+                .parse()
+                .map_err(|_| format!("line {}: `{value}` is not a number", i + 1))?;
+            next.set(name, value)
+                .map_err(|e| format!("line {}: {e}", i + 1))?;
+            n += 1;
+        }
+        next.dirty = self.dirty;
+        *self = next;
+        Ok(n)
     }
 
     /// Set a value if it is known, finite and in range; otherwise leave everything unchanged.
@@ -218,5 +278,37 @@ mod tests {
         }
         assert_eq!(p.by_index(p.len()), None);
         assert_eq!(p.by_name(V_MAX).unwrap().0, 2);
+    }
+
+    #[test]
+    fn parm_text_round_trips_and_a_bad_file_changes_nothing() {
+        let mut p = Params::default();
+        p.set(SER_W, 0.8).unwrap();
+        p.set(ARR_TOL, 0.1).unwrap();
+        let text = p.to_parm();
+        let mut q = Params::default();
+        assert_eq!(q.load_parm(&text), Ok(p.len()));
+        assert_eq!(q.get(SER_W), p.get(SER_W));
+        // MAVProxy's own `param save` output: padded names, comments, blank lines.
+        let mut r = Params::default();
+        r.load_parm("# saved by MAVProxy\nSER_W            0.25\n\nV_MAX,0.4  # comma form\n")
+            .unwrap();
+        assert_eq!((r.get(SER_W), r.get(V_MAX)), (0.25, 0.4f32 as f64));
+        for (bad, word) in [
+            (
+                "SER_W 0.3\nNO_SUCH 1\n",
+                "line 2: unknown parameter NO_SUCH",
+            ),
+            ("SER_W 7\n", "line 1: SER_W refused: outside [0, 1]"),
+            ("SER_W\n", "line 1: want `NAME VALUE`, got `SER_W`"),
+            ("SER_W abc\n", "line 1: `abc` is not a number"),
+        ] {
+            let before = r.clone();
+            assert_eq!(r.load_parm(bad).unwrap_err(), word);
+            assert_eq!(r, before);
+        }
+        assert!(!r.take_dirty(), "loading is not a change to save");
+        r.set_saved(SER_W, 0.6).unwrap();
+        assert!(r.take_dirty() && !r.take_dirty());
     }
 }

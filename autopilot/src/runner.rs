@@ -18,6 +18,7 @@ use crate::config::Config;
 use crate::flight::{Activity, Fsm, Severity};
 use crate::gcs::{self, Ctx, GcsLink, Rates, Reply, Snapshot};
 use crate::hil::{HilError, HilLink};
+use crate::param_file::ParamFile;
 use crate::params::{self, Params};
 use crate::planner::{self, Brain};
 use crate::tlog::TlogWriter;
@@ -44,6 +45,9 @@ pub struct Options {
     pub signing_key: Option<[u8; 32]>,
     /// Lockstep only: fly at most this many times real time (None: as fast as the pair goes).
     pub speed: Option<f64>,
+    /// The parameters to start with, and the file a ground station's sets are saved to.
+    pub params: Params,
+    pub param_file: Option<ParamFile>,
 }
 
 /// CSV writers for the demo and the equivalence test.
@@ -146,6 +150,7 @@ struct Io {
     speed: Option<f64>,
     /// (wall, sim time) the speed limit counts from.
     pace_anchor: Option<(Instant, f64)>,
+    param_file: Option<ParamFile>,
 }
 
 impl Io {
@@ -177,22 +182,40 @@ impl Io {
             for r in std::mem::take(&mut self.replies) {
                 self.gcs.send_reply(&r);
             }
+            self.save_params();
         }
         if let Some(e) = est {
             self.fsm.check_gcs(now, &e.pos, &self.params);
         }
         self.send_notices();
+        for r in gcs::mission_events(&mut self.fsm, &self.params, now) {
+            self.gcs.send_reply(&r);
+        }
         let due = self.rates.due(now);
         if !due.is_empty() {
             let snap = self.snapshot(est, hil);
             for id in due {
-                if let Some(m) = gcs::build(id, &snap) {
-                    self.gcs.send(&m);
+                if let Some(r) = gcs::telemetry(id, &snap) {
+                    self.gcs.send_reply(&r);
                 }
             }
         }
         self.report_drops(hil);
         self.gcs.tick();
+    }
+
+    /// A ground station set a parameter: rewrite the parameter file.
+    fn save_params(&mut self) {
+        let Some(file) = &self.param_file else { return };
+        if self.params.take_dirty() {
+            if let Err(e) = file.save(&self.params) {
+                eprintln!("autopilot: {e}");
+                self.gcs.send_notice(&crate::flight::Notice {
+                    severity: Severity::Warning,
+                    text: e,
+                });
+            }
+        }
     }
 
     fn send_notices(&mut self) {
@@ -247,6 +270,7 @@ impl FlightPlant<'_> {
         }
         if let Some(e) = self.hil.estimate() {
             self.io.fsm.update(&e.pos, &e.vel, self.dt);
+            self.io.fsm.auto_step(&e.pos, e.time, &mut self.io.params);
             if self.io.fsm.armed {
                 let (mode, armed) = (self.io.fsm.mode.custom_mode(), self.io.fsm.armed);
                 if let Some(r) = &mut self.io.recorder {
@@ -377,7 +401,7 @@ impl Autopilot {
             io: Io {
                 gcs,
                 fsm: Fsm::default(),
-                params: Params::default(),
+                params: o.params,
                 rates: Rates::default(),
                 boot: Instant::now(),
                 recorder,
@@ -386,6 +410,7 @@ impl Autopilot {
                 replies: Vec::new(),
                 speed: o.speed,
                 pace_anchor: None,
+                param_file: o.param_file,
             },
             pid: Pid::new(cfg.vehicle.clone(), cfg.pid.clone(), dt),
             executor: Executor::new(cfg.executor.clone(), Mode::ClosedLoop),

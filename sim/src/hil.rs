@@ -100,6 +100,8 @@ pub struct HilServer {
     last_report: Instant,
     reported_drops: u64,
     timeout_set: Option<Duration>,
+    /// The wind-parameter endpoint, served between HIL datagrams (`sim --gcs-listen`).
+    pub gcs: Option<crate::gcs::SimGcs>,
 }
 
 impl HilServer {
@@ -139,6 +141,7 @@ impl HilServer {
                 .unwrap_or_else(Instant::now),
             reported_drops: 0,
             timeout_set: None,
+            gcs: None,
             world,
             cfg,
         })
@@ -226,6 +229,7 @@ impl HilServer {
     /// Wait up to `timeout` for one datagram and return the motor command it carries, if it is a
     /// valid one from the peer. Heartbeats latch the peer.
     fn receive(&mut self, timeout: Duration, buf: &mut [u8]) -> Option<(u64, [f64; 4])> {
+        self.serve_gcs();
         self.set_timeout(timeout);
         let (n, src) = match self.socket.recv_from(buf) {
             Ok(x) => x,
@@ -271,6 +275,18 @@ impl HilServer {
             }
         }
         command
+    }
+
+    /// A ground station's wind set replaces the wind with that constant force from now on.
+    fn serve_gcs(&mut self) {
+        let Some(g) = &mut self.gcs else { return };
+        if let Some(w) = g.service(self.world.wind_force()) {
+            eprintln!(
+                "sim: wind set by a ground station: ({:.3}, {:.3}, {:.3}) N",
+                w.x, w.y, w.z
+            );
+            self.world.wind = crate::Wind::Constant(w);
+        }
     }
 
     fn report_drops(&mut self) {

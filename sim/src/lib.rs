@@ -2,6 +2,7 @@
 //! 240 Hz, with wind disturbances. Pure code, no I/O; the `sim` binary puts it behind MAVLink HIL.
 
 pub mod bench;
+pub mod gcs;
 pub mod params;
 pub mod physics;
 pub mod wind;

@@ -46,6 +46,10 @@ struct Cli {
     /// Delay each HIL datagram, each way, by this many milliseconds (real-time mode only).
     #[arg(long, value_name = "MS", default_value_t = 0, requires = "realtime", value_parser = clap::value_parser!(u64).range(0..=10_000))]
     latency: u64,
+    /// Serve the wind as MAVLink parameters (SIM_WIND_X/Y/Z [N], ENU) on this UDP address, so a
+    /// ground station can change it mid-flight.
+    #[arg(long, value_name = "IP:PORT")]
+    gcs_listen: Option<SocketAddr>,
     /// Exit when standard input closes (set by `sil` and the tests so no sim outlives its parent).
     #[arg(long, hide = true)]
     die_with_parent: bool,
@@ -177,6 +181,18 @@ fn serve(cli: Cli) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if let Some(addr) = cli.gcs_listen {
+        match sim::gcs::SimGcs::bind(addr) {
+            Ok(g) => {
+                eprintln!("sim: wind parameters (SIM_WIND_X/Y/Z) on udp {addr}");
+                server.gcs = Some(g);
+            }
+            Err(e) => {
+                eprintln!("error: cannot bind the wind-parameter port {addr}: {e} (pick another with --gcs-listen)");
+                return ExitCode::from(1);
+            }
+        }
+    }
     if cli.die_with_parent {
         exit_when_stdin_closes();
     }

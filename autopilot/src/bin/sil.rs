@@ -42,9 +42,31 @@ struct Cli {
     /// Without --demo: run the pair in lockstep (as fast as it goes) instead of real time.
     #[arg(long)]
     lockstep: bool,
-    /// Without --demo: where the autopilot sends telemetry (QGroundControl listens on 14550).
-    #[arg(long, default_value = "127.0.0.1:14550")]
-    gcs: SocketAddr,
+    /// Without --demo: fly at most this many times real time, in lockstep (e.g. 10).
+    #[arg(long, value_name = "X", value_parser = parse_speed, conflicts_with = "lockstep")]
+    speed: Option<f64>,
+    /// Without --demo: a ground-station link, passed to the autopilot (repeatable):
+    /// udpout:IP:PORT sends telemetry there (default udpout:127.0.0.1:14550, where
+    /// QGroundControl listens); udpin:IP:PORT listens there instead.
+    #[arg(long, value_name = "udpout:IP:PORT|udpin:IP:PORT")]
+    gcs: Vec<autopilot::gcs::Endpoint>,
+    /// Without --demo: the autopilot's GCS socket [default: 127.0.0.1:14580]; 0.0.0.0:14580 lets a
+    /// ground station on another machine connect.
+    #[arg(long, value_name = "IP:PORT")]
+    gcs_listen: Option<SocketAddr>,
+    /// Without --demo: the autopilot's parameter file (MAVProxy .parm), loaded and saved on set.
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// Without --demo: the sim's own MAVLink endpoint for the wind parameters (SIM_WIND_X/Y/Z).
+    #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:14590")]
+    sim_gcs_listen: SocketAddr,
+}
+
+fn parse_speed(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("`{s}` is not a positive speed factor")),
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -218,33 +240,68 @@ fn free_port() -> Result<u16, String> {
 fn up(cli: &Cli) -> Result<(), String> {
     let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
     let run = cli.runs.join(format!("sil-{stamp}"));
-    let mut sim_args = vec!["--start".to_string(), "0,0,0".into()];
+    let (listen, outs) = autopilot::gcs::resolve_endpoints(&cli.gcs, cli.gcs_listen)?;
+    let lockstep = cli.lockstep || cli.speed.is_some();
+    let mut sim_args = vec![
+        "--start".to_string(),
+        "0,0,0".into(),
+        "--gcs-listen".into(),
+        cli.sim_gcs_listen.to_string(),
+    ];
     if let Some(w) = &cli.wind {
         sim_args.extend(["--wind".into(), w.clone()]);
     }
-    if !cli.lockstep {
+    if !lockstep {
         sim_args.push("--realtime".into());
     }
     let mut sim = spawn("sim", &sim_args, false)?;
-    let ap_args = vec![
-        "--gcs".to_string(),
-        format!("udpout:{}", cli.gcs),
+    let mut ap_args = vec!["--gcs-listen".to_string(), listen.to_string()];
+    for a in &outs {
+        ap_args.extend(["--gcs".into(), format!("udpout:{a}")]);
+    }
+    if let Some(x) = cli.speed {
+        ap_args.extend(["--speed".into(), x.to_string()]);
+    }
+    if let Some(p) = &cli.params {
+        ap_args.extend(["--params".into(), p.display().to_string()]);
+    }
+    ap_args.extend([
         "--policy".into(),
         cli.policy.clone(),
         "--tlog".into(),
         run.display().to_string(),
         "--record".into(),
         run.display().to_string(),
-    ];
+    ]);
     let mut ap = spawn("autopilot", &ap_args, false)?;
+    let first = outs.first().map(|a| a.to_string());
+    let sends = if outs.is_empty() {
+        "sends MAVLink to whoever talks to it".to_string()
+    } else {
+        format!(
+            "sends MAVLink to udp {}",
+            outs.iter()
+                .map(|a| a.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    let connect = match &first {
+        Some(a) => format!(
+            "QGroundControl: listens on 14550 by default, nothing to set up. MAVProxy: mavproxy.py --master=udpin:{a}\n\
+             pymavlink: mavutil.mavlink_connection('udpin:{a}')"
+        ),
+        None => format!("MAVProxy: mavproxy.py --master=udpout:{listen}; pymavlink: mavutil.mavlink_connection('udpout:{listen}')"),
+    };
     println!(
-        "SIL up ({}): sim on udp 127.0.0.1:4560, autopilot sends MAVLink to udp {} and answers on udp 127.0.0.1:14580.\n\
-         QGroundControl: listens on 14550 by default, nothing to set up. MAVProxy: mavproxy.py --master=udpin:{}\n\
-         pymavlink: mavutil.mavlink_connection('udpin:{}'). Logs in {}. Planner: {}. Ctrl-C stops both.",
-        if cli.lockstep { "lockstep" } else { "real time" },
-        cli.gcs,
-        cli.gcs,
-        cli.gcs,
+        "SIL up ({}): sim on udp 127.0.0.1:4560 (wind parameters on udp {}), autopilot {sends} and answers on udp {listen}.\n\
+         {connect}. Logs in {}. Planner: {}. Ctrl-C stops both.",
+        match cli.speed {
+            Some(x) => format!("lockstep, at most {x}x real time"),
+            None if lockstep => "lockstep".into(),
+            None => "real time".into(),
+        },
+        cli.sim_gcs_listen,
         run.display(),
         planner_line(&cli.policy),
     );
