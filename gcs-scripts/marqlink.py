@@ -4,8 +4,8 @@ The scripts in this folder (goto.py, set_weight.py, mission.py, telemetry_log.py
 short by doing everything through this module. It talks plain MAVLink 2 through pymavlink, the way a
 script talks to PX4 or ArduPilot SITL, and knows marq's contract (docs in README "Ground control"):
 
-* the autopilot is system 1, component 1, sends HEARTBEAT at 1 Hz with ArduCopter custom modes
-  (GUIDED 4, LOITER 5, LAND 9; STABILIZE 0 = idle on the ground);
+* the autopilot is system 1, component 1, an ArduPilot quadrotor: HEARTBEAT at 1 Hz with ArduCopter
+  custom modes (AUTO 3, GUIDED 4, LOITER 5, LAND 9; STABILIZE 0 = idle on the ground);
 * goals are SET_POSITION_TARGET_LOCAL_NED, mask 3576 (position only), MAV_FRAME_LOCAL_NED;
 * the preference weight is the REAL32 parameter SER_W in [0, 1]; PARAM_VALUE's echo is the only ack.
 
@@ -40,9 +40,31 @@ try:
 except ValueError:  # not the main thread: nothing to hold
     _sigint = None
 
+
+
+def _without_pymavlink() -> None:
+    """Run by a Python that has no pymavlink (the system one, as `gcs-scripts/goto.py` starts it):
+    re-run the script under the repository's venv if there is one, else say how to make it."""
+    env = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".venv")
+    venv = os.path.join(env, "bin", "python")
+    # Compare environments, not interpreters: every venv's python links to the same base binary.
+    inside = os.path.realpath(sys.prefix) == os.path.realpath(env)
+    if os.path.exists(venv) and not inside and not os.environ.get("MARQ_REEXEC"):
+        os.environ["MARQ_REEXEC"] = "1"
+        os.execv(venv, [venv] + sys.argv)
+    prog = os.path.basename(sys.argv[0])
+    print(f"{prog}: error: pymavlink is not installed for {sys.executable}: in the repository run "
+          f"`python3 -m venv .venv && .venv/bin/pip install -r gcs-scripts/requirements.txt`, "
+          f"then run the script again", file=sys.stderr)
+    sys.exit(2)
+
+
 # pymavlink picks the wire version when it is imported: without this its first frames are MAVLink 1.
 os.environ["MAVLINK20"] = "1"
-from pymavlink import mavutil  # noqa: E402  (must follow the environment variable)
+try:
+    from pymavlink import mavutil  # noqa: E402  (must follow the environment variable)
+except ImportError:
+    _without_pymavlink()
 
 if _sigint is not None:
     signal.signal(signal.SIGINT, _sigint)
@@ -57,7 +79,7 @@ POSITION_ONLY_MASK = 3576
 # MAV_COMP_ID_MISSIONPLANNER: the component id GCSs conventionally use (never the vehicle's 1/1).
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
 # ArduCopter custom-mode numbers, as the marq autopilot advertises them.
-MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "LAND": 9}
+MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "LAND": 9}
 MODE_NAMES = {v: k for k, v in MODES.items()}
 # MAV_RESULT names (pymavlink 2.4.50's bundled enum lacks some values, so keep our own table).
 RESULTS = {
@@ -157,13 +179,13 @@ def read_tlog(path: str, types: Optional[Iterable[str]] = None) -> list:
     """Every message of a .tlog (optionally only some types), via pymavlink's own log reader.
     Each has `._timestamp` (s since the epoch), `get_type()`, `get_srcSystem()`."""
     if not os.path.isfile(path):
-        raise MarqError(f"{path}: no such file")
+        raise MarqError(f"{path}: no such file", code=2)
     if os.path.getsize(path) == 0:
         return []
     try:
         log = mavutil.mavlink_connection(path, dialect="common")
     except Exception as e:  # pymavlink raises assorted errors on unreadable files
-        raise MarqError(f"{path}: cannot open as a tlog: {e}") from None
+        raise MarqError(f"{path}: cannot open as a tlog: {e}", code=2) from None
     wanted = set(types) if types else None
     out = []
     try:
@@ -219,6 +241,7 @@ class Vehicle:
         self.statustext_count = 0  # STATUSTEXTs seen so far, to pick out those after a request
         self._next_gcs_heartbeat = 0.0
         self._candidate = None  # (sys, comp) of a vehicle seen streaming before its heartbeat
+        self._chunks: dict = {}  # STATUSTEXT id -> {chunk_seq: text} until the last chunk
 
     # -- plumbing
 
@@ -267,10 +290,28 @@ class Vehicle:
         elif t == "PARAM_VALUE":
             self.params[m.param_id] = m.param_value
         elif t == "STATUSTEXT":
-            self.statustext.append(m.text)
+            text = self._statustext(m)
+            if text is None:
+                return
+            self.statustext.append(text)
             self.statustext_count += 1
             if self.verbose:
-                print(f"vehicle: {m.text}", file=sys.stderr)
+                print(f"vehicle: {text}", file=sys.stderr)
+
+    def _statustext(self, m) -> Optional[str]:
+        """A whole STATUSTEXT: texts longer than 50 bytes come in MAVLink 2 chunks sharing an `id`
+        (chunk_seq 0, 1, ...; the last one shorter than 50 bytes). None until the last has come."""
+        text = m.text
+        msg_id = getattr(m, "id", 0)
+        if not msg_id:
+            return text
+        parts = self._chunks.setdefault(msg_id, {})
+        parts[getattr(m, "chunk_seq", 0)] = text
+        if len(text.encode()) >= 50:
+            return None
+        whole = "".join(parts[i] for i in sorted(parts))
+        del self._chunks[msg_id]
+        return whole
 
     def pump(self, seconds: float) -> list:
         """Read and handle messages for up to `seconds`; returns them (vehicle's and others')."""
@@ -413,6 +454,21 @@ class Vehicle:
 
     # -- parameters
 
+    @staticmethod
+    def _param_answer(name: str) -> Callable:
+        """The vehicle's answer about parameter `name`: its PARAM_VALUE, or the STATUSTEXT saying it
+        has no such parameter (then there is no point waiting out the timeout)."""
+        unknown = f"unknown parameter {name[:16]}"
+        return lambda m: ((m.get_type() == "PARAM_VALUE" and m.param_id == name)
+                          or (m.get_type() == "STATUSTEXT" and m.text == unknown))
+
+    @staticmethod
+    def _param_value(m, name: str) -> float:
+        if m.get_type() == "STATUSTEXT":
+            raise MarqError(f"{name}: the vehicle says \"{m.text}\" (see README \"Ground control\" "
+                            f"for the parameter table)")
+        return m.param_value
+
     def get_param(self, name: str, timeout: Optional[float] = None) -> float:
         timeout = self.timeout if timeout is None else timeout
         deadline = time.monotonic() + timeout
@@ -420,11 +476,11 @@ class Vehicle:
             self.conn.mav.param_request_read_send(self.target_system, self.target_component,
                                                   name.encode(), -1)
             try:
-                m = self.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name,
+                m = self.wait_for(self._param_answer(name),
                                   min(1.0, max(0.01, deadline - time.monotonic())), "")
-                return m.param_value
             except MarqError:
                 continue
+            return self._param_value(m, name)
         raise MarqError(f"no PARAM_VALUE for {name} within {timeout:g} s (unknown parameter?)")
 
     def set_param(self, name: str, value: float, timeout: Optional[float] = None) -> float:
@@ -441,10 +497,11 @@ class Vehicle:
             self.conn.mav.param_set_send(self.target_system, self.target_component, name.encode(),
                                          value, mavlink.MAV_PARAM_TYPE_REAL32)
             try:
-                echoed = self.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name,
-                                       min(1.0, max(0.01, deadline - time.monotonic())), "").param_value
+                m = self.wait_for(self._param_answer(name),
+                                  min(1.0, max(0.01, deadline - time.monotonic())), "")
             except MarqError:
                 continue
+            echoed = self._param_value(m, name)
         if echoed is None:
             raise MarqError(f"no PARAM_VALUE echo for {name} within {timeout:g} s (unknown parameter?)")
         if not _same(echoed, want):

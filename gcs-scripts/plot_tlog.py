@@ -6,7 +6,8 @@ MAVProxy's flight.tlog) with pymavlink. The vehicle's positions come from LOCAL_
 goals from POSITION_TARGET_LOCAL_NED (or, if the vehicle never echoed them, from the
 SET_POSITION_TARGET_LOCAL_NED frames a GCS sent), SER_W from PARAM_VALUE. Time is the vehicle's own
 clock (time_boot_ms; in lockstep the sim runs faster than the wall clock) unless --time wall.
-A file with no positions is one line on stderr and exit 1.
+A missing or unreadable file, or one with no positions, is one line on stderr and exit 2 (bad input,
+as mission.py's bad mission file); a PNG that cannot be written exits 1.
 
 Example:
 
@@ -43,7 +44,7 @@ def extract(path: str) -> dict:
         vehicle = next((m.get_srcSystem() for m in msgs if m.get_type() == "LOCAL_POSITION_NED"), None)
     pos = [m for m in msgs if m.get_type() == "LOCAL_POSITION_NED" and m.get_srcSystem() == vehicle]
     if not pos:
-        raise MarqError(f"{path}: no LOCAL_POSITION_NED from a vehicle: nothing to plot")
+        raise MarqError(f"{path}: no LOCAL_POSITION_NED from a vehicle: nothing to plot", code=2)
     wall = np.array([m._timestamp for m in pos])
     boot = np.array([m.time_boot_ms / 1000.0 for m in pos])
     p = np.array([(m.x, m.y, m.z) for m in pos])

@@ -6,8 +6,8 @@ requests) is written as a .tlog record, 8-byte big-endian microseconds since the
 by the frame as on the wire, the format QGroundControl, MAVProxy and pymavlink read. (pymavlink's own
 setup_logfile writes nothing on UDP links, so the records are written here.) Being a GCS it sends a
 heartbeat once a second, which also keeps the autopilot's GCS-loss failsafe quiet. It stops on
-Ctrl-C, SIGTERM or after --duration, flushes the file and prints how many records it wrote; without
-a vehicle heartbeat within --timeout it exits 1 (the file keeps whatever arrived).
+Ctrl-C (exit 130), SIGTERM or after --duration (exit 0), flushes the file and prints how many records
+it wrote; without a vehicle heartbeat within --timeout it exits 1 (the file keeps whatever arrived).
 
 Example:
 
@@ -41,15 +41,17 @@ def main() -> int:
     out = a.out or time.strftime("flight-%Y%m%d-%H%M%S.tlog")
     log = marqlink.TlogWriter(out)
     v = None
-    stopped = False
+    stopped = 0  # 130 once a Ctrl-C ended the log, as every script exits on Ctrl-C
     try:
         v = marqlink.Vehicle(a.connect, a.timeout, on_frame=log.write, verbose=True)
         v.wait_vehicle()
         print(f"logging {a.connect} to {out} (vehicle {v.target_system}:{v.target_component})",
               flush=True)
         record(v, a.duration, a.rate, a.enu)
-    except (KeyboardInterrupt, SystemExit):
-        stopped = True  # a normal way to stop a logger: finish the file below
+    except KeyboardInterrupt:
+        stopped = 130  # a normal way to stop a logger: finish the file below, then say so
+    except SystemExit:
+        pass  # SIGTERM: the way a supervisor stops a logger; the file is whole, exit 0
     finally:
         if v is not None:
             v.close()
@@ -57,9 +59,11 @@ def main() -> int:
         print(f"wrote {log.records} records to {out}", file=sys.stderr, flush=True)
     if v is None or v.heartbeat is None:
         if stopped:
-            raise marqlink.MarqError("stopped before any vehicle heartbeat arrived")
+            raise marqlink.MarqError("stopped before any vehicle heartbeat arrived", code=130)
         raise marqlink.MarqError(f"no vehicle: no heartbeat on {a.connect} within {a.timeout:g} s")
-    return 0
+    if stopped:
+        print(f"{sys.argv[0].rsplit('/', 1)[-1]}: interrupted", file=sys.stderr, flush=True)
+    return stopped
 
 
 def record(v: marqlink.Vehicle, duration, rate: float, enu: bool) -> None:

@@ -26,7 +26,8 @@ PARAM_RANGES = {"SER_W": (0.0, 1.0), "ARR_TOL": (0.005, 1.0)}
 class FakeVehicle:
     def __init__(self, port: int, *, refuse_commands: dict | None = None, refuse_params=(),
                  heartbeat_hz: float = 5.0, speed: float = 1.0, time_scale: float = 5.0,
-                 silent_after: float | None = None, silent_after_goal: float | None = None):
+                 silent_after: float | None = None, silent_after_goal: float | None = None,
+                 answer_unknown: bool = True):
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
                                                source_component=1, dialect="common")
         self.refuse_commands = refuse_commands or {}
@@ -36,6 +37,7 @@ class FakeVehicle:
         self.time_scale = time_scale
         self.silent_after = silent_after
         self.silent_after_goal = silent_after_goal  # seconds after the first goal: fall silent
+        self.answer_unknown = answer_unknown  # say "unknown parameter X" (marq does; a bare link may not)
         self._goal_at = None
         self.armed = False
         self.mode = 0
@@ -103,7 +105,8 @@ class FakeVehicle:
         elif t == "PARAM_SET":
             name = m.param_id
             if name not in self.params:
-                self._statustext(f"unknown parameter {name}")
+                if self.answer_unknown:
+                    self._statustext(f"unknown parameter {name}")
                 return  # like ArduPilot: no echo for a parameter that does not exist
             lo, hi = PARAM_RANGES.get(name, (-math.inf, math.inf))
             if name in self.refuse_params or not lo <= m.param_value <= hi:

@@ -150,8 +150,17 @@ def test_set_weight_refused_in_range_too(port):
     assert "refused: the vehicle kept 0.5" in one_line_error(r)
 
 
-def test_set_weight_unknown_parameter_times_out(port):
+def test_set_weight_unknown_parameter_returns_at_the_vehicles_refusal(port):
+    # The vehicle says "unknown parameter NOPE" at once: the script must not wait out its timeout
+    # (60 s here; the run is bounded at 20 s, so waiting it out fails the test).
     with FakeVehicle(port):
+        r = run_script("set_weight.py", "1", "--param", "NOPE", "--connect", url(port), "--timeout", "60",
+                       timeout=20)
+    assert 'the vehicle says "unknown parameter NOPE"' in one_line_error(r)
+
+
+def test_set_weight_a_silent_parameter_still_times_out(port):
+    with FakeVehicle(port, answer_unknown=False):
         r = run_script("set_weight.py", "1", "--param", "NOPE", "--connect", url(port), "--timeout", "2")
     assert "no PARAM_VALUE echo for NOPE within 2 s" in one_line_error(r)
 
@@ -229,11 +238,12 @@ def test_telemetry_log_records_both_directions_and_plots(port, tmp_path, procs):
 
 
 def test_plot_tlog_errors_are_one_line(tmp_path):
+    # A bad input file exits 2, as mission.py's does.
     r = run_script("plot_tlog.py", str(tmp_path / "none.tlog"), timeout=30)
-    assert "no such file" in one_line_error(r)
+    assert "no such file" in one_line_error(r) and r.returncode == 2
     (tmp_path / "empty.tlog").write_bytes(b"")
     r = run_script("plot_tlog.py", str(tmp_path / "empty.tlog"), timeout=30)
-    assert "nothing to plot" in one_line_error(r)
+    assert "nothing to plot" in one_line_error(r) and r.returncode == 2
 
 
 def test_ctrl_c_is_one_line_and_exit_130(port):
@@ -259,3 +269,48 @@ def test_ctrl_c_is_one_line_and_exit_130(port):
                 p.kill()
                 p.wait()
     assert p.returncode == 130 and err.strip() == "goto.py: interrupted", err
+
+
+def test_telemetry_log_exits_130_on_ctrl_c_with_the_file_whole(port, tmp_path):
+    out = tmp_path / "c.tlog"
+    with FakeVehicle(port):
+        p = subprocess.Popen([sys.executable, str(SCRIPTS / "telemetry_log.py"), "--connect", url(port),
+                              "--out", str(out), "--timeout", "5"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        try:
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 2000):
+                time.sleep(0.05)
+            p.send_signal(2)
+            _, err = p.communicate(timeout=10)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert p.returncode == 130, err
+    assert err.strip().endswith("telemetry_log.py: interrupted") and "Traceback" not in err, err
+    assert marqlink.read_tlog(str(out)), "the records before the Ctrl-C are kept"
+
+
+def test_scripts_started_by_a_python_without_pymavlink_use_the_venv_or_say_how_to_make_it(tmp_path):
+    """The README's `gcs-scripts/goto.py ...` runs the system Python: without pymavlink there, the
+    script re-runs itself under the repository's .venv, or says in one line how to make one."""
+    bare = tmp_path / "bare"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True, timeout=60)
+    python = bare / "bin" / "python"
+    assert subprocess.run([str(python), "-c", "import pymavlink"], capture_output=True).returncode != 0
+    venv = SCRIPTS.parent / ".venv" / "bin" / "python"
+    if venv.exists():
+        r = subprocess.run([str(python), str(SCRIPTS / "set_weight.py"), "--help"], capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 0 and "SER_W" in r.stdout, r.stderr
+    # A copy of the scripts with no .venv beside them: one line, exit 2, no traceback.
+    lone = tmp_path / "repo" / "gcs-scripts"
+    lone.mkdir(parents=True)
+    for f in SCRIPTS.glob("*.py"):
+        (lone / f.name).write_text(f.read_text())
+    r = subprocess.run([str(python), str(lone / "goto.py"), "0", "0", "1"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.count("\n") == 1 and "pip install -r gcs-scripts/requirements.txt" in r.stderr

@@ -32,7 +32,7 @@ class Sil:
     """sim + autopilot, wired on free loopback ports, stopped by the `procs` finaliser."""
 
     def __init__(self, procs: Procs, tmp: Path, start: str = "0,0,0", endpoints: int = 3,
-                 realtime: bool = False):
+                 realtime: bool = False, sim_args: tuple = (), autopilot_args: tuple = ()):
         for b in ("sim", "autopilot"):
             if not (BIN / b).is_file():
                 pytest.fail(f"{BIN / b} is missing: build it with `cargo build --release --bins`")
@@ -43,12 +43,12 @@ class Sil:
         # --die-with-parent: both binaries exit when their stdin (a pipe from us) closes, so even a
         # SIGKILLed pytest leaves no orphans; the finaliser stops them properly anyway.
         self.sim = procs.start("sim", [str(BIN / "sim"), "--listen", f"127.0.0.1:{self.hil}",
-                                       "--start", start, "--die-with-parent"]
+                                       "--start", start, "--die-with-parent", *sim_args]
                                + (["--realtime"] if realtime else []))
         argv = [str(BIN / "autopilot"), "--sim", f"127.0.0.1:{self.hil}",
                 # Its own GCS socket on an ephemeral port: two SILs on one machine must not collide.
                 "--gcs-listen", "127.0.0.1:0", "--tlog", str(self.tlog_dir),
-                "--policy", POLICY, "--die-with-parent"]
+                "--policy", POLICY, "--die-with-parent", *autopilot_args]
         for p in self.ports:
             argv += ["--gcs", f"udpout:127.0.0.1:{p}"]
         self.autopilot = procs.start("autopilot", argv)

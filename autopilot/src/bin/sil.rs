@@ -57,6 +57,9 @@ struct Cli {
     /// Without --demo: the autopilot's parameter file (MAVProxy .parm), loaded and saved on set.
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
+    /// Without --demo: the sim's HIL address, which the autopilot flies.
+    #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:4560")]
+    sim: SocketAddr,
     /// Without --demo: the sim's own MAVLink endpoint for the wind parameters (SIM_WIND_X/Y/Z).
     #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:14590")]
     sim_gcs_listen: SocketAddr,
@@ -243,7 +246,9 @@ fn up(cli: &Cli) -> Result<(), String> {
     let (listen, outs) = autopilot::gcs::resolve_endpoints(&cli.gcs, cli.gcs_listen)?;
     let lockstep = cli.lockstep || cli.speed.is_some();
     let mut sim_args = vec![
-        "--start".to_string(),
+        "--listen".to_string(),
+        cli.sim.to_string(),
+        "--start".into(),
         "0,0,0".into(),
         "--gcs-listen".into(),
         cli.sim_gcs_listen.to_string(),
@@ -255,7 +260,12 @@ fn up(cli: &Cli) -> Result<(), String> {
         sim_args.push("--realtime".into());
     }
     let mut sim = spawn("sim", &sim_args, false)?;
-    let mut ap_args = vec!["--gcs-listen".to_string(), listen.to_string()];
+    let mut ap_args = vec![
+        "--sim".to_string(),
+        cli.sim.to_string(),
+        "--gcs-listen".into(),
+        listen.to_string(),
+    ];
     for a in &outs {
         ap_args.extend(["--gcs".into(), format!("udpout:{a}")]);
     }
@@ -294,13 +304,14 @@ fn up(cli: &Cli) -> Result<(), String> {
         None => format!("MAVProxy: mavproxy.py --master=udpout:{listen}; pymavlink: mavutil.mavlink_connection('udpout:{listen}')"),
     };
     println!(
-        "SIL up ({}): sim on udp 127.0.0.1:4560 (wind parameters on udp {}), autopilot {sends} and answers on udp {listen}.\n\
+        "SIL up ({}): sim on udp {} (wind parameters on udp {}), autopilot {sends} and answers on udp {listen}.\n\
          {connect}. Logs in {}. Planner: {}. Ctrl-C stops both.",
         match cli.speed {
             Some(x) => format!("lockstep, at most {x}x real time"),
             None if lockstep => "lockstep".into(),
             None => "real time".into(),
         },
+        cli.sim,
         cli.sim_gcs_listen,
         run.display(),
         planner_line(&cli.policy),
