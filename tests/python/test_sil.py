@@ -240,3 +240,24 @@ def test_tlogs_of_autopilot_and_telemetry_log_agree(sil, tmp_path):
         assert r.returncode == 0, r.stderr
         assert out.read_bytes()[:4] == b"\x89PNG"
         assert "goals" in r.stdout
+
+
+def test_a_second_script_after_the_first_left_flies_instead_of_sitting_in_the_failsafe(procs, tmp_path):
+    # As a new user: goto.py, the script exits with the vehicle hovering, the GCS-loss failsafe holds
+    # and lands it, then goto.py again, which arms and sends its goal within its first second (its
+    # first heartbeat, sent before it knows where the vehicle is, goes nowhere). The failsafe must
+    # count the new station's commands, not measure from the heartbeat of the one that left; before,
+    # it held the new flight at once and never resumed the goal. (Short timeouts make it quick.)
+    parm = tmp_path / "fs.parm"
+    parm.write_text("FS_GCS_TMO 1\nFS_LAND_TMO 0\n")
+    sil = _sil(procs, tmp_path, autopilot_args=("--params", str(parm)))
+    r = script(sil, "goto.py", "--enu", "0", "0", "1", "--tolerance", "0.1")
+    assert r.returncode == 0, r.stderr + sil.procs.logs()
+    wait_until(lambda: "landed, disarmed" in procs.log("autopilot"), 30,
+               "the failsafe to land the abandoned vehicle")
+    before = procs.log("autopilot").count("GCS heartbeat lost: holding")
+    r = run_script("goto.py", "--enu", "0", "0", "1", "--tolerance", "0.1", "-v", "--connect", sil.url(0),
+                   "--timeout", "20", "--arrival-timeout", "30", timeout=60)
+    assert r.returncode == 0, r.stderr + sil.procs.logs()
+    assert reached_errors_cm(r.stdout)[0] <= 10.0
+    assert procs.log("autopilot").count("GCS heartbeat lost: holding") == before, procs.log("autopilot")
