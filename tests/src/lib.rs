@@ -273,7 +273,10 @@ pub struct Gcs {
     last_heartbeat: Option<Instant>,
     /// Send heartbeats while waiting (turn off to trigger the GCS-loss failsafe).
     pub heartbeats: bool,
+    /// Whole STATUSTEXTs (MAVLink 2 chunks reassembled, as ground stations do).
     pub statustexts: Vec<String>,
+    /// Chunks of long STATUSTEXTs by id, until the last one comes: (chunk_seq, text).
+    chunks: std::collections::HashMap<u16, Vec<(u8, String)>>,
     /// COMMAND_ACKs whose command id the dialect cannot name: (command, result).
     pub raw_acks: Vec<(u16, u8)>,
 }
@@ -292,6 +295,7 @@ impl Gcs {
             last_heartbeat: None,
             heartbeats: true,
             statustexts: Vec::new(),
+            chunks: Default::default(),
             raw_acks: Vec::new(),
         }
     }
@@ -344,8 +348,12 @@ impl Gcs {
                     }
                     if let Some(m) = f.message {
                         if let MavMessage::STATUSTEXT(t) = &m {
-                            self.statustexts
-                                .push(t.text.to_str().unwrap_or("").to_string());
+                            let text = t.text.to_str().unwrap_or("").to_string();
+                            // The id/chunk_seq extensions, which the dialect's struct drops
+                            // (MAVLink 2 trims trailing zero bytes: a missing byte is 0).
+                            let byte = |i: usize| f.payload.get(i).copied().unwrap_or(0);
+                            let id = u16::from_le_bytes([byte(51), byte(52)]);
+                            self.statustext(id, byte(53), text);
                         }
                         self.inbox.push_back(m);
                     }
@@ -531,17 +539,33 @@ impl Gcs {
         }
     }
 
-    /// Wait for a STATUSTEXT containing `needle`.
-    pub fn wait_text(&mut self, timeout: Duration, needle: &str) -> Option<String> {
-        if let Some(t) = self.statustexts.iter().find(|t| t.contains(needle)) {
-            return Some(t.clone());
+    fn statustext(&mut self, id: u16, seq: u8, text: String) {
+        if id == 0 {
+            self.statustexts.push(text);
+            return;
         }
-        let hit = self.wait_for(timeout, |m| {
-            matches!(m, MavMessage::STATUSTEXT(t) if t.text.to_str().unwrap_or("").contains(needle))
-        });
-        match hit {
-            Some(MavMessage::STATUSTEXT(t)) => Some(t.text.to_str().unwrap_or("").to_string()),
-            _ => None,
+        let last = text.len() < 50;
+        let parts = self.chunks.entry(id).or_default();
+        parts.push((seq, text));
+        if last {
+            let mut parts = self.chunks.remove(&id).unwrap_or_default();
+            parts.sort();
+            self.statustexts
+                .push(parts.into_iter().map(|p| p.1).collect::<String>());
+        }
+    }
+
+    /// Wait for a (whole) STATUSTEXT containing `needle`.
+    pub fn wait_text(&mut self, timeout: Duration, needle: &str) -> Option<String> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(t) = self.statustexts.iter().find(|t| t.contains(needle)) {
+                return Some(t.clone());
+            }
+            if Instant::now() >= deadline {
+                return None;
+            }
+            self.pump();
         }
     }
 }

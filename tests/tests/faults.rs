@@ -46,18 +46,27 @@ fn bad_setpoints_params_and_foreign_commands_are_refused_and_change_nothing() {
     let goal = Vector3::new(1.5, 0.0, 0.5);
     g.goal(goal);
     assert!((target(g) - goal).norm() < 1e-6);
-    // NaN, infinite, out of the fence, wrong mask, another system.
-    g.setpoint(f32::NAN, 0.0, -1.0, 3576, 1);
-    assert!(g.wait_text(T, "not a finite").is_some());
-    g.setpoint(0.0, f32::INFINITY, -1.0, 3576, 1);
-    g.setpoint(0.0, 80.0, -1.0, 3576, 1);
-    assert!(g.wait_text(T, "geofence").is_some());
-    g.setpoint(0.0, 0.0, -1.0, 3576 | 7, 1);
-    assert!(g.wait_text(T, "position mask").is_some());
+    // Another system's setpoint changes nothing.
     g.setpoint(0.0, 0.0, -1.0, 3576, 42);
     assert!(g.wait_text(T, "system 42").is_some());
     g.inbox.clear();
     assert!((target(g) - goal).norm() < 1e-6, "goal unchanged");
+    // NaN, infinite, out of the fence, a mask that is not position only: refused, and the vehicle
+    // holds where it is rather than fly on toward a goal the operator no longer wants.
+    g.setpoint(f32::NAN, 0.0, -1.0, 3576, 1);
+    assert!(g.wait_text(T, "not a finite").is_some());
+    g.setpoint(0.0, f32::INFINITY, -1.0, 3576, 1);
+    g.setpoint(0.0, 80.0, -1.0, 3576, 1);
+    assert!(g.wait_text(T, "outside the fence").is_some());
+    g.setpoint(0.0, 0.0, -1.0, 3576 | 7, 1);
+    assert!(g.wait_text(T, "ignores the position").is_some());
+    g.inbox.clear();
+    let held = target(g);
+    let here = g.wait_position(T, |_| true).expect("a position");
+    assert!(
+        (held - here).norm() < 0.1,
+        "holding at {held:?}, vehicle at {here:?}"
+    );
     // SER_W outside [0, 1] and NaN: the echo carries the unchanged value.
     assert_eq!(g.param_set("SER_W", 0.25), Some(0.25));
     assert_eq!(g.param_set("SER_W", 1.5), Some(0.25));
@@ -115,7 +124,7 @@ fn bad_setpoints_params_and_foreign_commands_are_refused_and_change_nothing() {
         ),
         Some(MavResult::MAV_RESULT_DENIED)
     );
-    // Empty mission, so QGroundControl does not stall.
+    // No mission uploaded: the count is 1, home alone (ArduPilot's numbering).
     g.send(&MavMessage::MISSION_REQUEST_LIST(
         MISSION_REQUEST_LIST_DATA {
             target_system: 1,
@@ -123,7 +132,7 @@ fn bad_setpoints_params_and_foreign_commands_are_refused_and_change_nothing() {
         },
     ));
     match g.wait_for(T, |m| matches!(m, MavMessage::MISSION_COUNT(_))) {
-        Some(MavMessage::MISSION_COUNT(c)) => assert_eq!(c.count, 0),
+        Some(MavMessage::MISSION_COUNT(c)) => assert_eq!(c.count, 1),
         _ => panic!("no MISSION_COUNT"),
     }
     assert!(sil.alive());

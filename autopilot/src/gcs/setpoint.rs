@@ -22,31 +22,31 @@ pub const POSITION_ONLY_MASK: u16 = 3576;
 /// What a type mask asks for that the planner does not fly, in words; None for position only.
 pub fn mask_problem(mask: u16) -> Option<String> {
     let all = |bits: u16| mask & bits == bits;
-    let mut unflown = Vec::new();
-    if mask & 0b111 != 0 {
-        unflown.push("no position");
-    }
+    let mut asks = Vec::new();
     if !all(0b111 << 3) {
-        unflown.push("velocity");
+        asks.push("velocity");
     }
     if !all(0b111 << 6) {
-        unflown.push("acceleration");
+        asks.push("acceleration");
     }
     if mask & (1 << 9) != 0 {
-        unflown.push("force");
+        asks.push("force");
     }
     if !all(1 << 10) {
-        unflown.push("yaw");
+        asks.push("yaw");
     }
     if !all(1 << 11) {
-        unflown.push("yaw rate");
+        asks.push("yaw rate");
     }
-    (!unflown.is_empty()).then(|| {
-        format!(
-            "setpoint refused: {} not flown (type_mask {POSITION_ONLY_MASK} = position only)",
-            unflown.join(", ")
-        )
-    })
+    let what = match (mask & 0b111 != 0, asks.is_empty()) {
+        (false, true) => return None,
+        (true, true) => "ignores the position".to_string(),
+        (true, false) => format!("ignores the position, asks for {}", asks.join(", ")),
+        (false, false) => format!("asks for {}", asks.join(", ")),
+    };
+    Some(format!(
+        "setpoint refused: type_mask {mask} {what}; only {POSITION_ONLY_MASK} (position) is flown"
+    ))
 }
 
 /// Make `goal` (ENU) the GUIDED goal, or say why not and hold.
@@ -211,13 +211,16 @@ mod tests {
     fn only_position_only_masks_pass_and_refusals_name_the_fields() {
         assert_eq!(mask_problem(POSITION_ONLY_MASK), None);
         let zero = mask_problem(0).unwrap();
-        assert!(
-            zero.contains("velocity, acceleration, yaw, yaw rate"),
-            "{zero}"
+        assert_eq!(
+            zero,
+            "setpoint refused: type_mask 0 asks for velocity, acceleration, yaw, yaw rate; \
+             only 3576 (position) is flown"
         );
-        // 2552: position + yaw (yaw-rate ignored), as PX4 offboard examples send.
-        assert!(mask_problem(2552).unwrap().contains(": yaw not flown"));
-        assert!(mask_problem(3576 | 1).unwrap().contains("no position"));
+        // 2552: position + yaw (yaw rate ignored), as PX4 offboard examples send.
+        assert!(mask_problem(2552).unwrap().contains("asks for yaw;"));
+        assert!(mask_problem(3576 | 1)
+            .unwrap()
+            .contains("ignores the position;"));
         assert!(mask_problem(3576 | (1 << 9)).unwrap().contains("force"));
         assert!(mask_problem(3576 & !(1 << 3)).unwrap().contains("velocity"));
     }

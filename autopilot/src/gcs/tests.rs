@@ -392,7 +392,7 @@ fn setpoints_asking_for_velocity_or_yaw_are_refused_not_half_flown() {
     w.flying_guided(air);
     for mask in [0u16, 2552, 3576 & !(1 << 4)] {
         let r = w.send(local_sp(0.0, 0.0, -1.0, mask));
-        assert!(texts(&r)[0].contains("not flown"), "{mask}: {r:?}");
+        assert!(texts(&r)[0].contains("is flown"), "{mask}: {r:?}");
         assert_eq!(w.fsm.goal, Some(air), "{mask}");
     }
 }
@@ -749,4 +749,21 @@ fn mavproxys_guided_waypoint_is_a_goal() {
     let r = w.send(frame(MavMessage::MISSION_ITEM_INT(it)));
     assert_eq!(mission_acks(&r), [MavMissionResult::MAV_MISSION_ACCEPTED]);
     assert!((w.fsm.goal.unwrap() - Vector3::new(1.0, 1.0, 1.2)).norm() < 0.02);
+}
+
+#[test]
+fn chunked_statustext_keeps_its_id_on_the_wire() {
+    let p = statustext_payloads(Severity::Info, &"z".repeat(60), 9);
+    let mut bytes = Vec::new();
+    Encoder::new(1, 1, None).encode_payload(
+        STATUSTEXT_DATA::ID,
+        STATUSTEXT_DATA::EXTRA_CRC,
+        &p[0],
+        &mut bytes,
+    );
+    let f = Decoder::new(true, None).decode(&bytes).unwrap().remove(0);
+    // MAVLink 2 trims the trailing zeros (id high byte, chunk_seq 0): a receiver zero-extends.
+    assert_eq!(f.payload.len(), 52);
+    assert_eq!((f.payload[0], f.payload[51]), (Severity::Info as u8, 9));
+    assert!(matches!(f.message, Some(MavMessage::STATUSTEXT(_))));
 }
