@@ -1,6 +1,6 @@
 //! Goals from a ground station: SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT,
 //! MAV_CMD_DO_REPOSITION (COMMAND_INT) and ArduPilot's guided waypoint (MISSION_ITEM_INT with
-//! current = 2, what MAVProxy's `guided` and QGroundControl's "go to location" send to ArduPilot).
+//! current = 2, what MAVProxy's `guided` sends to ArduPilot).
 //! All become a GUIDED position goal in the local frame (`home`); the planner flies position only,
 //! so a setpoint that asks for velocity, acceleration, force or yaw is refused with the fields
 //! named, never half-flown. A refused goal leaves the vehicle holding where it is (`Fsm::goal_refused`).
