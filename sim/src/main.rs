@@ -51,6 +51,10 @@ struct Cli {
     /// profile's DSL PID; `sil` picks it from the planner. The autopilot refuses a mismatch.
     #[arg(long, default_value_t = 240.0, value_parser = parse_control_hz)]
     control_hz: f64,
+    /// Serve the wind as MAVLink parameters (SIM_WIND_X/Y/Z [N], ENU) on this UDP address, so a
+    /// ground station can change it mid-flight.
+    #[arg(long, value_name = "IP:PORT")]
+    gcs_listen: Option<SocketAddr>,
     /// Exit when standard input closes (set by `sil` and the tests so no sim outlives its parent).
     #[arg(long, hide = true)]
     die_with_parent: bool,
@@ -194,6 +198,18 @@ fn serve(cli: Cli) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if let Some(addr) = cli.gcs_listen {
+        match sim::gcs::SimGcs::bind(addr) {
+            Ok(g) => {
+                eprintln!("sim: wind parameters (SIM_WIND_X/Y/Z) on udp {addr}");
+                server.gcs = Some(g);
+            }
+            Err(e) => {
+                eprintln!("error: cannot bind the wind-parameter port {addr}: {e} (pick another with --gcs-listen)");
+                return ExitCode::from(1);
+            }
+        }
+    }
     if cli.die_with_parent {
         exit_when_stdin_closes();
     }
