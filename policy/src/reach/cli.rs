@@ -6,7 +6,7 @@
 use super::derivative::Scheme;
 use super::grid::Grid;
 use super::hamiltonian::BoxInputs;
-use super::integrate::{solve, Dissipation, Settings};
+use super::integrate::{solve, Dissipation, Precision, Settings};
 use super::model::Model;
 use super::policy_tube;
 use super::sets::{self, box_ball_volume, box_tube_sides, rect_disc_area};
@@ -21,6 +21,12 @@ use std::time::Instant;
 pub enum SchemeArg {
     Weno5,
     Eno2,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionArg {
+    F32,
+    F64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -74,6 +80,10 @@ pub struct ReachArgs {
     /// Lax–Friedrichs dissipation: one coefficient per axis (global) or per node (local).
     #[arg(long, value_enum, default_value_t = DissipationArg::Global)]
     pub dissipation: DissipationArg,
+    /// Value grid precision: f32 (the fast sweep; the volume differs from f64's by far less than
+    /// the discretisation error) or f64 (the reference).
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F32)]
+    pub precision: PrecisionArg,
     /// Worker threads [default: all cores].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
     pub threads: Option<u16>,
@@ -256,6 +266,10 @@ fn plan(args: &ReachArgs) -> Result<Plan, CliError> {
                 DissipationArg::Global => Dissipation::Global,
                 DissipationArg::Local => Dissipation::Local,
             },
+            precision: match args.precision {
+                PrecisionArg::F32 => Precision::F32,
+                PrecisionArg::F64 => Precision::F64,
+            },
         },
     })
 }
@@ -342,6 +356,7 @@ fn compute(p: &Plan) -> Result<Outcome, CliError> {
         "rk_order": p.settings.rk_order,
         "cfl": p.settings.cfl,
         "dissipation": p.settings.dissipation.name(),
+        "precision": sol.precision.name(),
         "tau_s": p.tau,
         "umax_mps": p.umax,
         "dmax_mps": p.dmax,
@@ -449,12 +464,13 @@ pub fn run(args: &ReachArgs) -> Result<(), CliError> {
             ),
         }
         println!(
-            "grid {}³ ({} + RK{}, CFL {}, {} LF): {} steps in {:.2} s on {} threads",
+            "grid {}³ ({} + RK{}, CFL {}, {} LF, {}): {} steps in {:.2} s on {} threads",
             p.n,
             p.settings.scheme.name(),
             p.settings.rk_order,
             p.settings.cfl,
             p.settings.dissipation.name(),
+            s["precision"].as_str().unwrap_or("?"),
             s["steps"],
             s["wall_s"].as_f64().unwrap_or(f64::NAN),
             s["threads"]
@@ -508,6 +524,14 @@ mod tests {
         let p = plan(&a).unwrap();
         assert_eq!(p.half_width, 2.0);
         assert_eq!(p.center, TARGET_CENTER);
+        assert_eq!(
+            p.settings.precision,
+            Precision::F32,
+            "the fast sweep by default"
+        );
+        let p = plan(&parse("--precision f64").unwrap()).unwrap();
+        assert_eq!(p.settings.precision, Precision::F64);
+        assert!(parse("--precision f16").is_err());
         let p = plan(&parse("").unwrap()).unwrap();
         assert_eq!((p.umax, p.dmax, p.tau), (0.5, [0.0; 3], 3.0));
     }

@@ -27,8 +27,51 @@ impl Scheme {
 /// Nodes each side of a point the widest scheme reads.
 pub const HALO: usize = 3;
 
+/// The float types the sweeps run in: f64 (the reference) and f32 (the fast path).
+pub trait Real:
+    Copy
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    fn of(x: f64) -> Self;
+    /// WENO5's (factor on the smoothness indicators, ε) given the largest squared difference m.
+    /// f64 keeps the indicators as they are with Osher–Fedkiw's ε = 1e-6·m; f32 divides them
+    /// by m first (the weights are homogeneous of degree zero in the indicators and ε, so they do
+    /// not change) to keep their products clear of f32's overflow and underflow whatever the
+    /// units of V.
+    fn weno_scale(m: Self) -> (Self, Self);
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn of(x: f64) -> f64 {
+        x
+    }
+    #[inline(always)]
+    fn weno_scale(m: f64) -> (f64, f64) {
+        // The floor keeps flat data (m = 0) from 0/0: the products of three (ε + S)² must not
+        // underflow, so not below ~1e-75; against 1e-6·m it is invisible for any m above 1e-38.
+        (1.0, 1e-6 * m + 1e-60)
+    }
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn of(x: f64) -> f32 {
+        x as f32
+    }
+    #[inline(always)]
+    fn weno_scale(m: f32) -> (f32, f32) {
+        (1.0 / (m + 1e-30), 1e-6)
+    }
+}
+
 #[inline(always)]
-fn max2(a: f64, b: f64) -> f64 {
+pub fn max2<T: Real>(a: T, b: T) -> T {
     // Plain comparison (not f64::max) so the loop compiles to packed max instructions.
     if a > b {
         a
@@ -38,8 +81,9 @@ fn max2(a: f64, b: f64) -> f64 {
 }
 
 #[inline(always)]
-fn min_abs(a: f64, b: f64) -> f64 {
-    if a.abs() <= b.abs() {
+pub fn min_abs<T: Real>(a: T, b: T) -> T {
+    let abs = |x: T| if x < T::of(0.0) { -x } else { x };
+    if abs(a) <= abs(b) {
         a
     } else {
         b
@@ -52,22 +96,29 @@ fn min_abs(a: f64, b: f64) -> f64 {
 /// they share the three smoothness indicators.
 #[inline(always)]
 pub fn weno5_interface(w: [f64; 5]) -> (f64, f64) {
+    weno5(w)
+}
+
+/// [`weno5_interface`] in either precision.
+#[inline(always)]
+pub fn weno5<T: Real>(w: [T; 5]) -> (T, T) {
+    let c = T::of;
     let [w0, w1, w2, w3, w4] = w;
-    let a = w0 - 2.0 * w1 + w2;
-    let b = w0 - 4.0 * w1 + 3.0 * w2;
-    let s1 = (13.0 / 12.0) * a * a + 0.25 * b * b;
-    let a = w1 - 2.0 * w2 + w3;
-    let b = w1 - w3;
-    let s2 = (13.0 / 12.0) * a * a + 0.25 * b * b;
-    let a = w2 - 2.0 * w3 + w4;
-    let b = 3.0 * w2 - 4.0 * w3 + w4;
-    let s3 = (13.0 / 12.0) * a * a + 0.25 * b * b;
     // Osher–Fedkiw's scale-aware epsilon keeps the weights meaningful whatever the value units.
     let m = max2(
         max2(max2(w0 * w0, w1 * w1), max2(w2 * w2, w3 * w3)),
         w4 * w4,
     );
-    let eps = 1e-6 * m + 1e-99;
+    let (scale, eps) = T::weno_scale(m);
+    let a = w0 - c(2.0) * w1 + w2;
+    let b = w0 - c(4.0) * w1 + c(3.0) * w2;
+    let s1 = (c(13.0 / 12.0) * a * a + c(0.25) * b * b) * scale;
+    let a = w1 - c(2.0) * w2 + w3;
+    let b = w1 - w3;
+    let s2 = (c(13.0 / 12.0) * a * a + c(0.25) * b * b) * scale;
+    let a = w2 - c(2.0) * w3 + w4;
+    let b = c(3.0) * w2 - c(4.0) * w3 + w4;
+    let s3 = (c(13.0 / 12.0) * a * a + c(0.25) * b * b) * scale;
     let q1 = (s1 + eps) * (s1 + eps);
     let q2 = (s2 + eps) * (s2 + eps);
     let q3 = (s3 + eps) * (s3 + eps);
@@ -77,21 +128,21 @@ pub fn weno5_interface(w: [f64; 5]) -> (f64, f64) {
     let q23 = q2 * q3;
 
     // Left-biased at i+1: stencils (w0,w1,w2), (w1,w2,w3), (w2,w3,w4), linear weights 0.1, 0.6, 0.3.
-    let p1 = w0 * (1.0 / 3.0) - w1 * (7.0 / 6.0) + w2 * (11.0 / 6.0);
-    let p2 = -w1 * (1.0 / 6.0) + w2 * (5.0 / 6.0) + w3 * (1.0 / 3.0);
-    let p3 = w2 * (1.0 / 3.0) + w3 * (5.0 / 6.0) - w4 * (1.0 / 6.0);
-    let a1 = 0.1 * q23;
-    let a2 = 0.6 * q13;
-    let a3 = 0.3 * q12;
+    let p1 = w0 * c(1.0 / 3.0) - w1 * c(7.0 / 6.0) + w2 * c(11.0 / 6.0);
+    let p2 = -w1 * c(1.0 / 6.0) + w2 * c(5.0 / 6.0) + w3 * c(1.0 / 3.0);
+    let p3 = w2 * c(1.0 / 3.0) + w3 * c(5.0 / 6.0) - w4 * c(1.0 / 6.0);
+    let a1 = c(0.1) * q23;
+    let a2 = c(0.6) * q13;
+    let a3 = c(0.3) * q12;
     let minus = (a1 * p1 + a2 * p2 + a3 * p3) / (a1 + a2 + a3);
 
     // Right-biased at i: the mirror image, (w4,w3,w2) with S3, (w3,w2,w1) with S2, (w2,w1,w0) with S1.
-    let r1 = w4 * (1.0 / 3.0) - w3 * (7.0 / 6.0) + w2 * (11.0 / 6.0);
-    let r2 = -w3 * (1.0 / 6.0) + w2 * (5.0 / 6.0) + w1 * (1.0 / 3.0);
-    let r3 = w2 * (1.0 / 3.0) + w1 * (5.0 / 6.0) - w0 * (1.0 / 6.0);
-    let b1 = 0.1 * q12;
-    let b2 = 0.6 * q13;
-    let b3 = 0.3 * q23;
+    let r1 = w4 * c(1.0 / 3.0) - w3 * c(7.0 / 6.0) + w2 * c(11.0 / 6.0);
+    let r2 = -w3 * c(1.0 / 6.0) + w2 * c(5.0 / 6.0) + w1 * c(1.0 / 3.0);
+    let r3 = w2 * c(1.0 / 3.0) + w1 * c(5.0 / 6.0) - w0 * c(1.0 / 6.0);
+    let b1 = c(0.1) * q12;
+    let b2 = c(0.6) * q13;
+    let b3 = c(0.3) * q23;
     let plus = (b1 * r1 + b2 * r2 + b3 * r3) / (b1 + b2 + b3);
     (minus, plus)
 }

@@ -7,6 +7,7 @@
 //! disturbance still adversarial in a box.
 
 use super::grid::{Grid, MAX_DIM};
+pub use super::sweep_f32::Separable;
 use super::Error;
 use rayon::prelude::*;
 
@@ -18,6 +19,11 @@ pub trait Dynamics: Sync {
     fn hamiltonian(&self, point: usize, x: &[f64], p: &[f64]) -> f64;
     /// α_i ≥ sup_p |∂H/∂p_i| at this node: the Lax–Friedrichs dissipation and the CFL speed.
     fn partial_max(&self, point: usize, x: &[f64], alpha: &mut [f64]);
+    /// H as a sum of one term per axis, c_i(x)·p_i + b_i·|p_i|, when it is one: then the
+    /// single-precision sweep can run it.
+    fn separable(&self) -> Option<Separable<'_>> {
+        None
+    }
 }
 
 fn check_bounds(name: &str, v: &[f64], dim: usize) -> Result<(), Error> {
@@ -80,6 +86,16 @@ impl Dynamics for BoxInputs {
                 (self.dmax[i] - self.umax[i]).abs()
             };
         }
+    }
+    fn separable(&self) -> Option<Separable<'_>> {
+        let mut abs_coef = [0.0; MAX_DIM];
+        for i in 0..self.umax.len() {
+            abs_coef[i] = self.dmax[i] - self.umax[i];
+        }
+        Some(Separable {
+            abs_coef,
+            linear: None,
+        })
     }
 }
 
@@ -180,6 +196,14 @@ impl Dynamics for Feedback {
         for i in 0..alpha.len() {
             alpha[i] = u[i].abs() + self.dmax[i];
         }
+    }
+    fn separable(&self) -> Option<Separable<'_>> {
+        let mut abs_coef = [0.0; MAX_DIM];
+        abs_coef[..self.dim].copy_from_slice(&self.dmax);
+        Some(Separable {
+            abs_coef,
+            linear: Some(&self.control),
+        })
     }
 }
 

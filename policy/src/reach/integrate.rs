@@ -5,9 +5,10 @@
 //! Parallel over pencils (rows along the last axis); every node's new value depends only on the old
 //! grid, so results are bit-identical for any thread count.
 
-use super::derivative::{self, LineScratch, Scheme, HALO};
+use super::derivative::{self, LineScratch, Real, Scheme, HALO};
 use super::grid::{Grid, MAX_DIM};
 use super::hamiltonian::{tube_rate, Dynamics};
+use super::sweep_f32::Kernel;
 use super::Error;
 use rayon::prelude::*;
 
@@ -29,6 +30,25 @@ impl Dissipation {
     }
 }
 
+/// Which value grid the sweep runs on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// f64 throughout: the reference.
+    F64,
+    /// f32 values and derivatives ([`super::sweep_f32`]) where the Hamiltonian is separable by
+    /// axis, f64 otherwise; time and the CFL step stay f64.
+    F32,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
     pub scheme: Scheme,
@@ -37,16 +57,19 @@ pub struct Settings {
     /// Courant number: dt = cfl / max_x Σ_i α_i(x)/h_i.
     pub cfl: f64,
     pub dissipation: Dissipation,
+    pub precision: Precision,
 }
 
 impl Default for Settings {
-    /// WENO5 + RK3 at CFL 0.75 with global LF: hj_reachability's `SolverSettings.with_accuracy("very_high")`.
+    /// WENO5 + RK3 at CFL 0.75 with global LF: hj_reachability's `SolverSettings.with_accuracy("very_high")`,
+    /// in f64 (the reference; `policy reach` runs f32 unless told `--precision f64`).
     fn default() -> Self {
         Settings {
             scheme: Scheme::Weno5,
             rk_order: 3,
             cfl: 0.75,
             dissipation: Dissipation::Global,
+            precision: Precision::F64,
         }
     }
 }
@@ -78,6 +101,8 @@ pub struct Solution {
     pub dt: f64,
     /// The per-axis dissipation used (global LF) or its grid maximum (local LF).
     pub alpha_max: Vec<f64>,
+    /// The precision the sweep ran in (f32 only where asked for and the system is separable).
+    pub precision: Precision,
 }
 
 struct Sweep<'a, D: Dynamics> {
@@ -114,13 +139,84 @@ impl Scratch {
 
 /// What a Runge–Kutta stage adds its Euler step to.
 #[derive(Clone, Copy)]
-enum Base<'a> {
+pub(super) enum Combine<'a, T> {
     /// out = v + dt·L(v)
-    None,
+    Euler,
     /// out = a·base + b·(v + dt·L(v))
-    Slice(&'a [f64], f64, f64),
+    Slice(&'a [T], T, T),
     /// out = a·out + b·(v + dt·L(v)) in place (the last stage overwrites the step's start)
-    Out(f64, f64),
+    Out(T, T),
+}
+
+/// One pencil's share of a stage: `o` (nodes `at ..`) from the old values `vin` and their rates.
+#[inline(always)]
+pub(super) fn combine_into<T: Real>(
+    o: &mut [T],
+    vin: &[T],
+    rate: &[T],
+    dt: T,
+    at: usize,
+    combine: Combine<'_, T>,
+) {
+    let n = o.len();
+    let (vin, rate) = (&vin[..n], &rate[..n]);
+    match combine {
+        Combine::Euler => {
+            for j in 0..n {
+                o[j] = vin[j] + dt * rate[j];
+            }
+        }
+        Combine::Slice(b, ca, cb) => {
+            let b = &b[at..at + n];
+            for j in 0..n {
+                o[j] = ca * b[j] + cb * (vin[j] + dt * rate[j]);
+            }
+        }
+        Combine::Out(ca, cb) => {
+            for j in 0..n {
+                o[j] = ca * o[j] + cb * (vin[j] + dt * rate[j]);
+            }
+        }
+    }
+}
+
+/// TVD (Shu–Osher) Runge–Kutta from `v` over τ in CFL steps of `dt`, the last one shorter to land
+/// on τ; `stage(v, out, step, combine)` is one stage of either sweep.
+pub(super) fn march<T: Real + Default>(
+    mut v0: Vec<T>,
+    tau: f64,
+    dt: f64,
+    rk_order: u8,
+    stage: impl Fn(&[T], &mut [T], T, Combine<'_, T>),
+) -> (Vec<T>, usize) {
+    let c = T::of;
+    let mut v1 = vec![T::default(); v0.len()];
+    let mut v2 = vec![T::default(); if rk_order == 3 { v0.len() } else { 0 }];
+    let mut s = 0.0;
+    let mut steps = 0;
+    // Stop on a relative tolerance so round-off in s never adds a sliver step.
+    while s < tau * (1.0 - 1e-12) {
+        let step = dt.min(tau - s);
+        let h = c(step);
+        match rk_order {
+            1 => {
+                stage(&v0, &mut v1, h, Combine::Euler);
+                std::mem::swap(&mut v0, &mut v1);
+            }
+            2 => {
+                stage(&v0, &mut v1, h, Combine::Euler);
+                stage(&v1, &mut v0, h, Combine::Out(c(0.5), c(0.5)));
+            }
+            _ => {
+                stage(&v0, &mut v1, h, Combine::Euler);
+                stage(&v1, &mut v2, h, Combine::Slice(&v0, c(0.75), c(0.25)));
+                stage(&v2, &mut v0, h, Combine::Out(c(1.0 / 3.0), c(2.0 / 3.0)));
+            }
+        }
+        s += step;
+        steps += 1;
+    }
+    (v0, steps)
 }
 
 impl<D: Dynamics> Sweep<'_, D> {
@@ -242,7 +338,7 @@ impl<D: Dynamics> Sweep<'_, D> {
     }
 
     /// One Runge–Kutta stage: `out` from `v` and the stage's combination.
-    fn stage(&self, v: &[f64], out: &mut [f64], dt: f64, combine: Base<'_>) {
+    fn stage(&self, v: &[f64], out: &mut [f64], dt: f64, combine: Combine<'_, f64>) {
         let n = self.grid.pencil_len();
         let d = self.grid.dim();
         out.par_chunks_mut(n).enumerate().for_each_init(
@@ -250,24 +346,7 @@ impl<D: Dynamics> Sweep<'_, D> {
             |s, (pencil, o)| {
                 self.pencil(v, pencil, s);
                 let vin = &v[pencil * n..(pencil + 1) * n];
-                match combine {
-                    Base::None => {
-                        for j in 0..n {
-                            o[j] = vin[j] + dt * s.rate[j];
-                        }
-                    }
-                    Base::Slice(b, ca, cb) => {
-                        let b = &b[pencil * n..(pencil + 1) * n];
-                        for j in 0..n {
-                            o[j] = ca * b[j] + cb * (vin[j] + dt * s.rate[j]);
-                        }
-                    }
-                    Base::Out(ca, cb) => {
-                        for j in 0..n {
-                            o[j] = ca * o[j] + cb * (vin[j] + dt * s.rate[j]);
-                        }
-                    }
-                }
+                combine_into(o, vin, &s.rate, dt, pencil * n, combine);
             },
         );
     }
@@ -342,6 +421,24 @@ pub fn solve<D: Dynamics>(
             (tau / dt).ceil()
         )));
     }
+    if settings.precision == Precision::F32 {
+        if let Some(sep) = dynamics.separable() {
+            let local =
+                (settings.dissipation == Dissipation::Local).then(|| local_alpha(grid, dynamics));
+            let kernel = Kernel::new(grid, &sep, settings.scheme, &alpha, local)?;
+            let v0 = initial.iter().map(|&x| x as f32).collect();
+            let (values, steps) = march(v0, tau, dt, settings.rk_order, |v, o, h, c| {
+                kernel.stage(v, o, h, c)
+            });
+            return Ok(Solution {
+                values: values.iter().map(|&x| x as f64).collect(),
+                steps,
+                dt,
+                alpha_max: alpha[..grid.dim()].to_vec(),
+                precision: Precision::F32,
+            });
+        }
+    }
     let mut inv_h = [0.0; MAX_DIM];
     for (i, h) in grid.spacing().iter().enumerate() {
         inv_h[i] = 1.0 / h;
@@ -357,45 +454,42 @@ pub fn solve<D: Dynamics>(
             .map(|j| grid.coord(last, j))
             .collect(),
     };
-    let mut v0 = initial.to_vec();
-    let mut v1 = vec![0.0; grid.len()];
-    let mut v2 = vec![
-        0.0;
-        if settings.rk_order == 3 {
-            grid.len()
-        } else {
-            0
-        }
-    ];
-    let mut s = 0.0;
-    let mut steps = 0;
-    // Stop on a relative tolerance so round-off in s never adds a sliver step.
-    while s < tau * (1.0 - 1e-12) {
-        let step = dt.min(tau - s);
-        match settings.rk_order {
-            1 => {
-                sweep.stage(&v0, &mut v1, step, Base::None);
-                std::mem::swap(&mut v0, &mut v1);
-            }
-            2 => {
-                sweep.stage(&v0, &mut v1, step, Base::None);
-                sweep.stage(&v1, &mut v0, step, Base::Out(0.5, 0.5));
-            }
-            _ => {
-                sweep.stage(&v0, &mut v1, step, Base::None);
-                sweep.stage(&v1, &mut v2, step, Base::Slice(&v0, 0.75, 0.25));
-                sweep.stage(&v2, &mut v0, step, Base::Out(1.0 / 3.0, 2.0 / 3.0));
-            }
-        }
-        s += step;
-        steps += 1;
-    }
+    let (values, steps) = march(
+        initial.to_vec(),
+        tau,
+        dt,
+        settings.rk_order,
+        |v, o, h, c| sweep.stage(v, o, h, c),
+    );
     Ok(Solution {
-        values: v0,
+        values,
         steps,
         dt,
         alpha_max: alpha[..grid.dim()].to_vec(),
+        precision: Precision::F64,
     })
+}
+
+/// α_i at every node, axis-major f32, for local Lax–Friedrichs in the f32 sweep.
+fn local_alpha<D: Dynamics>(grid: &Grid, dynamics: &D) -> Vec<f32> {
+    let (d, n) = (grid.dim(), grid.len());
+    let per_node: Vec<[f64; MAX_DIM]> = (0..n)
+        .into_par_iter()
+        .map(|k| {
+            let mut x = [0.0; MAX_DIM];
+            let mut a = [0.0; MAX_DIM];
+            grid.point(k, &mut x);
+            dynamics.partial_max(k, &x[..d], &mut a[..d]);
+            a
+        })
+        .collect();
+    let mut out = vec![0.0f32; d * n];
+    for (k, a) in per_node.iter().enumerate() {
+        for i in 0..d {
+            out[i * n + k] = a[i] as f32;
+        }
+    }
+    out
 }
 
 #[cfg(test)]

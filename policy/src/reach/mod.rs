@@ -10,6 +10,7 @@
 //! - [`derivative`]: ENO2 / WENO5 upwind derivatives with extrapolating boundaries;
 //! - [`hamiltonian`]: the paper's box system, state feedback, Lax–Friedrichs;
 //! - [`integrate`]: CFL step, TVD Runge–Kutta, the parallel sweep;
+//! - [`sweep_f32`]: the same sweep in single precision for axis-separable Hamiltonians (the fast path);
 //! - [`sets`]: target ball, volumes, slices, closed forms, npy/CSV;
 //! - [`stats`]: an agent's action-error statistics → disturbance rates;
 //! - [`policy_tube`]: the tube of a trained policy (its actions as the control field);
@@ -35,11 +36,12 @@ pub mod report;
 pub mod rollout;
 pub mod sets;
 pub mod stats;
+pub mod sweep_f32;
 
 pub use derivative::Scheme;
 pub use grid::Grid;
 pub use hamiltonian::{BoxInputs, Dynamics, Feedback};
-pub use integrate::{solve, Dissipation, Settings, Solution};
+pub use integrate::{solve, Dissipation, Precision, Settings, Solution};
 
 /// What went wrong, in one line a user can act on.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -116,6 +118,32 @@ mod tests {
         }
         assert!(errors[1] < 0.03, "101³ error {}", errors[1]);
         assert!(errors[2] < errors[1] && errors[1] < errors[0], "{errors:?}");
+    }
+
+    /// The speed bar's case (u 0.5, d 0.2 per axis, τ 3 s, the paper's 101³ grid on
+    /// [−2, 2]² × [−1, 3]) through the f32 sweep within 1 % of ball ⊕ box, and within 0.05 % of
+    /// the f64 reference's volume on a coarser grid. (Pointwise the two differ most at the box's
+    /// corners, where WENO5's weights amplify round-off: the f64 path's own summation-order noise
+    /// grows there too, to 1e-9.)
+    #[test]
+    fn f32_sweep_volume_is_within_one_percent_of_the_closed_form() {
+        let (umax, dmax, tau) = (0.5, [0.2; 3], 3.0);
+        let s = box_tube_sides(&[umax; 3], &dmax, tau).unwrap();
+        let exact = box_ball_volume([s[0], s[1], s[2]], TARGET_RADIUS);
+        let hw = default_half_width(umax, TARGET_RADIUS, tau);
+        let fast = Settings {
+            precision: Precision::F32,
+            ..Settings::default()
+        };
+        let (g, v) = box_tube(101, hw, umax, dmax, tau, fast);
+        let err = (volume(&g, &v) / exact - 1.0).abs();
+        println!("C1 101³ f32: volume error {:.3} %", 100.0 * err);
+        assert!(err <= 0.01, "{err}");
+        let (g, a) = box_tube(41, hw, umax, dmax, 1.0, Settings::default());
+        let (_, b) = box_tube(41, hw, umax, dmax, 1.0, fast);
+        let (va, vb) = (volume(&g, &a), volume(&g, &b));
+        println!("41³ τ = 1: f64 {va:.6} m³, f32 {vb:.6} m³");
+        assert!((vb / va - 1.0).abs() < 5e-4, "{va} vs {vb}");
     }
 
     #[test]
@@ -236,7 +264,8 @@ mod tests {
 
     /// Curved field: rigid rotation ẋ = ω·(−y, x) (a "control" that is just a function of the node)
     /// carries a disc of radius r at distance R around the origin; over τ it sweeps the angle ωτ,
-    /// so the tube's area is πr² + 2·R·r·ωτ (valid while the sweep does not overlap itself).
+    /// so the tube's area is πr² + 2·R·r·ωτ (valid while the sweep does not overlap itself). Also
+    /// through the f32 sweep (a per-node linear field), with either dissipation.
     #[test]
     fn rotating_disc_sweeps_its_annular_sector() {
         let (omega, big_r, r, tau) = (1.0, 0.6, 0.2, 1.2);
@@ -248,22 +277,36 @@ mod tests {
             u[1] = omega * x[0];
         })
         .unwrap();
-        let sol = solve(&grid, &dynamics, &v0, tau, Settings::default()).unwrap();
-        let area = volume(&grid, &sol.values);
-        let err = (area / exact - 1.0).abs();
-        println!(
-            "rotating disc 161²: area {area:.5} (exact {exact:.5}), error {:.3} %",
-            100.0 * err
-        );
-        assert!(err < 0.01, "{err}");
-        // The backward tube of a counter-clockwise flow is the clockwise sweep: the disc's image at
-        // angle −ωτ is inside, its image at +ωτ is not.
-        let at = |theta: f64| {
-            let (x, y) = (big_r * theta.cos(), big_r * theta.sin());
-            let (i, j) = (grid.nearest(0, x), grid.nearest(1, y));
-            sol.values[i * 161 + j]
-        };
-        assert!(at(-omega * tau) < 0.0 && at(omega * tau) > 0.0);
+        for (precision, dissipation) in [
+            (Precision::F64, Dissipation::Global),
+            (Precision::F32, Dissipation::Global),
+            (Precision::F32, Dissipation::Local),
+        ] {
+            let settings = Settings {
+                precision,
+                dissipation,
+                ..Settings::default()
+            };
+            let sol = solve(&grid, &dynamics, &v0, tau, settings).unwrap();
+            assert_eq!(sol.precision, precision);
+            let area = volume(&grid, &sol.values);
+            let err = (area / exact - 1.0).abs();
+            println!(
+                "rotating disc 161² {} {} LF: area {area:.5} (exact {exact:.5}), error {:.3} %",
+                precision.name(),
+                dissipation.name(),
+                100.0 * err
+            );
+            assert!(err < 0.01, "{err}");
+            // The backward tube of a counter-clockwise flow is the clockwise sweep: the disc's
+            // image at angle −ωτ is inside, its image at +ωτ is not.
+            let at = |theta: f64| {
+                let (x, y) = (big_r * theta.cos(), big_r * theta.sin());
+                let (i, j) = (grid.nearest(0, x), grid.nearest(1, y));
+                sol.values[i * 161 + j]
+            };
+            assert!(at(-omega * tau) < 0.0 && at(omega * tau) > 0.0);
+        }
     }
 
     /// A feedback law equal to the paper's bang-bang control, u = −u_max·sign(x − c) per axis, is
@@ -326,20 +369,27 @@ mod tests {
 
     #[test]
     fn results_do_not_depend_on_the_thread_count() {
-        let run = |threads| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
-                let (g, v) = box_tube(31, 0.75, 0.5, [0.1, 0.2, 0.3], 1.0, Settings::default());
-                (v.clone(), volume(&g, &v).to_bits())
-            })
-        };
-        let (a, va) = run(1);
-        let (b, vb) = run(3);
-        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
-        assert_eq!(va, vb);
+        // 37 planes: the f32 sweep's slabs of 8 end in a ragged one.
+        for precision in [Precision::F64, Precision::F32] {
+            let settings = Settings {
+                precision,
+                ..Settings::default()
+            };
+            let run = |threads| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| {
+                    let (g, v) = box_tube(37, 0.75, 0.5, [0.1, 0.2, 0.3], 1.0, settings);
+                    (v.clone(), volume(&g, &v).to_bits())
+                })
+            };
+            let (a, va) = run(1);
+            let (b, vb) = run(3);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()));
+            assert_eq!(va, vb);
+        }
     }
 
     #[test]
