@@ -25,3 +25,37 @@ pub fn physics_steps_per_second(steps: u64) -> f64 {
     black_box(&s);
     steps as f64 / t0.elapsed().as_secs_f64()
 }
+
+/// The same hover as [`physics_steps_per_second`] for `drones` drones stepped together by
+/// [`crate::batch::step`] (`trig` picks its sin/cos), `steps` steps each; returns drone-steps per
+/// second on this thread.
+pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::batch::Trig) -> f64 {
+    use crate::batch::{self, Batch, LANES};
+    let p = Params::cf2x();
+    let h = p.hover_rpm();
+    let mut b = Batch::new(drones);
+    let rest = State::at_rest(Vector3::new(0.0, 0.0, 0.05));
+    for i in 0..drones {
+        b.set(i, &rest);
+    }
+    let padded = drones.div_ceil(LANES) * LANES;
+    let wind: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.075; padded]);
+    let mut rpm: [Vec<f64>; 4] = std::array::from_fn(|_| vec![h; padded]);
+    let active = vec![true; drones];
+    let dt = p.dt();
+    let t0 = Instant::now();
+    for i in 0..steps {
+        let wobble = ((i & 15) as f64 - 7.5) * 2.0;
+        for (m, r) in rpm.iter_mut().enumerate() {
+            r.fill(if m % 2 == 0 { h + wobble } else { h - wobble });
+        }
+        batch::step(&p, black_box(&mut b), &rpm, &wind, &active, dt, trig);
+        if b.pos[2][0] > 2.0 {
+            for k in 0..drones {
+                b.set(k, &rest);
+            }
+        }
+    }
+    black_box(&b);
+    (steps * drones as u64) as f64 / t0.elapsed().as_secs_f64()
+}

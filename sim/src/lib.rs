@@ -1,6 +1,7 @@
 //! marq's physical world: the Crazyflie 2.x (CF2X) as gym-pybullet-drones models it, integrated at
 //! 240 Hz, with wind disturbances. Pure code, no I/O; the `sim` binary puts it behind MAVLink HIL.
 
+pub mod batch;
 pub mod bench;
 pub mod params;
 pub mod physics;
