@@ -2,6 +2,7 @@
 //! action executor, the paper's observation and rewards. The `autopilot` binary flies it over MAVLink;
 //! the training environment runs the very same code in-process.
 
+pub mod batch;
 pub mod config;
 pub mod executor;
 pub mod flight;

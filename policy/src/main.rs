@@ -86,7 +86,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each).
+    /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each),
+    /// and the batched physics and closed loop (one thread and all threads).
     Bench {
         /// Print one JSON object.
         #[arg(long)]
@@ -188,6 +189,14 @@ fn main() -> ExitCode {
                     t.actions_per_s_early_exit, t.early_exit_mean_control_steps
                 );
                 println!("env steps          {:>12.0} /s", t.env_steps_per_s);
+                println!(
+                    "batched ({} drones): physics {:.0} steps/s (1 thread), actions (2 s) {:.0} /s (1 thread), {:.0} /s ({} threads)",
+                    t.batch_drones,
+                    t.batch_physics_steps_per_s,
+                    t.batch_actions_per_s_1_thread,
+                    t.batch_actions_per_s,
+                    t.threads
+                );
                 if let Some(c) = &cost {
                     println!(
                         "training: {} {} steps {:.1} s, ser {} steps {:.1} s: ratio {:.2} (bar ≤ 3)",

@@ -1,7 +1,13 @@
 //! Throughput of the flight stack in-process: RL actions executed per second (closed loop, full 2 s
-//! and with early exit) and environment steps per second, one thread each.
+//! and with early exit) and environment steps per second, one thread each; and the batched path
+//! (`sim::batch`, `autopilot::batch`): physics steps per second on one thread, closed-loop actions
+//! per second on one thread and on all of them.
 
+use crate::batch_plant::SimBatchPlant;
 use crate::env::{Agent, Env, EnvConfig, QuadEnv};
+use autopilot::batch::{BatchExecutor, PidBatch};
+use autopilot::Action;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::hint::black_box;
 use std::time::Instant;
@@ -18,6 +24,58 @@ pub struct Throughput {
     pub early_exit_mean_control_steps: f64,
     /// Environment steps per second (action + observation + reward), dist-err, training wind.
     pub env_steps_per_s: f64,
+    /// Drones per batch in the batched figures.
+    pub batch_drones: usize,
+    /// Batched physics, drone-steps per second on one thread (the hover above, 256 at once).
+    pub batch_physics_steps_per_s: f64,
+    /// Batched closed-loop actions per second on one thread: dist-err's training configuration
+    /// (its executor, PID, physics and wind schedule), full 2 s, executor only (no observation or
+    /// reward).
+    pub batch_actions_per_s_1_thread: f64,
+    /// The same on every thread, one batch per thread.
+    pub batch_actions_per_s: f64,
+    pub threads: usize,
+}
+
+/// Actions per second of `batches` batches of `drones` drones flying `rounds` actions each, one
+/// batch per rayon task.
+fn batch_actions_per_s(batches: usize, drones: usize, rounds: usize) -> f64 {
+    let env = EnvConfig::training(Agent::DistErr);
+    let ap = &env.autopilot;
+    let fly = |b: usize| {
+        let start = sim::State::at_rest(env.start);
+        let mut plant = SimBatchPlant::new(
+            env.physics.clone(),
+            &vec![start; drones],
+            vec![env.wind.clone(); drones],
+            ap.executor.control_hz,
+        );
+        let dt = 1.0 / ap.executor.control_hz;
+        let mut pid = PidBatch::new(ap.vehicle.clone(), ap.pid.clone(), dt, drones);
+        let mut exec = BatchExecutor::new(ap.executor.clone(), env.mode, drones);
+        for k in 0..rounds {
+            let actions: Vec<Action> = (0..drones)
+                .map(|i| {
+                    let a = action((b * drones + i) as u64 * 7919 + k as u64);
+                    Action::from_raw(&a.map(f64::from), &ap.executor)
+                })
+                .collect();
+            black_box(
+                exec.execute(&mut plant, &mut pid, &actions)
+                    .expect("in-process"),
+            );
+            for i in 0..drones {
+                plant.rl_steps[i] += 1;
+                if plant.rl_steps[i].is_multiple_of(u64::from(env.episode_steps)) {
+                    plant.reset(i, &start);
+                    pid.reset(i);
+                }
+            }
+        }
+    };
+    let t0 = Instant::now();
+    (0..batches).into_par_iter().for_each(fly);
+    (batches * drones * rounds) as f64 / t0.elapsed().as_secs_f64()
 }
 
 /// Deterministic pseudo-random actions in [-1, 1]⁴ so nothing is special-cased.
@@ -62,7 +120,19 @@ pub fn measure(actions: u64) -> Throughput {
         black_box(s);
     }
     let env_rate = actions as f64 / t0.elapsed().as_secs_f64();
+    let drones = 256;
+    let rounds = (actions as usize / drones).max(4);
+    let threads = rayon::current_num_threads();
     Throughput {
+        batch_drones: drones,
+        batch_physics_steps_per_s: sim::bench::batch_physics_steps_per_second(
+            drones,
+            actions * 480 / drones as u64,
+            sim::batch::Trig::Poly,
+        ),
+        batch_actions_per_s_1_thread: batch_actions_per_s(1, drones, rounds),
+        batch_actions_per_s: batch_actions_per_s(threads, drones, rounds),
+        threads,
         physics_steps_per_s: sim::bench::physics_steps_per_second(actions * 480),
         actions_per_s_full: full,
         actions_per_s_early_exit: early,

@@ -22,10 +22,8 @@ use crate::params::{Params, ROTOR_LAYOUT};
 use crate::physics::State;
 use nalgebra::{UnitQuaternion, Vector3};
 
-/// Drones per chunk: sixteen f64, two AVX-512 registers (four AVX2 ones) per quantity, so two
-/// independent dependency chains interleave; measured on this machine's Xeon (hover bench, 256
-/// drones, one core): 8 lanes 44 M steps/s, 16 lanes 51 M, 32 lanes 43 M (register spills).
-pub const LANES: usize = 16;
+use marq_lanes::{load, rotation, store, Lane as L};
+pub use marq_lanes::{padded, LANES};
 
 /// How the quaternion exponential's sin and cos are evaluated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -51,8 +49,7 @@ pub struct Batch {
 impl Batch {
     /// `n` drones at rest at the origin.
     pub fn new(n: usize) -> Batch {
-        let padded = n.div_ceil(LANES) * LANES;
-        let zeros = || vec![0.0; padded];
+        let zeros = || vec![0.0; padded(n)];
         let mut quat: [Vec<f64>; 4] = std::array::from_fn(|_| zeros());
         quat[3].fill(1.0);
         Batch {
@@ -123,8 +120,6 @@ struct Consts {
     dt: f64,
     trig: Trig,
 }
-
-type L = [f64; LANES];
 
 /// Advance every active drone by one step of `dt` under commanded rotor speeds `rpm_cmd[motor][i]`
 /// and external world-frame forces `f_ext[axis][i]` (at least the padded length); drones whose
@@ -197,23 +192,6 @@ fn step_avx2(
 }
 
 #[inline(always)]
-fn load<const K: usize>(a: &[Vec<f64>; K], at: usize) -> [L; K] {
-    std::array::from_fn(|k| a[k][at..at + LANES].try_into().expect("padded"))
-}
-
-#[inline(always)]
-fn store<const K: usize>(a: &mut [Vec<f64>; K], at: usize, v: &[L; K], keep: &[bool; LANES]) {
-    for k in 0..K {
-        let dst = &mut a[k][at..at + LANES];
-        for l in 0..LANES {
-            if keep[l] {
-                dst[l] = v[k][l];
-            }
-        }
-    }
-}
-
-#[inline(always)]
 fn step_all(
     c: &Consts,
     b: &mut Batch,
@@ -268,36 +246,6 @@ fn step_all(
         store(&mut b.rates, at, &w, &keep);
         store(&mut b.rpm, at, &rpm, &keep);
     }
-}
-
-/// The rotation matrix (row-major) of unit quaternions (i, j, k, w), as nalgebra's
-/// `UnitQuaternion::to_rotation_matrix`.
-#[inline(always)]
-pub fn rotation(q: &[L; 4]) -> [[L; 3]; 3] {
-    let mut r = [[[0.0; LANES]; 3]; 3];
-    for l in 0..LANES {
-        let (i, j, k, w) = (q[0][l], q[1][l], q[2][l], q[3][l]);
-        let ww = w * w;
-        let ii = i * i;
-        let jj = j * j;
-        let kk = k * k;
-        let ij = i * j * 2.0;
-        let wk = w * k * 2.0;
-        let wj = w * j * 2.0;
-        let ik = i * k * 2.0;
-        let jk = j * k * 2.0;
-        let wi = w * i * 2.0;
-        r[0][0][l] = ww + ii - jj - kk;
-        r[0][1][l] = ij - wk;
-        r[0][2][l] = wj + ik;
-        r[1][0][l] = wk + ij;
-        r[1][1][l] = ww - ii + jj - kk;
-        r[1][2][l] = jk - wi;
-        r[2][0][l] = ik - wj;
-        r[2][1][l] = wi + jk;
-        r[2][2][l] = ww - ii - jj + kk;
-    }
-    r
 }
 
 /// sin x and cos x for |x| ≤ 0.25 by their Taylor series to x¹³ and x¹⁴ (truncation below 1e-18
@@ -489,7 +437,7 @@ mod tests {
         for (i, s) in scalar.iter().enumerate() {
             b.set(i, s);
         }
-        let padded = n.div_ceil(LANES) * LANES;
+        let padded = padded(n);
         let mut cmd: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; padded]);
         let mut force: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; padded]);
         // Drone 2 sits out every third step (an arrived drone in the batched executor).

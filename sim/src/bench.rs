@@ -30,7 +30,7 @@ pub fn physics_steps_per_second(steps: u64) -> f64 {
 /// [`crate::batch::step`] (`trig` picks its sin/cos), `steps` steps each; returns drone-steps per
 /// second on this thread.
 pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::batch::Trig) -> f64 {
-    use crate::batch::{self, Batch, LANES};
+    use crate::batch::{self, Batch};
     let p = Params::cf2x();
     let h = p.hover_rpm();
     let mut b = Batch::new(drones);
@@ -38,7 +38,7 @@ pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::ba
     for i in 0..drones {
         b.set(i, &rest);
     }
-    let padded = drones.div_ceil(LANES) * LANES;
+    let padded = crate::batch::padded(drones);
     let wind: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.075; padded]);
     let mut rpm: [Vec<f64>; 4] = std::array::from_fn(|_| vec![h; padded]);
     let active = vec![true; drones];
