@@ -212,6 +212,35 @@ fn e2e<L: Learner + Send>(mut learner: L, iterations: usize) -> (f64, f64, f64) 
     })
 }
 
+/// The learner's update cost alone (no env): the two minibatch figures and what they make per
+/// rollout and per 1M env steps with the default configs (`policy bench --learner`).
+#[derive(Clone, Debug, Serialize)]
+pub struct LearnerCost {
+    /// µs per MLP PPO minibatch step (batch 64, actor + critic + clip + Adam), median of 5.
+    pub mlp_minibatch_us: f64,
+    /// MLP update seconds per 2048-step rollout (10 epochs × 32 minibatches).
+    pub mlp_update_s_per_rollout: f64,
+    pub mlp_update_s_per_1m: f64,
+    /// ms per recurrent PPO minibatch update (128 steps, 2 × LSTM-256), median of 5.
+    pub lstm_update_ms: f64,
+    pub lstm_update_s_per_1m: f64,
+    pub threads: usize,
+}
+
+pub fn learner_cost() -> LearnerCost {
+    let mlp = mlp_minibatch_us(2000);
+    let lstm = lstm_update_ms(10);
+    let mlp_rollout = mlp * 1e-6 * 10.0 * (2048.0 / 64.0);
+    LearnerCost {
+        mlp_minibatch_us: mlp,
+        mlp_update_s_per_rollout: mlp_rollout,
+        mlp_update_s_per_1m: mlp_rollout * 1e6 / 2048.0,
+        lstm_update_ms: lstm,
+        lstm_update_s_per_1m: lstm * 1e-3 * 10.0 * (1e6 / 128.0),
+        threads: rayon::current_num_threads(),
+    }
+}
+
 /// All figures; `env_us` is the synthetic env's cost per step (the quadrotor env: ≈ 100 µs).
 pub fn bench(env_us: f64) -> BenchReport {
     let mlp_us = mlp_minibatch_us(2000);

@@ -95,6 +95,9 @@ enum Command {
         /// RL actions per measurement.
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
+        /// Also time the learner's update step alone: MLP and LSTM PPO minibatches (a few seconds).
+        #[arg(long)]
+        learner: bool,
         /// Also train dist-err for STEPS and the SER-conditioned policy for 2.5 × STEPS back to
         /// back and report the wall-time ratio (issue 9's bar: ≤ 3). Takes ~1 min per 200,000.
         #[arg(long, value_name = "STEPS")]
@@ -152,6 +155,7 @@ fn main() -> ExitCode {
         Command::Bench {
             json,
             actions,
+            learner,
             train_ratio,
             record,
         } => {
@@ -162,6 +166,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             let t = policy::throughput::measure(actions);
+            let learner = learner.then(policy::bench::learner_cost);
             let cost = match train_ratio.map(policy::train_cost::measure).transpose() {
                 Ok(c) => c,
                 Err(e) => {
@@ -180,6 +185,9 @@ fn main() -> ExitCode {
                 if let Some(c) = &cost {
                     v["train_ratio"] = serde_json::to_value(c).expect("plain numbers serialise");
                 }
+                if let Some(l) = &learner {
+                    v["learner"] = serde_json::to_value(l).expect("plain numbers serialise");
+                }
                 println!("{v}");
             } else {
                 println!("physics            {:>12.0} steps/s", t.physics_steps_per_s);
@@ -197,6 +205,17 @@ fn main() -> ExitCode {
                     t.batch_actions_per_s,
                     t.threads
                 );
+                if let Some(l) = &learner {
+                    println!(
+                        "learner: MLP minibatch {:.1} µs ({:.2} s per 2048-step rollout, {:.1} s per 1M steps); LSTM minibatch {:.2} ms ({:.0} s per 1M steps); {} threads",
+                        l.mlp_minibatch_us,
+                        l.mlp_update_s_per_rollout,
+                        l.mlp_update_s_per_1m,
+                        l.lstm_update_ms,
+                        l.lstm_update_s_per_1m,
+                        l.threads
+                    );
+                }
                 if let Some(c) = &cost {
                     println!(
                         "training: {} {} steps {:.1} s, ser {} steps {:.1} s: ratio {:.2} (bar ≤ 3)",
