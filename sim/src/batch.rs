@@ -7,7 +7,7 @@
 //! its order (nalgebra's quaternion, rotation-matrix and dot-product formulas written out), with no
 //! FMA contraction, so with [`Trig::Libm`] a batch step is bit-identical to N scalar steps (tested).
 //! The one thing a vector cannot do is call libm: the quaternion exponential's sin and cos of half
-//! the rotation angle per step. [`Trig::Poly`] (the default) evaluates them as Taylor polynomials,
+//! the rotation angle per step. [`Trig::Poly`] (what the batched plant uses) evaluates them as Taylor polynomials,
 //! accurate to an ulp or so for the angles a step turns through (|ω|·dt/2 ≤ 0.25 rad, |ω| ≤ 120
 //! rad/s at 240 Hz; larger angles go to libm lane by lane). Its results differ from the scalar
 //! path's by round-off in the attitude, which the closed loop can amplify but not by much within
