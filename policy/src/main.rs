@@ -207,9 +207,9 @@ fn main() -> ExitCode {
                 );
                 if let Some(l) = &learner {
                     println!(
-                        "learner: MLP minibatch {:.1} µs ({:.2} s per 2048-step rollout, {:.1} s per 1M steps); LSTM minibatch {:.2} ms ({:.0} s per 1M steps); {} threads",
+                        "learner: MLP minibatch {:.1} µs ({:.1} ms per 2048-step rollout, {:.1} s per 1M steps); LSTM minibatch {:.2} ms ({:.0} s per 1M steps); {} threads",
                         l.mlp_minibatch_us,
-                        l.mlp_update_s_per_rollout,
+                        l.mlp_update_s_per_rollout * 1e3,
                         l.mlp_update_s_per_1m,
                         l.lstm_update_ms,
                         l.lstm_update_s_per_1m,
