@@ -13,6 +13,7 @@ Run through scripts/bench-peers.sh, which builds the venv and marq. Every figure
 import argparse
 import contextlib
 import datetime
+from importlib import metadata
 import json
 import os
 import platform
@@ -127,7 +128,6 @@ def main():
     load_before = os.getloadavg()
     with stdout_to_stderr():
         import numpy
-        import pybullet
         peers = physics_rates(a.seconds)
         peers.update(action_rate(a.seconds))
     try:
@@ -152,8 +152,8 @@ def main():
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "machine": machine(),
         "load_average_before_after": [round(load_before[0], 2), round(load_after[0], 2)],
-        "versions": {"pybullet": pybullet.__version__ if hasattr(pybullet, "__version__") else "3.2.7",
-                     "numpy": numpy.__version__, "gym_pybullet_drones": a.gpd_commit},
+        "versions": {"pybullet": metadata.version("pybullet"), "numpy": numpy.__version__,
+                     "gym_pybullet_drones": a.gpd_commit},
         "peers": peers,
         "marq": marq,
         "ratios": ratios,

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The peer benchmark: marq's physics and closed loop against PyBullet and gym-pybullet-drones
 # (its explicit DYN model, and PyBullet + its DSL PID), timed in one run on this machine, with the
-# ratios. Not part of CI: the venv is about 300 MB (pybullet 3.2.7 builds from source where no
-# wheel fits this Python, several minutes the first time), and the timing itself takes about two
-# minutes (--seconds per figure, default 5).
+# ratios. Not part of CI: the venv is about 600 MB (pybullet 3.2.7 has wheels for the common
+# Pythons; where none fits, pip builds it from source, several minutes the first time), and the
+# timing takes about a minute (--seconds per peer figure, default 5, plus marq's own bench).
 #
 # gym-pybullet-drones is not on PyPI: it is pip-installed (no dependencies; they are pinned in
 # scripts/bench-peers-requirements.txt) from its git repository at the commit below, or taken from
