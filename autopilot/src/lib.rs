@@ -3,6 +3,7 @@
 //! the training environment runs the very same code in-process.
 
 pub mod auto;
+pub mod batch;
 pub mod config;
 pub mod executor;
 pub mod fence;

@@ -99,7 +99,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each).
+    /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each),
+    /// and the batched physics and closed loop (one thread and all threads).
     Bench {
         /// Print one JSON object.
         #[arg(long)]
@@ -107,6 +108,9 @@ enum Command {
         /// RL actions per measurement.
         #[arg(long, default_value_t = 20_000)]
         actions: u64,
+        /// Also time the learner's update step alone: MLP and LSTM PPO minibatches (a few seconds).
+        #[arg(long)]
+        learner: bool,
         /// Also train dist-err for STEPS and the SER-conditioned policy for 2.5 × STEPS back to
         /// back and report the wall-time ratio (issue 9's bar: ≤ 3). Takes ~1 min per 200,000.
         #[arg(long, value_name = "STEPS")]
@@ -255,6 +259,7 @@ fn main() -> ExitCode {
         Command::Bench {
             json,
             actions,
+            learner,
             train_ratio,
             record,
         } => {
@@ -265,6 +270,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             let t = policy::throughput::measure(actions);
+            let learner = learner.then(policy::bench::learner_cost);
             let cost = match train_ratio.map(policy::train_cost::measure).transpose() {
                 Ok(c) => c,
                 Err(e) => {
@@ -283,6 +289,9 @@ fn main() -> ExitCode {
                 if let Some(c) = &cost {
                     v["train_ratio"] = serde_json::to_value(c).expect("plain numbers serialise");
                 }
+                if let Some(l) = &learner {
+                    v["learner"] = serde_json::to_value(l).expect("plain numbers serialise");
+                }
                 println!("{v}");
             } else {
                 println!("physics            {:>12.0} steps/s", t.physics_steps_per_s);
@@ -292,6 +301,25 @@ fn main() -> ExitCode {
                     t.actions_per_s_early_exit, t.early_exit_mean_control_steps
                 );
                 println!("env steps          {:>12.0} /s", t.env_steps_per_s);
+                println!(
+                    "batched ({} drones): physics {:.0} steps/s (1 thread), actions (2 s) {:.0} /s (1 thread), {:.0} /s ({} threads)",
+                    t.batch_drones,
+                    t.batch_physics_steps_per_s,
+                    t.batch_actions_per_s_1_thread,
+                    t.batch_actions_per_s,
+                    t.threads
+                );
+                if let Some(l) = &learner {
+                    println!(
+                        "learner: MLP minibatch {:.1} µs ({:.1} ms per 2048-step rollout, {:.1} s per 1M steps); LSTM minibatch {:.2} ms ({:.0} s per 1M steps); {} threads",
+                        l.mlp_minibatch_us,
+                        l.mlp_update_s_per_rollout * 1e3,
+                        l.mlp_update_s_per_1m,
+                        l.lstm_update_ms,
+                        l.lstm_update_s_per_1m,
+                        l.threads
+                    );
+                }
                 if let Some(c) = &cost {
                     println!(
                         "training: {} {} steps {:.1} s, ser {} steps {:.1} s: ratio {:.2} (bar ≤ 3)",
