@@ -21,5 +21,7 @@ for seed in 1 2; do
     "$bin" train --agent "$agent" --steps "$steps" --seed "$seed" --quiet
   done
 done
-# Multi-objective (issue 9), with the same frozen binary.
+# Multi-objective, with the same frozen binary.
 MARQ_POLICY_BIN="$bin" bash scripts/train-ser.sh "$steps"
+# The flight profile's planner (models/default), 3× the steps of one agent.
+MARQ_POLICY_BIN="$bin" bash scripts/train-flight.sh "$((3 * steps))"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Trains the multi-objective models of issue 9 with the committed trainer: the SER-conditioned policy
+# Trains the multi-objective models with the committed trainer: the SER-conditioned policy
 # at seeds 0, 1, 2 (2.5× the steps of one agent, policy::train_cost::ser_steps: one network covers every w; models/ser is the
 # autopilot's default) and the paper's literal array of fixed-weight policies, W = {0, 0.25, 0.5,
 # 0.75, 1} at seeds 0 (models/ser-array/wW) and 1 (models/ser-array-seed1/wW), two runs at a time.

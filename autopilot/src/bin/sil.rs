@@ -32,10 +32,14 @@ struct Cli {
     /// Fly the demo and exit.
     #[arg(long)]
     demo: bool,
-    /// Planner: a model directory (models/NAME), p-controller, or auto = models/default when it
-    /// ships, the p-controller until then.
+    /// Planner: a model directory (models/NAME), p-controller, or auto = the shipped default
+    /// (models/default; the p-controller if it is missing).
     #[arg(long, default_value = "auto")]
     policy: String,
+    /// The profile to fly (physical, flight): the p-controller's autopilot; a model flies the
+    /// profile its card records. The sim runs at the chosen autopilot's control rate.
+    #[arg(long, value_name = "NAME")]
+    profile: Option<autopilot::Profile>,
     /// Where run directories go.
     #[arg(long, default_value = "runs")]
     runs: PathBuf,
@@ -127,54 +131,76 @@ mod sim_wind {
     }
 }
 
-/// What `--policy` flies, in words for the summary line.
-fn planner_line(policy: &str) -> String {
-    match policy {
-        "auto"
-            if Path::new(autopilot::planner::DEFAULT_MODEL)
-                .join("card.json")
-                .exists() =>
-        {
-            format!(
-                "{} (the shipped default)",
-                autopilot::planner::DEFAULT_MODEL
-            )
-        }
-        "auto" | "p-controller" => {
-            "p-controller (the default until the trained models/default ships)".into()
-        }
-        other => other.to_string(),
-    }
-}
-
-/// What `auto` resolves to.
+/// What `auto` resolves to: the shipped default's directory, or the p-controller without one.
 fn resolved_policy(policy: &str) -> String {
     match policy {
-        "auto"
-            if Path::new(autopilot::planner::DEFAULT_MODEL)
-                .join("card.json")
-                .exists() =>
-        {
-            autopilot::planner::DEFAULT_MODEL.into()
-        }
-        "auto" => "p-controller".into(),
+        "auto" => autopilot::planner::default_model_dir()
+            .map_or("p-controller".into(), |d| d.display().to_string()),
         other => other.into(),
     }
 }
 
-/// A child process, killed and reaped when dropped.
-struct Kid(Child, &'static str);
-
-impl Drop for Kid {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+/// What `--policy` flies, in words for the summary line.
+fn planner_line(policy: &str) -> String {
+    match (policy, autopilot::planner::default_model_dir()) {
+        ("auto", Some(d)) => format!("{} (the shipped default)", d.display()),
+        ("auto", None) => "p-controller (no models/default found)".into(),
+        (other, _) => other.to_string(),
     }
 }
 
-/// Under `cargo run --bin sil` only the autopilot package is built; build (or refresh) the `sim`
-/// binary of the same profile once, so the README's first command works from a fresh clone.
-fn build_sim_under_cargo(dir: &Path) {
+/// The control rate the chosen planner's autopilot runs at, for `sim --control-hz`.
+fn control_hz(cli: &Cli) -> Result<f64, String> {
+    autopilot::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)
+        .map(|c| c.config.executor.control_hz)
+}
+
+/// A child process, killed and reaped when dropped, with the last lines it wrote to stderr (so
+/// one that exits early is reported with its own reason).
+struct Kid {
+    child: Child,
+    name: &'static str,
+    tail: std::sync::Arc<std::sync::Mutex<std::collections::VecDeque<String>>>,
+}
+
+impl Drop for Kid {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Kid {
+    /// `Some(why)` once the child has exited: its status and its last words.
+    fn exited(&mut self) -> Option<String> {
+        let status = self.child.try_wait().ok().flatten()?;
+        // Give the reader thread a moment to collect what the child wrote before it went.
+        std::thread::sleep(Duration::from_millis(50));
+        let tail = self.tail.lock().map(|t| t.clone()).unwrap_or_default();
+        let last = tail
+            .iter()
+            .rev()
+            .find(|l| l.contains("error"))
+            .or(tail.back())
+            .cloned()
+            .unwrap_or_default();
+        Some(if last.is_empty() {
+            format!("{} exited ({status})", self.name)
+        } else {
+            format!("{} exited ({status}): {}", self.name, last.trim())
+        })
+    }
+}
+
+/// The first child of `kids` that has exited, with its reason.
+fn any_exited(kids: &mut [Kid]) -> Option<String> {
+    kids.iter_mut().find_map(Kid::exited)
+}
+
+/// Under `cargo run --bin sil` only `sil` itself is built; build (or refresh) the `sim` and
+/// `autopilot` binaries of the same profile once, so the README's first command works from a
+/// fresh clone.
+fn build_children_under_cargo(dir: &Path) {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let Ok(cargo) = std::env::var("CARGO") else {
@@ -182,6 +208,7 @@ fn build_sim_under_cargo(dir: &Path) {
         };
         let mut cmd = Command::new(cargo);
         cmd.args(["build", "-q", "-p", "sim", "--bin", "sim"]);
+        cmd.args(["-p", "autopilot", "--bin", "autopilot"]);
         if dir.file_name().is_some_and(|n| n == "release") {
             cmd.arg("--release");
         }
@@ -192,9 +219,7 @@ fn build_sim_under_cargo(dir: &Path) {
 fn spawn(name: &'static str, args: &[String], quiet: bool) -> Result<Kid, String> {
     let exe = std::env::current_exe().map_err(|e| e.to_string())?;
     let dir = exe.parent().ok_or("no directory for the sil executable")?;
-    if name == "sim" {
-        build_sim_under_cargo(dir);
-    }
+    build_children_under_cargo(dir);
     let path = dir.join(name);
     if !path.exists() {
         return Err(format!(
@@ -202,34 +227,48 @@ fn spawn(name: &'static str, args: &[String], quiet: bool) -> Result<Kid, String
             path.display()
         ));
     }
-    let child = Command::new(&path)
+    let mut child = Command::new(&path)
         .args(args)
         .arg("--die-with-parent")
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
-        .stderr(if quiet {
-            Stdio::null()
-        } else {
-            Stdio::inherit()
-        })
+        .stderr(Stdio::piped())
         .spawn()
         .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
-    Ok(Kid(child, name))
+    let tail = std::sync::Arc::new(std::sync::Mutex::new(std::collections::VecDeque::new()));
+    if let Some(err) = child.stderr.take() {
+        let tail = std::sync::Arc::clone(&tail);
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(err).lines().map_while(Result::ok) {
+                if !quiet {
+                    eprintln!("{line}");
+                }
+                if let Ok(mut t) = tail.lock() {
+                    if t.len() == 20 {
+                        t.pop_front();
+                    }
+                    t.push_back(line);
+                }
+            }
+        });
+    }
+    Ok(Kid { child, name, tail })
 }
 
 /// Close the child's stdin (its `--die-with-parent` stop: it flushes its logs and exits), then
 /// kill it if it has not gone within three seconds.
 fn stop_gracefully(kid: &mut Kid) {
-    drop(kid.0.stdin.take());
+    drop(kid.child.stdin.take());
     let end = Instant::now() + Duration::from_secs(3);
     while Instant::now() < end {
-        if let Ok(Some(_)) = kid.0.try_wait() {
+        if let Ok(Some(_)) = kid.child.try_wait() {
             return;
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    let _ = kid.0.kill();
-    let _ = kid.0.wait();
+    let _ = kid.child.kill();
+    let _ = kid.child.wait();
 }
 
 fn free_port() -> Result<u16, String> {
@@ -259,7 +298,8 @@ fn up(cli: &Cli) -> Result<(), String> {
     if !lockstep {
         sim_args.push("--realtime".into());
     }
-    let mut sim = spawn("sim", &sim_args, false)?;
+    sim_args.extend(["--control-hz".into(), control_hz(cli)?.to_string()]);
+    let sim = spawn("sim", &sim_args, false)?;
     let mut ap_args = vec![
         "--sim".to_string(),
         cli.sim.to_string(),
@@ -275,6 +315,9 @@ fn up(cli: &Cli) -> Result<(), String> {
     if let Some(p) = &cli.params {
         ap_args.extend(["--params".into(), p.display().to_string()]);
     }
+    if let Some(p) = cli.profile {
+        ap_args.extend(["--profile".into(), p.name().into()]);
+    }
     ap_args.extend([
         "--policy".into(),
         cli.policy.clone(),
@@ -283,7 +326,8 @@ fn up(cli: &Cli) -> Result<(), String> {
         "--record".into(),
         run.display().to_string(),
     ]);
-    let mut ap = spawn("autopilot", &ap_args, false)?;
+    let ap = spawn("autopilot", &ap_args, false)?;
+    let mut kids = [sim, ap];
     let first = outs.first().map(|a| a.to_string());
     let sends = if outs.is_empty() {
         "sends MAVLink to whoever talks to it".to_string()
@@ -317,10 +361,8 @@ fn up(cli: &Cli) -> Result<(), String> {
         planner_line(&cli.policy),
     );
     loop {
-        for k in [&mut sim, &mut ap] {
-            if let Ok(Some(status)) = k.0.try_wait() {
-                return Err(format!("{} exited ({status}); stopping", k.1));
-            }
+        if let Some(why) = any_exited(&mut kids) {
+            return Err(format!("{why}; stopping"));
         }
         std::thread::sleep(Duration::from_millis(200));
     }
@@ -338,6 +380,10 @@ struct Station {
     log: Vec<(Instant, MavMessage)>,
     /// Print the autopilot's STATUSTEXTs (the demo narrates; the bench keeps stdout for its JSON).
     echo: bool,
+    /// The sim and the autopilot: every wait watches them, so one that exits ends the wait with
+    /// its own reason (`dead`) instead of a timeout.
+    kids: Vec<Kid>,
+    dead: Option<String>,
 }
 
 impl Station {
@@ -355,7 +401,14 @@ impl Station {
             texts: Vec::new(),
             log: Vec::new(),
             echo: true,
+            kids: Vec::new(),
+            dead: None,
         })
+    }
+
+    /// `why`, unless a child has died, whose reason says more.
+    fn failure(&self, why: impl Into<String>) -> String {
+        self.dead.clone().unwrap_or_else(|| why.into())
     }
 
     fn addr(&self) -> SocketAddr {
@@ -419,6 +472,12 @@ impl Station {
         let end = Instant::now() + timeout;
         let mut seen = self.log.len();
         while Instant::now() < end {
+            if self.dead.is_none() {
+                self.dead = any_exited(&mut self.kids);
+            }
+            if self.dead.is_some() {
+                return None;
+            }
             self.pump();
             while seen < self.log.len() {
                 let m = &self.log[seen].1;
@@ -458,7 +517,7 @@ impl Station {
                 };
             }
         }
-        Err(format!("{command:?}: no COMMAND_ACK"))
+        Err(self.failure(format!("{command:?}: no COMMAND_ACK")))
     }
 
     fn param_set(&mut self, name: &str, v: f32) -> Result<f32, String> {
@@ -473,7 +532,7 @@ impl Station {
             matches!(m, MavMessage::PARAM_VALUE(p) if p.param_id.to_str().unwrap_or("") == name)
         }) {
             Some(MavMessage::PARAM_VALUE(p)) => Ok(p.param_value),
-            _ => Err(format!("no PARAM_VALUE echo for {name}")),
+            _ => Err(self.failure(format!("no PARAM_VALUE echo for {name}"))),
         }
     }
 
@@ -522,18 +581,19 @@ impl Station {
             matches!(m, MavMessage::HEARTBEAT(h) if h.system_status != MavState::MAV_STATE_BOOT)
         })
         .map(|_| ())
-        .ok_or_else(|| "no heartbeat from the autopilot".to_string())
+        .ok_or_else(|| self.failure("no heartbeat from the autopilot"))
     }
 }
 
-/// Start sim + autopilot for a scripted flight; the station is the autopilot's only GCS.
+/// Start sim + autopilot for a scripted flight; the station is the autopilot's only GCS and holds
+/// the two children (sim first).
 fn pair(
     cli: &Cli,
     run: &Path,
     wind: &str,
     quiet: bool,
     speed: Option<f64>,
-) -> Result<(Kid, Kid, Station), String> {
+) -> Result<Station, String> {
     let port = free_port()?;
     let sim_addr = format!("127.0.0.1:{port}");
     let sim = spawn(
@@ -545,10 +605,12 @@ fn pair(
             wind.into(),
             "--start".into(),
             "2,0,0".into(),
+            "--control-hz".into(),
+            control_hz(cli)?.to_string(),
         ],
         quiet,
     )?;
-    let station = Station::new()?;
+    let mut station = Station::new()?;
     let mut args: Vec<String> = speed
         .map(|s| vec!["--speed".to_string(), s.to_string()])
         .unwrap_or_default();
@@ -566,11 +628,18 @@ fn pair(
         "--record".into(),
         run.display().to_string(),
     ]);
+    if let Some(p) = cli.profile {
+        args.extend(["--profile".into(), p.name().into()]);
+    }
     let ap = spawn("autopilot", &args, quiet)?;
-    Ok((sim, ap, station))
+    station.kids = vec![sim, ap];
+    Ok(station)
 }
 
 const GOAL: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
+
+/// Sim time the demo holds the goal after arriving, as `policy arrival` judges an arrival [s].
+const HOLD_S: f64 = 10.0;
 
 fn demo(cli: &Cli) -> Result<(), String> {
     let wind = cli.wind.clone().unwrap_or_else(|| "0.075,xyz".into());
@@ -582,7 +651,7 @@ fn demo(cli: &Cli) -> Result<(), String> {
         planner_line(&cli.policy)
     );
     // 25× real time: quick, yet slow enough for a ground station to act mid-flight.
-    let (_sim, mut ap, mut gcs) = pair(cli, &run, &wind, true, Some(25.0))?;
+    let mut gcs = pair(cli, &run, &wind, true, Some(25.0))?;
     gcs.ready(Duration::from_secs(20))?;
     let t0 = Instant::now();
     // From the floor: the planner takes off and flies, as the paper's evaluation episode.
@@ -594,12 +663,11 @@ fn demo(cli: &Cli) -> Result<(), String> {
         |m| matches!(m, MavMessage::LOCAL_POSITION_NED(p) if p.y < 1.0),
     );
     if halfway.is_none() {
-        return Err("the flight never got halfway".into());
+        return Err(gcs.failure("the flight never got halfway"));
     }
     let w1 = gcs.param_set("SER_W", 0.9)?;
     println!("  SER_W {w0} → {w1} halfway");
-    // Until the autopilot reports arrival, or 150 s of simulated flight (a policy that settles
-    // short of the tolerance still lands and gets its error reported).
+    // Until the autopilot reports arrival (within ARR_TOL), or 150 s of simulated flight.
     let reached = |g: &Station| g.texts.iter().any(|t| t.contains("goal reached"));
     let sim_ms = |g: &Station| {
         g.log.iter().rev().find_map(|(_, m)| match m {
@@ -610,31 +678,54 @@ fn demo(cli: &Cli) -> Result<(), String> {
     let t_goal = sim_ms(&gcs).unwrap_or(0);
     let end = Instant::now() + Duration::from_secs(60);
     while !reached(&gcs)
+        && gcs.dead.is_none()
         && Instant::now() < end
         && sim_ms(&gcs).is_none_or(|t| t < t_goal + 150_000)
     {
-        gcs.pump();
+        let _ = gcs.wait(Duration::from_millis(20), |_| false);
     }
-    if !reached(&gcs) {
+    if let Some(why) = gcs.dead.clone() {
+        return Err(why);
+    }
+    if reached(&gcs) {
+        // Hold the goal as the arrival test does, then land.
+        let t_hold = sim_ms(&gcs).unwrap_or(0) + (HOLD_S * 1000.0) as u32;
+        println!("  holding the goal for {HOLD_S} s");
+        let _ = gcs.wait(
+            Duration::from_secs(30),
+            |m| matches!(m, MavMessage::LOCAL_POSITION_NED(p) if p.time_boot_ms >= t_hold),
+        );
+    } else {
         println!("  not within the arrival tolerance after 150 s of flight: landing anyway");
     }
-    // Hover a moment at the goal, then land.
-    let _ = gcs.wait(Duration::from_millis(300), |_| false);
+    let t_land = sim_ms(&gcs).unwrap_or(0) as f64 / 1000.0;
     gcs.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])?;
     let disarmed = gcs.wait(Duration::from_secs(60), |m| {
         matches!(m, MavMessage::HEARTBEAT(h) if !h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))
     });
     if disarmed.is_none() {
-        return Err("never landed and disarmed".into());
+        return Err(gcs.failure("never landed and disarmed"));
     }
     // A last look at the ground, then stop the autopilot (it flushes its logs on the way out).
     let _ = gcs.wait(Duration::from_millis(300), |_| false);
     let wall = t0.elapsed().as_secs_f64();
-    stop_gracefully(&mut ap);
-    summary(&run, wall, w0 as f64, w1 as f64)?;
+    if let Some(ap) = gcs.kids.get_mut(1) {
+        stop_gracefully(ap);
+    }
+    let outcome = summary(&run, wall, w0 as f64, w1 as f64, t_land)?;
     write_trajectory_png(&run);
     write_action_error_png(&run, w0 as f64, w1 as f64);
-    Ok(())
+    match outcome {
+        Arrival::Held { .. } => Ok(()),
+        Arrival::NotHeld { error_m } => Err(format!(
+            "arrived but did not hold within 5 cm (largest error {:.1} cm)",
+            error_m * 100.0
+        )),
+        Arrival::Never { final_m } => Err(format!(
+            "did not arrive within 5 cm (final error {:.1} cm)",
+            final_m * 100.0
+        )),
+    }
 }
 
 /// The SER_W change as the RL steps saw it: per step (flight time [s], action error [m], largest
@@ -751,7 +842,61 @@ fn read_rows(path: &Path) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Result<(), String> {
+/// How the demo's flight ended, judged on the trajectory (every control period).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Arrival {
+    /// Within 5 cm at `at_s` of flight, and within `held_m` ≤ 5 cm for the next `HOLD_S`.
+    Held {
+        at_s: f64,
+        held_m: f64,
+    },
+    NotHeld {
+        error_m: f64,
+    },
+    Never {
+        final_m: f64,
+    },
+}
+
+/// The arrival on `(t, position)` samples of the flight from `t_start` until `t_end` (the land
+/// command): the first time within 5 cm, and the largest error over the `HOLD_S` after it.
+fn arrival(traj: &[(f64, Vector3<f64>)], t_start: f64, t_end: f64) -> Arrival {
+    let err = |p: &Vector3<f64>| (p - GOAL).norm();
+    let flight: Vec<&(f64, Vector3<f64>)> = traj
+        .iter()
+        .filter(|(t, _)| *t >= t_start && *t <= t_end)
+        .collect();
+    let Some(first) = flight.iter().find(|(_, p)| err(p) <= 0.05) else {
+        return Arrival::Never {
+            final_m: flight.last().map_or(f64::NAN, |(_, p)| err(p)),
+        };
+    };
+    let window: Vec<f64> = flight
+        .iter()
+        .filter(|(t, _)| *t >= first.0 && *t <= first.0 + HOLD_S)
+        .map(|(_, p)| err(p))
+        .collect();
+    let held_m = window.iter().copied().fold(0.0, f64::max);
+    let long_enough = flight
+        .last()
+        .is_some_and(|(t, _)| *t >= first.0 + HOLD_S - 0.1);
+    if held_m <= 0.05 && long_enough {
+        Arrival::Held {
+            at_s: first.0 - t_start,
+            held_m,
+        }
+    } else {
+        Arrival::NotHeld { error_m: held_m }
+    }
+}
+
+fn summary(
+    run: &Path,
+    wall_s: f64,
+    ser_w_before: f64,
+    ser_w_after: f64,
+    t_land: f64,
+) -> Result<Arrival, String> {
     let rows = read_rows(&run.join("actions.csv"));
     if rows.is_empty() || rows[0].len() < 27 {
         return Err("no RL steps were recorded".into());
@@ -763,11 +908,12 @@ fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Resu
         .filter(|r| (Vector3::new(r[3], r[4], r[5]) - GOAL).norm() < 1e-6)
         .collect();
     let t_start = flight.first().map_or(0.0, |r| r[1]);
-    let arrival = flight
+    let last_step = flight.last().copied().unwrap_or(&rows[rows.len() - 1]);
+    let traj: Vec<(f64, Vector3<f64>)> = read_rows(&run.join("trajectory.csv"))
         .iter()
-        .find(|r| (end(r) - GOAL).norm() <= 0.05)
-        .copied();
-    let last = flight.last().copied().unwrap_or(&rows[rows.len() - 1]);
+        .map(|r| (r[0], Vector3::new(r[1], r[2], r[3])))
+        .collect();
+    let outcome = arrival(&traj, t_start, t_land);
     let before: Vec<f64> = flight
         .iter()
         .filter(|r| r[26] != ser_w_after)
@@ -796,19 +942,27 @@ fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Resu
         .and_then(|b| autopilot::tlog::read_records(&b).ok())
         .map_or(0, |r| r.len());
     println!("sil demo summary ({})", run.display());
-    match arrival {
-        Some(a) => println!(
-            "  arrival: within 5 cm after {:.1} s of flight ({} RL steps), error {:.1} cm; final error {:.1} cm",
-            a[2] - t_start,
-            flight.iter().position(|r| std::ptr::eq(*r, a)).map_or(0, |i| i + 1),
-            (end(a) - GOAL).norm() * 100.0,
-            (end(last) - GOAL).norm() * 100.0,
+    let handover = (end(last_step) - GOAL).norm();
+    match outcome {
+        Arrival::Held { at_s, held_m } => println!(
+            "  arrived: within 5 cm after {at_s:.1} s of flight, held {HOLD_S} s within {:.1} cm, then landed",
+            held_m * 100.0
         ),
-        None => println!(
-            "  arrival: not within 5 cm; final error {:.1} cm",
-            (end(last) - GOAL).norm() * 100.0
+        Arrival::NotHeld { error_m } => println!(
+            "  arrived within 5 cm but did not hold there (largest error {:.1} cm)",
+            error_m * 100.0
+        ),
+        Arrival::Never { final_m } => println!(
+            "  did not arrive within 5 cm; final error {:.1} cm",
+            final_m * 100.0
         ),
     }
+    println!(
+        "  the planner flew {} RL steps, to {:.1} cm from the goal at {:.1} s; the PID hold did the rest",
+        flight.len(),
+        handover * 100.0,
+        last_step[2] - t_start,
+    );
     println!(
         "  action errors |p_t+1 − (p_t + Δ)|: mean {:.1} mm, max {:.1} mm with SER_W {ser_w_before:.2}; mean {:.1} mm, max {:.1} mm with SER_W {ser_w_after:.2}",
         mean(&before) * 1e3,
@@ -823,9 +977,8 @@ fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Resu
         elsewhere * 1e3,
     );
     println!(
-        "  {} RL steps, {:.0} s simulated in {:.1} s wall",
-        flight.len(),
-        last[2] - t_start,
+        "  {:.0} s simulated in {:.1} s wall",
+        t_land - t_start,
         wall_s,
     );
     println!(
@@ -834,7 +987,7 @@ fn summary(run: &Path, wall_s: f64, ser_w_before: f64, ser_w_after: f64) -> Resu
         run.join("trajectory.csv").display(),
         run.join("actions.csv").display()
     );
-    Ok(())
+    Ok(outcome)
 }
 
 fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
@@ -843,7 +996,7 @@ fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
     }
     let wind = cli.wind.clone().unwrap_or_else(|| "0.075,xyz".into());
     let run = std::env::temp_dir().join(format!("marq-sil-bench-{}", std::process::id()));
-    let (_sim, _ap, mut gcs) = pair(cli, &run, &wind, true, None)?;
+    let mut gcs = pair(cli, &run, &wind, true, None)?;
     gcs.echo = false;
     gcs.ready(Duration::from_secs(20))?;
     gcs.fly_to(GOAL)?;
@@ -905,7 +1058,7 @@ fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
                 "sim_s": sim_s,
                 "wall_s": (wall * 1000.0).round() / 1000.0,
                 "mode": "lockstep",
-                "control_hz": 48,
+                "control_hz": control_hz(cli)?,
                 "physics_hz": 240,
                 "planner": resolved_policy(&cli.policy),
                 "wind": wind,
@@ -962,5 +1115,33 @@ mod tests {
         assert!((elsewhere - 0.02).abs() < 1e-12);
         // A preference never flown gives no switch figure rather than a made-up one.
         assert!(switch_jumps(&trace, 0.7).0.is_nan());
+    }
+
+    #[test]
+    fn arrival_needs_five_centimetres_held_for_the_hold_time() {
+        let at = |t: f64, d: f64| (t, GOAL + Vector3::new(d, 0.0, 0.0));
+        // 2 m away, then within 3 cm from t = 5 for 11 s.
+        let mut traj: Vec<_> = (0..50)
+            .map(|k| at(k as f64 * 0.1, 2.0 - k as f64 * 0.04))
+            .collect();
+        traj.extend((0..=110).map(|k| at(5.0 + k as f64 * 0.1, 0.03)));
+        let Arrival::Held { at_s, held_m } = arrival(&traj, 0.0, 16.0) else {
+            panic!("{:?}", arrival(&traj, 0.0, 16.0))
+        };
+        assert!((at_s - 5.0).abs() < 1e-9 && (held_m - 0.03).abs() < 1e-12);
+        // Landing 3 s after arriving is not a hold.
+        assert!(matches!(arrival(&traj, 0.0, 8.0), Arrival::NotHeld { .. }));
+        // Pushed out to 8 cm during the hold.
+        let mut bumped = traj.clone();
+        bumped[100] = at(10.0, 0.08);
+        assert_eq!(
+            arrival(&bumped, 0.0, 16.0),
+            Arrival::NotHeld { error_m: 0.08 }
+        );
+        // Never closer than 10 cm.
+        let far: Vec<_> = (0..100).map(|k| at(k as f64 * 0.1, 0.1)).collect();
+        assert!(
+            matches!(arrival(&far, 0.0, 10.0), Arrival::Never { final_m } if (final_m - 0.1).abs() < 1e-12)
+        );
     }
 }

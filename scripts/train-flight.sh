@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Trains the flight profile's planner (the product's default, models/default → models/flight) with
+# the committed trainer: the preference-conditioned residual planner on the flight task, seeds 0
+# (models/flight), 1 and 2 (models/flight-seed1, -seed2, for the spread), two runs at a time with a
+# frozen binary. Then `policy arrival` flies them.
+# Usage: bash scripts/train-flight.sh [STEPS]   (3,000,000 by default; ~2 min a run on one core)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+steps=${1:-3000000}
+bin=${MARQ_POLICY_BIN:-}
+if [ -z "$bin" ]; then
+  cargo build --release -p policy
+  # A frozen copy, so rebuilding the workspace meanwhile cannot change the trainer.
+  bin=$(mktemp -d)/policy
+  cp target/release/policy "$bin"
+  MARQ_GIT_COMMIT=$(git rev-parse --short=12 HEAD)$(git diff --quiet HEAD -- . ':!models' || echo "-dirty")
+  export MARQ_GIT_COMMIT
+fi
+(
+  "$bin" train --agent ser --profile flight --steps "$steps" --seed 0 --quiet
+  "$bin" train --agent ser --profile flight --steps "$steps" --seed 2 --quiet
+) &
+lane=$!
+"$bin" train --agent ser --profile flight --steps "$steps" --seed 1 --quiet
+wait "$lane"
+"$bin" arrival --policy models/flight --policy models/flight-seed1 --policy models/flight-seed2 --policy p-controller
