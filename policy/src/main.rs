@@ -135,6 +135,19 @@ enum Command {
     },
     /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
     Reach(Box<policy::reach::cli::ReachArgs>),
+    /// The inner loop alone: the DSL PID and the flight profile's autopilot, and the flight one
+    /// with each of its changes taken back out, holding a point under seeded steady winds up to
+    /// 0.15 N per axis from the hover and from the floor: tumbles, still off after 15 s,
+    /// excursions, settling time, hover chatter.
+    InnerLoop {
+        /// Winds in the battery (each flown twice).
+        #[arg(long, default_value_t = 150)]
+        winds: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        json: bool,
+    },
     /// Fly planners as the product does (RL steps, the PID hold near the goal, the fence) over the
     /// paper's 15 evaluation winds and a seeded random set (wind up to 0.15 N per axis, start and
     /// goal anywhere in the fence): arrival rate (within 5 cm for 10 s), time to arrive, final
@@ -193,6 +206,45 @@ fn main() -> ExitCode {
             json,
         } => report_result(fit_model(steps as usize, seed, &out, json)),
         Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+        Command::InnerLoop { winds, seed, json } => {
+            let v = policy::experiments::inner_loop::run(winds, seed);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&v).expect("plain numbers serialise")
+                );
+            } else {
+                println!(
+                    "{:<34} {:>6} {:>8} {:>9} {:>10} {:>10} {:>9} {:>9} {:>12}",
+                    "configuration",
+                    "Hz",
+                    "tumbled",
+                    "off 15 s",
+                    "median exc",
+                    "worst exc",
+                    "settle",
+                    "chatter",
+                    "updraft left"
+                );
+                for x in &v {
+                    println!(
+                        "{:<34} {:>6} {:>4}/{:<3} {:>5}/{:<3} {:>8.2} m {:>8.2} m {:>9} {:>5.2} r/s {:>10.2} m",
+                        x.name,
+                        x.control_hz,
+                        x.tumbled,
+                        x.flights,
+                        x.off_after_15_s,
+                        x.flights,
+                        x.median_excursion_m,
+                        x.worst_excursion_m,
+                        x.median_settle_s.map_or("-".into(), |s| format!("{s:.1} s")),
+                        x.chatter_rad_s,
+                        x.updraft_descent_left_m
+                    );
+                }
+            }
+            ExitCode::SUCCESS
+        }
         Command::Arrival {
             policies,
             random,

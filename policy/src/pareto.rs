@@ -1177,16 +1177,6 @@ mod tests {
     }
 
     #[test]
-    fn the_autopilot_default_is_the_conditioned_policy_through_a_relative_symlink() {
-        let link = models().join("default");
-        assert_eq!(std::fs::read_link(&link).unwrap(), Path::new("ser"));
-        let p = Policy::load(&link).unwrap();
-        assert!(p.card().preference_input);
-        assert_eq!(p.card().obs_dim, 16);
-        assert_eq!(p.card().agent, "ser");
-    }
-
-    #[test]
     fn every_shipped_seed_errs_less_as_w_rises() {
         for name in ["ser", "ser-seed1", "ser-seed2"] {
             let runs = evaluate_conditioned(&models().join(name), &sweep()).unwrap();

@@ -35,13 +35,20 @@ fn run_with_timeout(mut cmd: Command, limit: Duration) -> (bool, String, String)
 fn the_demo_flies_lands_and_writes_its_run_directory() {
     let dir = scratch("sil-demo");
     let mut cmd = Command::new(bin("sil"));
-    cmd.args(["--wind", "0.075,xyz", "--demo", "--runs"])
-        .arg(&dir);
+    cmd.args([
+        "--wind",
+        "0.075,xyz",
+        "--demo",
+        "--policy",
+        "p-controller",
+        "--runs",
+    ])
+    .arg(&dir);
     let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(90));
     assert!(ok, "sil --demo failed\n{out}\n{err}");
     assert!(out.contains("goal reached"), "{out}");
     assert!(out.contains("landed, disarmed"), "{out}");
-    assert!(out.contains("arrival: within 5 cm"), "{out}");
+    assert!(out.contains("arrived: within 5 cm"), "{out}");
     assert!(out.contains("p-controller"), "{out}");
     let run = std::fs::read_dir(&dir)
         .unwrap()
@@ -72,8 +79,9 @@ fn the_demo_flies_lands_and_writes_its_run_directory() {
     assert!(actions.iter().any(|r| (r[26] - 0.5).abs() < 1e-6));
 }
 
-/// The README's first command as a user runs it: the shipped default (the SER-conditioned policy)
-/// flies the demo over MAVLink, the SER_W change reaches it mid-flight, and it lands.
+/// The README's first command as a user runs it: the shipped default (the flight profile's
+/// planner) flies the demo over MAVLink, the SER_W change reaches it mid-flight, it arrives within
+/// 5 cm, holds there and lands.
 #[test]
 fn the_demo_flies_the_shipped_default_policy() {
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/default");
@@ -86,6 +94,7 @@ fn the_demo_flies_the_shipped_default_policy() {
     let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(120));
     assert!(ok, "sil --demo failed\n{out}\n{err}");
     assert!(out.contains("landed, disarmed"), "{out}");
+    assert!(out.contains("arrived: within 5 cm"), "{out}");
     assert!(!out.contains("p-controller"), "{out}");
     let run = std::fs::read_dir(&dir)
         .unwrap()
@@ -106,6 +115,42 @@ fn the_demo_flies_the_shipped_default_policy() {
     assert!(actions
         .iter()
         .all(|r| r[13..16].iter().all(|d| d.abs() <= 0.05 + 1e-9)));
+}
+
+/// The shipped default over MAVLink under a handful of the evaluation grid's winds and the
+/// issue's hard ones: it arrives, holds and lands in each.
+#[test]
+fn the_default_arrives_holds_and_lands_under_a_handful_of_winds() {
+    for wind in ["-0.075,xyz", "0.1,x", "0.12,y", "0.15,z", "-0.1,z"] {
+        let dir = scratch("sil-demo-winds");
+        let mut cmd = Command::new(bin("sil"));
+        cmd.args(["--wind", wind, "--demo", "--runs"]).arg(&dir);
+        let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(120));
+        assert!(ok, "{wind}: sil --demo failed\n{out}\n{err}");
+        assert!(out.contains("arrived: within 5 cm"), "{wind}: {out}");
+        assert!(out.contains("landed"), "{wind}: {out}");
+    }
+}
+
+/// A child that cannot start says why, at once, through `sil` (not "no heartbeat" 20 s later).
+#[test]
+fn a_child_that_exits_early_is_reported_with_its_own_reason() {
+    let dir = scratch("sil-bad-policy");
+    let mut cmd = Command::new(bin("sil"));
+    cmd.args(["--demo", "--policy", "/nonexistent/model", "--runs"])
+        .arg(&dir);
+    let t0 = std::time::Instant::now();
+    let (ok, out, err) = run_with_timeout(cmd, Duration::from_secs(60));
+    assert!(!ok, "{out}");
+    assert!(
+        t0.elapsed() < Duration::from_secs(10),
+        "took {:?}",
+        t0.elapsed()
+    );
+    assert!(
+        err.contains("/nonexistent/model") && !err.contains("no heartbeat"),
+        "{err}"
+    );
 }
 
 #[test]

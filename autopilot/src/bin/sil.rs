@@ -638,7 +638,8 @@ fn pair(
 
 const GOAL: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
 
-/// Sim time the demo holds the goal after arriving, as `policy arrival` judges an arrival [s].
+/// An arrival is HOLD_S of sim time within 5 cm, as `policy arrival` judges it [s]; the demo
+/// holds the goal twice that long after the autopilot first reports it reached.
 const HOLD_S: f64 = 10.0;
 
 fn demo(cli: &Cli) -> Result<(), String> {
@@ -689,8 +690,8 @@ fn demo(cli: &Cli) -> Result<(), String> {
     }
     if reached(&gcs) {
         // Hold the goal as the arrival test does, then land.
-        let t_hold = sim_ms(&gcs).unwrap_or(0) + (HOLD_S * 1000.0) as u32;
-        println!("  holding the goal for {HOLD_S} s");
+        let t_hold = sim_ms(&gcs).unwrap_or(0) + (2.0 * HOLD_S * 1000.0) as u32;
+        println!("  holding the goal for {} s", 2.0 * HOLD_S);
         let _ = gcs.wait(
             Duration::from_secs(30),
             |m| matches!(m, MavMessage::LOCAL_POSITION_NED(p) if p.time_boot_ms >= t_hold),
@@ -718,7 +719,7 @@ fn demo(cli: &Cli) -> Result<(), String> {
     match outcome {
         Arrival::Held { .. } => Ok(()),
         Arrival::NotHeld { error_m } => Err(format!(
-            "arrived but did not hold within 5 cm (largest error {:.1} cm)",
+            "did not stay within 5 cm for {HOLD_S} s (final error {:.1} cm)",
             error_m * 100.0
         )),
         Arrival::Never { final_m } => Err(format!(
@@ -845,11 +846,13 @@ fn read_rows(path: &Path) -> Vec<Vec<f64>> {
 /// How the demo's flight ended, judged on the trajectory (every control period).
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Arrival {
-    /// Within 5 cm at `at_s` of flight, and within `held_m` ≤ 5 cm for the next `HOLD_S`.
+    /// From `at_s` of flight within 5 cm for `HOLD_S`; `held_m` is the largest error over the
+    /// last `HOLD_S` before the land command (the hold as it settled).
     Held {
         at_s: f64,
         held_m: f64,
     },
+    /// Within 5 cm at times, never for `HOLD_S` on end; `error_m` is the final error.
     NotHeld {
         error_m: f64,
     },
@@ -859,34 +862,39 @@ enum Arrival {
 }
 
 /// The arrival on `(t, position)` samples of the flight from `t_start` until `t_end` (the land
-/// command): the first time within 5 cm, and the largest error over the `HOLD_S` after it.
+/// command), as `policy arrival` judges it: the first moment from which the vehicle stays within
+/// 5 cm for `HOLD_S`; and the largest error over the last `HOLD_S` before `t_end`.
 fn arrival(traj: &[(f64, Vector3<f64>)], t_start: f64, t_end: f64) -> Arrival {
-    let err = |p: &Vector3<f64>| (p - GOAL).norm();
-    let flight: Vec<&(f64, Vector3<f64>)> = traj
+    let flight: Vec<(f64, f64)> = traj
         .iter()
         .filter(|(t, _)| *t >= t_start && *t <= t_end)
+        .map(|(t, p)| (*t, (p - GOAL).norm()))
         .collect();
-    let Some(first) = flight.iter().find(|(_, p)| err(p) <= 0.05) else {
-        return Arrival::Never {
-            final_m: flight.last().map_or(f64::NAN, |(_, p)| err(p)),
-        };
-    };
-    let window: Vec<f64> = flight
-        .iter()
-        .filter(|(t, _)| *t >= first.0 && *t <= first.0 + HOLD_S)
-        .map(|(_, p)| err(p))
-        .collect();
-    let held_m = window.iter().copied().fold(0.0, f64::max);
-    let long_enough = flight
-        .last()
-        .is_some_and(|(t, _)| *t >= first.0 + HOLD_S - 0.1);
-    if held_m <= 0.05 && long_enough {
-        Arrival::Held {
-            at_s: first.0 - t_start,
-            held_m,
+    let mut since: Option<usize> = None;
+    for (i, &(t, e)) in flight.iter().enumerate() {
+        if e.is_nan() || e > 0.05 {
+            since = None;
+            continue;
         }
+        let s = *since.get_or_insert(i);
+        if t - flight[s].0 >= HOLD_S {
+            let from = (t_end - HOLD_S).max(flight[s].0);
+            let held_m = flight[s..]
+                .iter()
+                .filter(|x| x.0 >= from)
+                .map(|x| x.1)
+                .fold(0.0, f64::max);
+            return Arrival::Held {
+                at_s: flight[s].0 - t_start,
+                held_m,
+            };
+        }
+    }
+    let final_m = flight.last().map_or(f64::NAN, |s| s.1);
+    if flight.iter().any(|s| s.1 <= 0.05) {
+        Arrival::NotHeld { error_m: final_m }
     } else {
-        Arrival::NotHeld { error_m: held_m }
+        Arrival::Never { final_m }
     }
 }
 
@@ -945,11 +953,11 @@ fn summary(
     let handover = (end(last_step) - GOAL).norm();
     match outcome {
         Arrival::Held { at_s, held_m } => println!(
-            "  arrived: within 5 cm after {at_s:.1} s of flight, held {HOLD_S} s within {:.1} cm, then landed",
+            "  arrived: within 5 cm after {at_s:.1} s of flight and held there (error at most {:.1} cm over the last {HOLD_S} s before landing)",
             held_m * 100.0
         ),
         Arrival::NotHeld { error_m } => println!(
-            "  arrived within 5 cm but did not hold there (largest error {:.1} cm)",
+            "  within 5 cm at times but never for {HOLD_S} s on end (final error {:.1} cm)",
             error_m * 100.0
         ),
         Arrival::Never { final_m } => println!(
@@ -1120,24 +1128,38 @@ mod tests {
     #[test]
     fn arrival_needs_five_centimetres_held_for_the_hold_time() {
         let at = |t: f64, d: f64| (t, GOAL + Vector3::new(d, 0.0, 0.0));
-        // 2 m away, then within 3 cm from t = 5 for 11 s.
+        // 2 m away, closing in, then within 3 cm from t = 5 s for 11 s.
         let mut traj: Vec<_> = (0..50)
-            .map(|k| at(k as f64 * 0.1, 2.0 - k as f64 * 0.04))
+            .map(|k| at(k as f64 * 0.1, 2.0 - k as f64 * 0.039))
             .collect();
         traj.extend((0..=110).map(|k| at(5.0 + k as f64 * 0.1, 0.03)));
         let Arrival::Held { at_s, held_m } = arrival(&traj, 0.0, 16.0) else {
             panic!("{:?}", arrival(&traj, 0.0, 16.0))
         };
-        assert!((at_s - 5.0).abs() < 1e-9 && (held_m - 0.03).abs() < 1e-12);
+        assert!((at_s - 5.0).abs() < 1e-9, "{at_s}");
+        assert!((held_m - 0.03).abs() < 1e-12, "{held_m}");
+        // A 4.5 cm wobble early in the window is not what the settled hold holds.
+        let mut settling = traj.clone();
+        settling[55] = at(5.5, 0.045);
+        let Arrival::Held { held_m, .. } = arrival(&settling, 0.0, 16.0) else {
+            panic!("held")
+        };
+        assert!((held_m - 0.03).abs() < 1e-12, "{held_m}");
         // Landing 3 s after arriving is not a hold.
         assert!(matches!(arrival(&traj, 0.0, 8.0), Arrival::NotHeld { .. }));
-        // Pushed out to 8 cm during the hold.
+        // Pushed out to 8 cm at 10 s: the 10 s on end start again after it.
         let mut bumped = traj.clone();
         bumped[100] = at(10.0, 0.08);
-        assert_eq!(
+        assert!(matches!(
             arrival(&bumped, 0.0, 16.0),
-            Arrival::NotHeld { error_m: 0.08 }
-        );
+            Arrival::NotHeld { .. }
+        ));
+        bumped.extend((1..=60).map(|k| at(16.0 + k as f64 * 0.1, 0.02)));
+        let Arrival::Held { at_s, held_m } = arrival(&bumped, 0.0, 22.0) else {
+            panic!("held after the bump")
+        };
+        assert!((at_s - 10.1).abs() < 1e-9, "{at_s}");
+        assert!((held_m - 0.03).abs() < 1e-12, "{held_m}");
         // Never closer than 10 cm.
         let far: Vec<_> = (0..100).map(|k| at(k as f64 * 0.1, 0.1)).collect();
         assert!(

@@ -525,6 +525,54 @@ mod tests {
         assert!("p-controller@paper".parse::<Planner>().is_err());
     }
 
+    fn models() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models")
+    }
+
+    #[test]
+    fn the_shipped_default_is_the_flight_planner_through_a_relative_symlink() {
+        let link = models().join("default");
+        assert_eq!(
+            std::fs::read_link(&link).unwrap(),
+            std::path::Path::new("flight")
+        );
+        let c = planner::choose(link.to_str().unwrap(), None, None).unwrap();
+        assert_eq!(c.profile, Profile::Flight);
+        assert_eq!(c.config, autopilot::Config::flight());
+        assert!(c.residual);
+        assert_eq!(c.brain.layout(), autopilot::Layout::Flight);
+    }
+
+    #[test]
+    fn the_shipped_flight_planners_arrive_where_the_p_controller_does_and_serw_moves_them() {
+        // A small seeded set (the full one is `policy arrival`): every seed arrives in every case
+        // the p-controller does, and w = 1 errs less than w = 0.
+        let mut cases = grid_cases();
+        cases.extend(random_cases(20, 11));
+        let pc = run(&"p-controller".parse().unwrap(), &cases, 0.5, 0.1).unwrap();
+        for name in ["flight", "flight-seed1", "flight-seed2"] {
+            let p: Planner = models().join(name).to_str().unwrap().parse().unwrap();
+            let s = run(&p, &cases, 0.5, 0.1).unwrap();
+            assert!(
+                s.arrived >= pc.arrived,
+                "{name}: {} vs {}",
+                s.arrived,
+                pc.arrived
+            );
+            assert_eq!(s.breaches, 0, "{name}");
+            let (lo, hi) = (
+                run(&p, &cases, 0.0, 0.1).unwrap(),
+                run(&p, &cases, 1.0, 0.1).unwrap(),
+            );
+            assert!(
+                hi.mean_action_error_m < lo.mean_action_error_m,
+                "{name}: w = 1 {} vs w = 0 {}",
+                hi.mean_action_error_m,
+                lo.mean_action_error_m
+            );
+        }
+    }
+
     #[test]
     fn the_p_controller_arrives_in_calm_air_and_the_figures_add_up() {
         let case = Case {
