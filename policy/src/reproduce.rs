@@ -132,6 +132,14 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
             .sections
             .push(crate::pareto::section(&docs.join("data"))?);
     }
+    // The product's planner: the arrival test, when the flight planner is shipped.
+    if models.join("flight").join("card.json").exists() {
+        let a = crate::experiments::arrival::shipped(models)?;
+        write_json(&docs.join("data/arrival.json"), &a.without_flights())?;
+        inputs
+            .sections
+            .push(crate::experiments::arrival::section(&a));
+    }
     report::eval_figures(&inputs, &docs.join("figures"))?;
     crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;
     let md = report::render(&inputs);

@@ -106,8 +106,8 @@ pub struct Flight {
     pub rl_steps: usize,
     /// Control periods spent outside the fence.
     pub breach_periods: usize,
-    /// Of the flight until arrival: time under the hold, and the share of the distance to the goal
-    /// closed while the planner flew.
+    /// Of the flight until arrival: time under the hold before the 10 s within ARR_TOL began, and
+    /// the share of the distance to the goal closed while the planner flew.
     pub hold_time_s: f64,
     pub planner_distance_share: f64,
 }
@@ -530,6 +530,58 @@ mod tests {
     }
 
     #[test]
+    fn seeds_group_into_families_and_the_section_shows_each_once() {
+        assert_eq!(family("models/flight-seed2"), "flight");
+        assert_eq!(family("/x/models/dist-err"), "dist-err");
+        assert_eq!(family("p-controller@physical"), "p-controller@physical");
+        assert_eq!(family("models/ser-seedling"), "ser-seedling");
+        let s = |planner: &str, rate: f64| Summary {
+            planner: planner.into(),
+            profile: "flight".into(),
+            w: 0.5,
+            cases: 10,
+            arrived: (rate * 10.0) as usize,
+            arrival_rate: rate,
+            grid_arrived: 3,
+            random_arrived: 7,
+            median_time_to_arrive_s: Some(20.0),
+            mean_time_to_arrive_s: Some(21.0),
+            mean_final_error_m: 0.0,
+            max_final_error_m: 0.0,
+            median_path_ratio: 1.2,
+            mean_action_error_m: 0.08,
+            median_action_error_m: 0.08,
+            breaches: 0,
+            held_error_xyz_0075_m: Some(0.001),
+            mean_hold_time_s: Some(2.0),
+            mean_planner_distance_share: Some(0.97),
+            flights: vec![],
+        };
+        let r = Report {
+            hold_radius_m: 0.1,
+            grid_cases: 3,
+            random_cases: 7,
+            seed: 0,
+            arrival_tolerance_m: 0.05,
+            hold_s: 10.0,
+            planners: vec![
+                s("models/flight", 1.0),
+                s("models/flight-seed1", 0.9),
+                s("p-controller", 1.0),
+            ],
+            preference: vec![],
+        };
+        let md = section(&r);
+        assert!(md.contains("| flight | 2 | 95.0 ± 7.1 |"), "{md}");
+        assert!(md.contains("| p-controller | 1 | 100.0 |"), "{md}");
+        assert_eq!(
+            md.matches("| flight |").count(),
+            2,
+            "one row per family in each table"
+        );
+    }
+
+    #[test]
     fn the_shipped_default_is_the_flight_planner_through_a_relative_symlink() {
         let link = models().join("default");
         assert_eq!(
@@ -599,4 +651,164 @@ mod tests {
         let f = fly("p-controller", None, &storm, 0.5, 0.1).unwrap();
         assert!(!f.arrived && f.final_error_m > ARR_TOL_M);
     }
+}
+
+/// The arrival test of the shipped planners for the report: the flight planner's seeds (the
+/// default), the paper's model-assisted agent's seeds (`dist-err`, the physical profile), and the
+/// p-controller on both profiles' autopilots, over the evaluation grid and 200 random cases.
+pub fn shipped(models: &std::path::Path) -> Result<Report, String> {
+    let mut planners = Vec::new();
+    for family in ["flight", "dist-err"] {
+        for seed in 0..10 {
+            let name = if seed == 0 {
+                family.to_string()
+            } else {
+                format!("{family}-seed{seed}")
+            };
+            let dir = models.join(&name);
+            if dir.join(autopilot::net::CARD_FILE).exists() {
+                planners.push(dir.display().to_string().parse()?);
+            }
+        }
+    }
+    planners.push("p-controller".parse()?);
+    planners.push("p-controller@physical".parse()?);
+    let mut cases = grid_cases();
+    cases.extend(random_cases(200, 0));
+    report(
+        &planners,
+        &cases,
+        0.5,
+        crate::experiments::arrival::DEFAULT_HOLD_M,
+        200,
+        0,
+    )
+}
+
+/// PLN_HOLD_RAD's default, the hold radius the report flies with [m].
+pub const DEFAULT_HOLD_M: f64 = autopilot::params::DEFAULT_HOLD_RAD_M;
+
+/// The family a planner belongs to (its seeds are one row): the model directory's name without
+/// `-seedN`, or the p-controller with its profile.
+fn family(planner: &str) -> String {
+    let base = std::path::Path::new(planner)
+        .file_name()
+        .map_or(planner.to_string(), |n| n.to_string_lossy().into_owned());
+    match base.rsplit_once("-seed") {
+        Some((f, n)) if n.chars().all(|c| c.is_ascii_digit()) => f.to_string(),
+        _ => base,
+    }
+}
+
+/// The report's markdown section: one row per planner family with the spread over its seeds.
+pub fn section(r: &Report) -> String {
+    let mut families: Vec<(String, Vec<&Summary>)> = Vec::new();
+    for s in &r.planners {
+        let f = family(&s.planner);
+        match families.iter_mut().find(|(n, _)| *n == f) {
+            Some((_, v)) => v.push(s),
+            None => families.push((f, vec![s])),
+        }
+    }
+    let spread = |xs: Vec<f64>, scale: f64, digits: usize| {
+        let (m, sd) = crate::report::mean_sd(&xs);
+        if xs.len() > 1 {
+            format!("{:.*} ± {:.*}", digits, m * scale, digits, sd * scale)
+        } else {
+            format!("{:.*}", digits, m * scale)
+        }
+    };
+    let mut md = String::from("## The product's planner: arrival\n\n");
+    md += &format!(
+        "`policy arrival` flies each planner through the autopilot's own GUIDED loop (the RL step, the \
+         hand-over to the PID hold within PLN_HOLD_RAD = {:.0} cm, targets kept inside the fence) from a start to a goal \
+         under a constant wind, until it has stayed within {:.0} cm of the goal for {:.0} s. Cases: the paper's {} \
+         evaluation winds from (2, 0, 0) on the floor to (0, 0, 1), and {} random ones (seed {}): a wind uniform in \
+         ±0.15 N per axis, a start on the floor or hovering anywhere 1 m inside the fence (5 m, 3 m), a goal anywhere \
+         0.5 m inside it. Each planner flies its own profile's autopilot (the card's); the conditioned planners at \
+         SER_W = 0.5. Rows with several seeds give the mean ± standard deviation over the seeds.\n\n",
+        r.hold_radius_m * 100.0,
+        r.arrival_tolerance_m * 100.0,
+        r.hold_s,
+        r.grid_cases,
+        r.random_cases,
+        r.seed
+    );
+    md += "| planner | seeds | arrived [%] | grid arrived | median time to arrive [s] | median path / straight line | median action error [mm] | flights that left the fence | held error, xyz +0.075 [cm] |\n|---|---|---|---|---|---|---|---|---|\n";
+    for (name, seeds) in &families {
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            name,
+            seeds.len(),
+            spread(seeds.iter().map(|s| s.arrival_rate).collect(), 100.0, 1),
+            spread(
+                seeds.iter().map(|s| s.grid_arrived as f64).collect(),
+                1.0,
+                1
+            ),
+            spread(
+                seeds
+                    .iter()
+                    .filter_map(|s| s.median_time_to_arrive_s)
+                    .collect(),
+                1.0,
+                1
+            ),
+            spread(seeds.iter().map(|s| s.median_path_ratio).collect(), 1.0, 2),
+            spread(
+                seeds.iter().map(|s| s.median_action_error_m).collect(),
+                1000.0,
+                1
+            ),
+            seeds.iter().map(|s| s.breaches).sum::<usize>(),
+            spread(
+                seeds
+                    .iter()
+                    .filter_map(|s| s.held_error_xyz_0075_m)
+                    .collect(),
+                100.0,
+                1
+            ),
+        );
+    }
+    md += "\nWho does the arriving (the conditioned flight planner and the p-controller hand over to the same hold): \
+           the share of the distance to the goal the planner closed before the hold took over, and the seconds \
+           the hold then flew before the 10 s within 5 cm began.\n\n| planner | planner's share of the distance | hold before arrival [s] |\n|---|---|---|\n";
+    for (name, seeds) in &families {
+        md += &format!(
+            "| {} | {} | {} |\n",
+            name,
+            spread(
+                seeds
+                    .iter()
+                    .filter_map(|s| s.mean_planner_distance_share)
+                    .collect(),
+                100.0,
+                1
+            ) + " %",
+            spread(
+                seeds.iter().filter_map(|s| s.mean_hold_time_s).collect(),
+                1.0,
+                1
+            ),
+        );
+    }
+    if !r.preference.is_empty() {
+        md += "\nSER_W moves the conditioned planners: the mean action error ‖p_{t+1} − (p_t + Δ)‖ over the same cases at \
+               w = 0 and w = 1 (the target is a change of at least 30 %).\n\n| planner | w = 0 [mm] | w = 1 [mm] | change | arrived w = 0 / w = 1 [%] |\n|---|---|---|---|---|\n";
+        for p in &r.preference {
+            md += &format!(
+                "| {} | {:.1} | {:.1} | {:+.0} % | {:.1} / {:.1} |\n",
+                p.planner,
+                p.mean_action_error_w0_m * 1000.0,
+                p.mean_action_error_w1_m * 1000.0,
+                -100.0 * p.reduction,
+                100.0 * p.arrival_rate_w0,
+                100.0 * p.arrival_rate_w1
+            );
+        }
+    }
+    md += "\nReproduce: `policy arrival` (this table's planners and cases are its defaults with \
+           `--policy models/flight …`; `--random N --seed S` for another set, `--json`, `--out FILE` for every flight).\n";
+    md
 }
