@@ -79,3 +79,62 @@ impl Guided {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::executor::Mode;
+    use crate::observe::Layout;
+    use crate::planner::PController;
+    use crate::plant::Estimate;
+    use nalgebra::UnitQuaternion;
+
+    struct Still(Estimate);
+    impl Plant for Still {
+        fn estimate(&self) -> Estimate {
+            self.0
+        }
+        fn actuate(
+            &mut self,
+            _: &[f64; 4],
+            trace: &mut Vec<Vector3<f64>>,
+        ) -> Result<(), PlantError> {
+            self.0.time += 1.0 / 240.0;
+            trace.push(self.0.pos);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn near_the_goal_the_hold_flies_and_pushed_out_the_planner_takes_over() {
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        let cfg = Config::flight();
+        let s = Stepper::new(&cfg, Layout::Flight, Mode::ClosedLoop, goal);
+        let brain = Box::new(PController::with_layout(0.05, Layout::Flight));
+        let mut g = Guided::new(s, brain, Handover::within(0.1));
+        g.new_goal(goal);
+        let est = |x: f64| Estimate {
+            pos: Vector3::new(x, 0.0, 1.0),
+            att: UnitQuaternion::identity(),
+            vel: Vector3::zeros(),
+            body_rates: Vector3::zeros(),
+            time: 0.0,
+        };
+        assert!(matches!(
+            g.tick(&mut Still(est(0.5))).unwrap(),
+            Tick::Stepped(_)
+        ));
+        assert_eq!(g.phase(), Phase::Plan);
+        assert!(matches!(g.tick(&mut Still(est(0.08))).unwrap(), Tick::Held));
+        assert!(
+            matches!(g.tick(&mut Still(est(0.15))).unwrap(), Tick::Held),
+            "inside 2 × radius"
+        );
+        assert!(matches!(
+            g.tick(&mut Still(est(0.25))).unwrap(),
+            Tick::Stepped(_)
+        ));
+        assert_eq!(g.phase(), Phase::Plan);
+    }
+}

@@ -171,3 +171,123 @@ impl Stepper {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::plant::{Estimate, Plant, PlantError};
+    use nalgebra::UnitQuaternion;
+
+    /// A plant that moves exactly to wherever the PID is sent, one period later (enough to see
+    /// what the step asked for).
+    struct Teleport {
+        est: Estimate,
+        last_rpm: [f64; 4],
+    }
+
+    impl Plant for Teleport {
+        fn estimate(&self) -> Estimate {
+            self.est
+        }
+        fn actuate(
+            &mut self,
+            rpm: &[f64; 4],
+            trace: &mut Vec<Vector3<f64>>,
+        ) -> Result<(), PlantError> {
+            self.last_rpm = *rpm;
+            self.est.time += 1.0 / 240.0;
+            trace.push(self.est.pos);
+            Ok(())
+        }
+    }
+
+    fn at(pos: Vector3<f64>) -> Teleport {
+        Teleport {
+            est: Estimate {
+                pos,
+                att: UnitQuaternion::identity(),
+                vel: Vector3::zeros(),
+                body_rates: Vector3::zeros(),
+                time: 0.0,
+            },
+            last_rpm: [0.0; 4],
+        }
+    }
+
+    #[test]
+    fn a_residual_planner_flies_the_p_controller_when_it_outputs_zero() {
+        let goal = Vector3::new(0.03, -1.0, 1.0);
+        let mut s = Stepper::new(&Config::flight(), Layout::Flight, Mode::ClosedLoop, goal);
+        s.residual = true;
+        let mut plant = at(Vector3::new(0.0, 0.0, 1.0));
+        let r = s.step(&mut plant, &[0.0; 4]).unwrap();
+        // The p-step: 3 cm of x (0.6 of the 5 cm scale), a full step toward y, speed 0.
+        assert!((r.applied[0] - 0.6).abs() < 1e-6 && r.applied[1] == -1.0 && r.applied[2] == 0.0);
+        assert_eq!(r.applied[3], -1.0);
+        assert!(
+            (r.action.delta - Vector3::new(0.03, -0.05, 0.0)).norm() < 1e-7,
+            "f32 actions"
+        );
+        assert_eq!(r.action.speed, 0.0);
+        // A correction adds to it (and the speed channel spans its range from zero).
+        let r = s.step(&mut plant, &[-0.6, 0.5, 0.2, 1.0]).unwrap();
+        assert!(
+            r.applied[0].abs() < 1e-6 && r.applied[1] == -0.5 && (r.applied[2] - 0.2).abs() < 1e-6
+        );
+        assert_eq!(r.applied[3], 1.0);
+        assert_eq!(r.raw, [-0.6, 0.5, 0.2, 1.0]);
+    }
+
+    #[test]
+    fn no_planner_output_takes_a_target_outside_the_fence() {
+        let fence = Fence {
+            radius_m: 2.0,
+            alt_m: 1.5,
+        };
+        let mut s = Stepper::new(
+            &Config::flight(),
+            Layout::Flight,
+            Mode::ClosedLoop,
+            Vector3::new(0.0, 0.0, 1.0),
+        );
+        s.fence = Some(fence);
+        // At the edge, asked to go further out and up.
+        let mut plant = at(Vector3::new(1.76, 0.0, 1.24));
+        let r = s.step(&mut plant, &[1.0, 0.0, 1.0, 1.0]).unwrap();
+        let target = r.outcome.target;
+        assert!(fence.contains(&target), "{target:?}");
+        assert!(target.xy().norm() <= fence.radius_m - FENCE_MARGIN_M + 1e-9);
+        assert!(target.z <= fence.alt_m - FENCE_MARGIN_M + 1e-9);
+        assert_eq!(
+            r.action.delta,
+            target - r.outcome.start,
+            "the action as flown"
+        );
+        // Inside, nothing changes.
+        let mut plant = at(Vector3::new(0.0, 0.0, 1.0));
+        let r = s.step(&mut plant, &[1.0, 0.0, -1.0, -1.0]).unwrap();
+        assert!((r.action.delta - Vector3::new(0.05, 0.0, -0.05)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_error_is_measured_against_the_ideal_model_when_there_is_one() {
+        #[derive(Debug)]
+        struct ThreeCmUp;
+        impl IdealModel for ThreeCmUp {
+            fn displacement(&self, kin: &[f32], a: &[f32; 4]) -> Vector3<f64> {
+                assert_eq!(kin.len(), 12);
+                assert!(a.iter().all(|x| x.abs() <= 1.0));
+                Vector3::new(0.0, 0.0, 0.03)
+            }
+        }
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        let mut s = Stepper::new(&Config::default(), Layout::Extended, Mode::ClosedLoop, goal);
+        s.ideal = Some(Arc::new(ThreeCmUp));
+        let mut plant = at(Vector3::zeros());
+        let r = s.step(&mut plant, &[0.0, 0.0, 1.0, -1.0]).unwrap();
+        assert_eq!(r.expected, Vector3::new(0.0, 0.0, 0.03));
+        // The teleport plant never moves: the error is −3 cm, not −5 cm.
+        assert!((r.error_state - Vector3::new(0.0, 0.0, -0.03)).norm() < 1e-6);
+    }
+}

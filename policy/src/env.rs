@@ -651,6 +651,70 @@ mod tests {
     }
 
     #[test]
+    fn the_flight_task_draws_its_episodes_and_ends_them_at_the_hand_over() {
+        let mut env = QuadEnv::new(EnvConfig::flight());
+        env.seed_task(5);
+        let obs = env.reset();
+        assert_eq!(obs.len(), 20);
+        let (s0, g0) = (env.cfg.start, env.goal());
+        env.reset();
+        assert_ne!(
+            (env.cfg.start, env.goal()),
+            (s0, g0),
+            "each episode draws anew"
+        );
+        // The residual planner's zero output is the p-controller: it gets there and the episode
+        // ends as a success, with the arrival bonus in R_nav.
+        let mut last = None;
+        for _ in 0..env.cfg.episode_steps {
+            let step = env.step(&[0.0; 4]);
+            if step.terminated || step.truncated {
+                last = Some(step);
+                break;
+            }
+        }
+        let step = last.expect("the episode ended");
+        assert!(
+            step.terminated && !step.truncated,
+            "arrived: {:?}",
+            env.world().state.pos
+        );
+        let task = env.cfg.task.clone().unwrap();
+        assert!(
+            step.objectives[0] as f64 > task.arrival_bonus - 0.2,
+            "{:?}",
+            step.objectives
+        );
+        assert!((env.world().state.pos - env.goal()).norm() < 0.05);
+    }
+
+    #[test]
+    fn a_flight_episode_that_leaves_the_fence_ends_as_a_crash() {
+        let mut cfg = EnvConfig::flight_fixed(
+            Vector3::new(4.9, 0.0, 1.0),
+            Vector3::new(0.0, 0.0, 1.0),
+            Wind::Constant(Vector3::new(0.6, 0.0, 0.0)),
+        );
+        cfg.task = Some(FlightTask::default());
+        let mut env = QuadEnv::new(cfg.clone());
+        // Fixed start, goal and wind: the task's draw would overwrite them, so fly it by hand.
+        env.cfg.task = None;
+        env.reset();
+        env.cfg.task = cfg.task.clone();
+        let mut crashed = None;
+        for _ in 0..20 {
+            let s = env.step(&[0.0; 4]);
+            if s.terminated {
+                crashed = Some(s);
+                break;
+            }
+        }
+        let s = crashed.expect("blown out of the fence by 0.6 N");
+        assert_eq!(s.objectives[0] as f64, -FlightTask::default().crash_penalty);
+        assert!(!env.cfg.fence.unwrap().contains(&env.world().state.pos));
+    }
+
+    #[test]
     fn same_actions_same_episode() {
         let run = || {
             let mut env = QuadEnv::new(EnvConfig::training(Agent::Dist));
