@@ -262,6 +262,14 @@ impl PidBatch {
                 force[k] =
                     g.p_for[k] * e_pos + g.i_for[k] * i_pos[k][l] + g.d_for[k] * e_vel + weight;
             }
+            if let Some(tilt) = g.max_tilt_rad {
+                // `pid::limit_tilt`, operation for operation.
+                let fz = force[2].max(0.05 * (v.mass * v.g));
+                let h = (force[0] * force[0] + force[1] * force[1]).sqrt();
+                let h_max = fz * tilt.tan();
+                let s = if h > h_max { h_max / h } else { 1.0 };
+                force = [force[0] * s, force[1] * s, fz];
+            }
             let thrust = (force[0] * rm(0, 2) + force[1] * rm(1, 2) + force[2] * rm(2, 2)).max(0.0);
             let pwm_thrust = ((thrust / (4.0 * v.kf)).sqrt() - v.pwm2rpm_const) / v.pwm2rpm_scale;
 
@@ -305,9 +313,27 @@ impl PidBatch {
                     g.torque_clip,
                 );
             }
-            for (i, mix) in MIXER.iter().enumerate() {
-                let pwm = pwm_thrust + mix[0] * torque[0] + mix[1] * torque[1] + mix[2] * torque[2];
-                out[i][l] = v.pwm2rpm_scale * clamp(pwm, v.min_pwm, v.max_pwm) + v.pwm2rpm_const;
+            let mut pwm = [0.0; 4];
+            for (p, mix) in pwm.iter_mut().zip(MIXER.iter()) {
+                *p = pwm_thrust + mix[0] * torque[0] + mix[1] * torque[1] + mix[2] * torque[2];
+            }
+            if g.desaturate {
+                // `pid::desaturate`, operation for operation.
+                let lo = pwm[0].min(pwm[1]).min(pwm[2]).min(pwm[3]);
+                let hi = pwm[0].max(pwm[1]).max(pwm[2]).max(pwm[3]);
+                let shift = if hi > v.max_pwm {
+                    v.max_pwm - hi
+                } else if lo < v.min_pwm {
+                    (v.min_pwm - lo).min(v.max_pwm - hi)
+                } else {
+                    0.0
+                };
+                for p in &mut pwm {
+                    *p += shift;
+                }
+            }
+            for (o, p) in out.iter_mut().zip(pwm) {
+                o[l] = v.pwm2rpm_scale * clamp(p, v.min_pwm, v.max_pwm) + v.pwm2rpm_const;
             }
         }
         out
@@ -461,8 +487,13 @@ mod tests {
     /// one vehicle sitting out every other step and a non-zero yaw target.
     #[test]
     fn batched_pid_is_bit_identical_to_the_scalar_pid() {
+        for c in [crate::Config::default(), crate::Config::flight()] {
+            pid_matches(&c);
+        }
+    }
+
+    fn pid_matches(c: &crate::Config) {
         let n = 40;
-        let c = crate::Config::default();
         let dt = 1.0 / c.executor.control_hz;
         let mut scalar: Vec<Pid> = (0..n)
             .map(|_| Pid::new(c.vehicle.clone(), c.pid.clone(), dt))
