@@ -8,14 +8,11 @@ pub mod config;
 pub mod executor;
 pub mod fence;
 pub mod flight;
-pub mod frames;
 pub mod gcs;
 pub mod guided;
 pub mod handover;
 pub mod hil;
-pub mod hilmsg;
 pub mod home;
-pub mod link;
 pub mod mission;
 pub mod net;
 pub mod observe;
@@ -37,3 +34,6 @@ pub use pid::{Pid, Target};
 pub use plant::{Estimate, Plant, PlantError};
 pub use profile::Profile;
 pub use rl_step::{IdealModel, StepRecord, Stepper};
+
+// The wire is its own crate (shared with the sim); re-exported where the autopilot's modules use it.
+pub use wire::{frames, hilmsg, link};

@@ -14,11 +14,7 @@ pub use physics::State;
 pub use wind::{Frame, Wind, WindSpec};
 pub use world::World;
 
-// The wire modules are the autopilot's files, compiled here too so both ends share one definition.
-#[path = "../../autopilot/src/frames.rs"]
-pub mod frames;
 pub mod hil;
-#[path = "../../autopilot/src/hilmsg.rs"]
-pub mod hilmsg;
-#[path = "../../autopilot/src/link.rs"]
-pub mod link;
+
+// The wire is its own crate (shared with the autopilot).
+pub use wire::{frames, hilmsg, link};
