@@ -8,13 +8,14 @@
 //! Children get a piped stdin and `--die-with-parent`, so whatever ends `sil` (Ctrl-C reaches the
 //! whole process group anyway, SIGTERM or SIGKILL does not) ends them too.
 
-use autopilot::link::{Decoder, Encoder};
 use clap::{Parser, Subcommand};
 use mavlink::dialects::common::*;
 use nalgebra::Vector3;
+use station::Station;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 #[derive(Parser, Debug)]
@@ -368,220 +369,34 @@ fn up(cli: &Cli) -> Result<(), String> {
     }
 }
 
-/// A small ground station for the demo and the bench.
-struct Station {
-    socket: UdpSocket,
-    autopilot: Option<SocketAddr>,
-    enc: Encoder,
-    dec: Decoder,
-    last_hb: Option<Instant>,
-    texts: Vec<String>,
-    /// (wall time, message) of every decoded message.
-    log: Vec<(Instant, MavMessage)>,
-    /// Print the autopilot's STATUSTEXTs (the demo narrates; the bench keeps stdout for its JSON).
-    echo: bool,
-    /// The sim and the autopilot: every wait watches them, so one that exits ends the wait with
-    /// its own reason (`dead`) instead of a timeout.
-    kids: Vec<Kid>,
-    dead: Option<String>,
+/// The demo's and the bench's ground station (`marq-station`, the one the end-to-end tests use)
+/// and the two children it flies, which it watches: a child that exits ends every wait with
+/// its reason.
+struct Flight {
+    gcs: Station,
+    kids: Arc<Mutex<Vec<Kid>>>,
 }
 
-impl Station {
-    fn new() -> Result<Station, String> {
-        let socket = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
-        socket
-            .set_read_timeout(Some(Duration::from_millis(20)))
-            .map_err(|e| e.to_string())?;
-        Ok(Station {
-            socket,
-            autopilot: None,
-            enc: Encoder::new(255, 190, None),
-            dec: Decoder::new(false, None),
-            last_hb: None,
-            texts: Vec::new(),
-            log: Vec::new(),
-            echo: true,
-            kids: Vec::new(),
-            dead: None,
-        })
-    }
-
-    /// `why`, unless a child has died, whose reason says more.
-    fn failure(&self, why: impl Into<String>) -> String {
-        self.dead.clone().unwrap_or_else(|| why.into())
-    }
-
-    fn addr(&self) -> SocketAddr {
-        self.socket
-            .local_addr()
-            .unwrap_or_else(|_| "127.0.0.1:0".parse().expect("literal"))
-    }
-
-    fn send(&mut self, m: &MavMessage) {
-        if let Some(a) = self.autopilot {
-            let mut out = Vec::new();
-            self.enc.encode(m, &mut out);
-            let _ = self.socket.send_to(&out, a);
-        }
-    }
-
-    fn pump(&mut self) {
-        if self
-            .last_hb
-            .is_none_or(|t| t.elapsed() >= Duration::from_millis(500))
-        {
-            self.last_hb = Some(Instant::now());
-            self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: MavType::MAV_TYPE_GCS,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: MavModeFlag::empty(),
-                system_status: MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            }));
-        }
-        let mut buf = [0u8; 4096];
-        while let Ok((n, src)) = self.socket.recv_from(&mut buf) {
-            let Ok(frames) = self.dec.decode(&buf[..n]) else {
-                continue;
-            };
-            for f in frames {
-                if f.header.system_id == 1 && f.header.component_id == 1 {
-                    self.autopilot = Some(src);
-                }
-                if let Some(m) = f.message {
-                    if let MavMessage::STATUSTEXT(t) = &m {
-                        let text = t.text.to_str().unwrap_or("").to_string();
-                        if self.echo {
-                            println!("  autopilot: {text}");
-                        }
-                        self.texts.push(text);
-                    }
-                    self.log.push((Instant::now(), m));
-                }
-            }
-        }
-    }
-
-    /// Pump until `pred` holds on a new message, up to `timeout`.
-    fn wait<F: FnMut(&MavMessage) -> bool>(
-        &mut self,
-        timeout: Duration,
-        mut pred: F,
-    ) -> Option<MavMessage> {
-        let end = Instant::now() + timeout;
-        let mut seen = self.log.len();
-        while Instant::now() < end {
-            if self.dead.is_none() {
-                self.dead = any_exited(&mut self.kids);
-            }
-            if self.dead.is_some() {
-                return None;
-            }
-            self.pump();
-            while seen < self.log.len() {
-                let m = &self.log[seen].1;
-                seen += 1;
-                if pred(m) {
-                    return Some(m.clone());
-                }
-            }
-        }
-        None
-    }
-
+impl Flight {
     fn command(&mut self, command: MavCmd, p: [f32; 7]) -> Result<(), String> {
-        for attempt in 0..5u8 {
-            self.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                param1: p[0],
-                param2: p[1],
-                param3: p[2],
-                param4: p[3],
-                param5: p[4],
-                param6: p[5],
-                param7: p[6],
-                command,
-                target_system: 1,
-                target_component: 1,
-                confirmation: attempt,
-            }));
-            let ack = self.wait(
-                Duration::from_secs(1),
-                |m| matches!(m, MavMessage::COMMAND_ACK(a) if a.command == command),
-            );
-            if let Some(MavMessage::COMMAND_ACK(a)) = ack {
-                return if a.result == MavResult::MAV_RESULT_ACCEPTED {
-                    Ok(())
-                } else {
-                    Err(format!("{command:?} answered {:?}", a.result))
-                };
-            }
+        match self.gcs.command(command, p, 1) {
+            Some(MavResult::MAV_RESULT_ACCEPTED) => Ok(()),
+            Some(r) => Err(format!("{command:?} answered {r:?}")),
+            None => Err(self.gcs.failure(format!("{command:?}: no COMMAND_ACK"))),
         }
-        Err(self.failure(format!("{command:?}: no COMMAND_ACK")))
     }
 
     fn param_set(&mut self, name: &str, v: f32) -> Result<f32, String> {
-        self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
-            param_value: v,
-            target_system: 1,
-            target_component: 1,
-            param_id: name.into(),
-            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-        }));
-        match self.wait(Duration::from_secs(3), |m| {
-            matches!(m, MavMessage::PARAM_VALUE(p) if p.param_id.to_str().unwrap_or("") == name)
-        }) {
-            Some(MavMessage::PARAM_VALUE(p)) => Ok(p.param_value),
-            _ => Err(self.failure(format!("no PARAM_VALUE echo for {name}"))),
+        self.gcs
+            .param_set(name, v)
+            .ok_or_else(|| self.gcs.failure(format!("no PARAM_VALUE echo for {name}")))
+    }
+
+    /// Stop the autopilot gracefully (it flushes its logs).
+    fn stop_autopilot(&mut self) {
+        if let Some(ap) = self.kids.lock().ok().as_mut().and_then(|k| k.get_mut(1)) {
+            stop_gracefully(ap);
         }
-    }
-
-    fn goal(&mut self, enu: Vector3<f64>) {
-        let n = autopilot::frames::enu_to_ned(&enu);
-        self.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(
-            SET_POSITION_TARGET_LOCAL_NED_DATA {
-                time_boot_ms: 0,
-                x: n.x as f32,
-                y: n.y as f32,
-                z: n.z as f32,
-                vx: 0.0,
-                vy: 0.0,
-                vz: 0.0,
-                afx: 0.0,
-                afy: 0.0,
-                afz: 0.0,
-                yaw: 0.0,
-                yaw_rate: 0.0,
-                type_mask: PositionTargetTypemask::from_bits_truncate(
-                    autopilot::gcs::POSITION_ONLY_MASK,
-                ),
-                target_system: 1,
-                target_component: 1,
-                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-            },
-        ));
-    }
-
-    /// Arm, switch to GUIDED (custom mode 4) and send the goal: the planner lifts off toward it.
-    fn fly_to(&mut self, goal: Vector3<f64>) -> Result<(), String> {
-        self.command(
-            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        )?;
-        self.command(
-            MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, 4.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        )?;
-        self.goal(goal);
-        Ok(())
-    }
-
-    fn ready(&mut self, timeout: Duration) -> Result<(), String> {
-        self.wait(timeout, |m| {
-            matches!(m, MavMessage::HEARTBEAT(h) if h.system_status != MavState::MAV_STATE_BOOT)
-        })
-        .map(|_| ())
-        .ok_or_else(|| self.failure("no heartbeat from the autopilot"))
     }
 }
 
@@ -593,7 +408,7 @@ fn pair(
     wind: &str,
     quiet: bool,
     speed: Option<f64>,
-) -> Result<Station, String> {
+) -> Result<Flight, String> {
     let port = free_port()?;
     let sim_addr = format!("127.0.0.1:{port}");
     let sim = spawn(
@@ -610,7 +425,8 @@ fn pair(
         ],
         quiet,
     )?;
-    let mut station = Station::new()?;
+    let mut station = Station::bind_loopback(None).map_err(|e| e.to_string())?;
+    station.echo = true;
     let mut args: Vec<String> = speed
         .map(|s| vec!["--speed".to_string(), s.to_string()])
         .unwrap_or_default();
@@ -632,8 +448,12 @@ fn pair(
         args.extend(["--profile".into(), p.name().into()]);
     }
     let ap = spawn("autopilot", &args, quiet)?;
-    station.kids = vec![sim, ap];
-    Ok(station)
+    let kids = Arc::new(Mutex::new(vec![sim, ap]));
+    let watched = Arc::clone(&kids);
+    station.watch = Some(Box::new(move || {
+        watched.lock().ok().and_then(|mut k| any_exited(&mut k))
+    }));
+    Ok(Flight { gcs: station, kids })
 }
 
 const GOAL: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
@@ -652,67 +472,59 @@ fn demo(cli: &Cli) -> Result<(), String> {
         planner_line(&cli.policy)
     );
     // 25× real time: quick, yet slow enough for a ground station to act mid-flight.
-    let mut gcs = pair(cli, &run, &wind, true, Some(25.0))?;
-    gcs.ready(Duration::from_secs(20))?;
+    let mut f = pair(cli, &run, &wind, true, Some(25.0))?;
+    f.gcs.ready(Duration::from_secs(20))?;
     let t0 = Instant::now();
     // From the floor: the planner takes off and flies, as the paper's evaluation episode.
-    gcs.fly_to(GOAL)?;
-    let w0 = gcs.param_set("SER_W", 0.5)?;
+    f.gcs.fly_to(GOAL)?;
+    let w0 = f.param_set("SER_W", 0.5)?;
     // Change the preference halfway along.
-    let halfway = gcs.wait(
+    let halfway = f.gcs.wait_for(
         Duration::from_secs(60),
         |m| matches!(m, MavMessage::LOCAL_POSITION_NED(p) if p.y < 1.0),
     );
     if halfway.is_none() {
-        return Err(gcs.failure("the flight never got halfway"));
+        return Err(f.gcs.failure("the flight never got halfway"));
     }
-    let w1 = gcs.param_set("SER_W", 0.9)?;
+    let w1 = f.param_set("SER_W", 0.9)?;
     println!("  SER_W {w0} → {w1} halfway");
     // Until the autopilot reports arrival (within ARR_TOL), or 150 s of simulated flight.
-    let reached = |g: &Station| g.texts.iter().any(|t| t.contains("goal reached"));
-    let sim_ms = |g: &Station| {
-        g.log.iter().rev().find_map(|(_, m)| match m {
-            MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
-            _ => None,
-        })
-    };
-    let t_goal = sim_ms(&gcs).unwrap_or(0);
+    let reached = |g: &Station| g.statustexts.iter().any(|t| t.contains("goal reached"));
+    let t_goal = f.gcs.sim_ms().unwrap_or(0);
     let end = Instant::now() + Duration::from_secs(60);
-    while !reached(&gcs)
-        && gcs.dead.is_none()
+    while !reached(&f.gcs)
+        && f.gcs.dead.is_none()
         && Instant::now() < end
-        && sim_ms(&gcs).is_none_or(|t| t < t_goal + 150_000)
+        && f.gcs.sim_ms().is_none_or(|t| t < t_goal + 150_000)
     {
-        let _ = gcs.wait(Duration::from_millis(20), |_| false);
+        f.gcs.idle(Duration::from_millis(20));
     }
-    if let Some(why) = gcs.dead.clone() {
+    if let Some(why) = f.gcs.dead.clone() {
         return Err(why);
     }
-    if reached(&gcs) {
+    if reached(&f.gcs) {
         // Hold the goal as the arrival test does, then land.
-        let t_hold = sim_ms(&gcs).unwrap_or(0) + (2.0 * HOLD_S * 1000.0) as u32;
+        let t_hold = f.gcs.sim_ms().unwrap_or(0) + (2.0 * HOLD_S * 1000.0) as u32;
         println!("  holding the goal for {} s", 2.0 * HOLD_S);
-        let _ = gcs.wait(
+        let _ = f.gcs.wait_for(
             Duration::from_secs(30),
             |m| matches!(m, MavMessage::LOCAL_POSITION_NED(p) if p.time_boot_ms >= t_hold),
         );
     } else {
         println!("  not within the arrival tolerance after 150 s of flight: landing anyway");
     }
-    let t_land = sim_ms(&gcs).unwrap_or(0) as f64 / 1000.0;
-    gcs.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])?;
-    let disarmed = gcs.wait(Duration::from_secs(60), |m| {
-        matches!(m, MavMessage::HEARTBEAT(h) if !h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))
-    });
+    let t_land = f.gcs.sim_ms().unwrap_or(0) as f64 / 1000.0;
+    f.command(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7])?;
+    let disarmed = f
+        .gcs
+        .wait_heartbeat(Duration::from_secs(60), |h| !station::armed(h));
     if disarmed.is_none() {
-        return Err(gcs.failure("never landed and disarmed"));
+        return Err(f.gcs.failure("never landed and disarmed"));
     }
     // A last look at the ground, then stop the autopilot (it flushes its logs on the way out).
-    let _ = gcs.wait(Duration::from_millis(300), |_| false);
+    f.gcs.idle(Duration::from_millis(300));
     let wall = t0.elapsed().as_secs_f64();
-    if let Some(ap) = gcs.kids.get_mut(1) {
-        stop_gracefully(ap);
-    }
+    f.stop_autopilot();
     let outcome = summary(&run, wall, w0 as f64, w1 as f64, t_land)?;
     write_trajectory_png(&run);
     write_action_error_png(&run, w0 as f64, w1 as f64);
@@ -1004,24 +816,25 @@ fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
     }
     let wind = cli.wind.clone().unwrap_or_else(|| "0.075,xyz".into());
     let run = std::env::temp_dir().join(format!("marq-sil-bench-{}", std::process::id()));
-    let mut gcs = pair(cli, &run, &wind, true, None)?;
-    gcs.echo = false;
-    gcs.ready(Duration::from_secs(20))?;
-    gcs.fly_to(GOAL)?;
+    let mut f = pair(cli, &run, &wind, true, None)?;
+    f.gcs.echo = false;
+    f.gcs.ready(Duration::from_secs(20))?;
+    f.gcs.fly_to(GOAL)?;
+    let gcs = &mut f.gcs;
     let sim_ms = |m: &MavMessage| match m {
         MavMessage::LOCAL_POSITION_NED(p) => Some(p.time_boot_ms),
         _ => None,
     };
     let first = gcs
-        .wait(Duration::from_secs(10), |m| {
+        .wait_for(Duration::from_secs(10), |m| {
             sim_ms(m).is_some_and(|t| t > 0)
         })
         .and_then(|m| sim_ms(&m))
         .ok_or("no telemetry")?;
-    let mark = gcs.log.len();
+    let mark = gcs.history.len();
     let w0 = Instant::now();
-    let _ = gcs.wait(Duration::from_secs_f64(seconds), |_| false);
-    let window = &gcs.log[mark..];
+    gcs.idle(Duration::from_secs_f64(seconds));
+    let window = &gcs.history[mark..];
     let last = window
         .iter()
         .rev()
