@@ -1,9 +1,21 @@
-//! How every marq binary reports bad arguments: clap's multi-line error cut to one line that
-//! says what is wrong and where to look, exit status 2. Help and version go to stdout as clap
-//! renders them.
+//! How every marq binary behaves at the command line: bad arguments as clap's multi-line error cut
+//! to one line that says what is wrong and where to look, exit status 2 (help and version go to
+//! stdout as clap renders them); and a closed output pipe ends the process quietly, as it ends
+//! `cat` or `grep`, instead of a panic on the next `println!`.
 
 use clap::error::ErrorKind;
 use std::process::ExitCode;
+
+/// Restore SIGPIPE's default action (Rust's runtime ignores it, so a write to a closed pipe fails
+/// and `println!` panics with exit 101): `policy eval | head -1` then ends silently. Call first
+/// thing in `main`.
+pub fn quiet_on_closed_pipe() {
+    // SAFETY: setting a signal's disposition to SIG_DFL before any thread exists is sound.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
 
 /// The one line for `e` from the binary `bin`: clap's first line, plus the next one when the
 /// first ends in a colon ("…required arguments were not provided:" names them there).

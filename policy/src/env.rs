@@ -59,7 +59,7 @@ pub enum Agent {
     /// dist-err with the action error measured against a learned model of the ideal dynamics
     /// (section "Connection to Model-based RL"; the model: `policy fit-model`).
     DistErrLearned,
-    /// Multi-objective (issue 9): one policy conditioned on the SER preference w (observation
+    /// Multi-objective: one policy conditioned on the SER preference w (observation
     /// `Layout::Preference`), w sampled per episode, utility u_w = R_nav + λ·w·R_err ([`SER_LAMBDA`]).
     Ser,
     /// The paper's literal multi-objective form: one PPO policy per fixed weight, w = value/100 ∈
@@ -71,7 +71,7 @@ pub enum Agent {
 /// Σ R_err ≈ −0.8 once the agent flies, so λ = 10 makes the error term weigh about 4× navigation at
 /// w = 1 (and dist-err's 0.5 sits at w = 0.05), while w = 0 is navigation alone. λ = 100 and 30
 /// were trained too: at 100 the high-w policies stopped converging (docs/paper-map.md,
-/// "Multi-objective (issue 9)", and the λ sweep in docs/results.md).
+/// "Multi-objective", and the λ sweep in docs/results.md).
 pub const SER_LAMBDA: f64 = 10.0;
 
 /// The weights of the policy array, in hundredths (W = {0, 0.25, 0.5, 0.75, 1}).

@@ -54,7 +54,9 @@ enum Command {
     },
     /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
     Train {
-        /// baseline, dist, dist-err, dist-err-u, lstm; ser (preference-conditioned, issue 9) or
+        /// baseline, dist, dist-err, dist-err-u, lstm, dist-err-learned (the paper's agents and the
+        /// learned-dynamics one); ser (preference-conditioned; with --profile flight, the product's
+        /// planner) or
         /// ser-w0.00 … ser-w1.00 (the fixed-weight array).
         #[arg(long)]
         agent: Agent,
@@ -112,7 +114,7 @@ enum Command {
         #[arg(long)]
         learner: bool,
         /// Also train dist-err for STEPS and the SER-conditioned policy for 2.5 × STEPS back to
-        /// back and report the wall-time ratio (issue 9's bar: ≤ 3). Takes ~1 min per 200,000.
+        /// back and report the wall-time ratio (the multi-objective bar: ≤ 3). Takes ~1 min per 200,000.
         #[arg(long, value_name = "STEPS")]
         train_ratio: Option<u64>,
         /// With --train-ratio: also write the measurement to this JSON file (the report reads
@@ -120,7 +122,7 @@ enum Command {
         #[arg(long, value_name = "FILE", requires = "train_ratio")]
         record: Option<PathBuf>,
     },
-    /// Multi-objective (issue 9): the SER-conditioned policy (models/ser) swept over w = 0, 0.1, …, 1
+    /// Multi-objective: the SER-conditioned policy (models/ser) swept over w = 0, 0.1, …, 1
     /// and the fixed-weight array (models/ser-array/wW) on the evaluation grid: fronts, hypervolume,
     /// metrics per w, the SER_W change mid-flight. Writes data/pareto.json, figures/pareto.png and
     /// figures/ser_w_flight.png under --out.
@@ -194,6 +196,7 @@ fn parse_unit(s: &str) -> Result<f64, String> {
 }
 
 fn main() -> ExitCode {
+    marq_cli::quiet_on_closed_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return marq_cli::exit(e, "policy"),

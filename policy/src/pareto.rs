@@ -1,4 +1,4 @@
-//! Multi-objective evaluation (issue 9): the SER-conditioned policy (`models/ser`) swept over w and
+//! Multi-objective evaluation: the SER-conditioned policy (`models/ser`) swept over w and
 //! the paper's fixed-weight array (`models/ser-array/wW`) flown on the evaluation grid, their fronts
 //! (E[R_nav], E[R_err]) with hypervolume, the physical metrics per w, the Spearman check that action
 //! error falls as w rises, and the in-process flight across a mid-flight SER_W change. Pure cores
@@ -307,9 +307,7 @@ pub struct Pareto {
 /// The markdown section for docs/results.md.
 pub fn render_section(p: &Pareto) -> String {
     let mut s = String::new();
-    s.push_str(
-        "## Multi-objective: SER-conditioned policy vs the fixed-weight array (issue 9)\n\n",
-    );
+    s.push_str("## Multi-objective: SER-conditioned policy vs the fixed-weight array\n\n");
     s.push_str(&format!(
         "Utility u_w = R_nav + λ·w·R_err with λ = {}; w = SER_W weighs the action error (w = 0: navigation alone). \
          Each point: mean of the episode sums over the evaluation cases on which no policy of either front flew off \

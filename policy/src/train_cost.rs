@@ -1,4 +1,4 @@
-//! The multi-objective training bar (issue 9): the wall time of the SER-conditioned policy's
+//! The multi-objective training bar: the wall time of the SER-conditioned policy's
 //! budget (2.5× the steps of one agent) against one single-objective agent's, trained back to back
 //! in this process with the real trainer so both see the same machine (`policy bench
 //! --train-ratio STEPS`). Model cards record wall times too, but those depend on whatever else

@@ -90,6 +90,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
+    marq_cli::quiet_on_closed_pipe();
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => return marq_cli::exit(e, "sil"),

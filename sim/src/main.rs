@@ -134,6 +134,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    marq_cli::quiet_on_closed_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => return marq_cli::exit(e, "sim"),
