@@ -356,6 +356,7 @@ fn main() -> ExitCode {
                     t.actions_per_s_early_exit, t.early_exit_mean_control_steps
                 );
                 println!("env steps          {:>12.0} /s", t.env_steps_per_s);
+                println!("flight env steps   {:>12.0} /s", t.flight_env_steps_per_s);
                 println!(
                     "batched ({} drones): physics {:.0} steps/s (1 thread), actions (2 s) {:.0} /s (1 thread), {:.0} /s ({} threads)",
                     t.batch_drones,

@@ -24,6 +24,9 @@ pub struct Throughput {
     pub early_exit_mean_control_steps: f64,
     /// Environment steps per second (action + observation + reward), dist-err, training wind.
     pub env_steps_per_s: f64,
+    /// The same for the flight profile's task (0.75 s actions at 240 Hz control, episodes drawn
+    /// anew at every reset), one thread.
+    pub flight_env_steps_per_s: f64,
     /// Drones per batch in the batched figures.
     pub batch_drones: usize,
     /// Batched physics, drone-steps per second on one thread (the hover above, 256 at once).
@@ -120,6 +123,17 @@ pub fn measure(actions: u64) -> Throughput {
         black_box(s);
     }
     let env_rate = actions as f64 / t0.elapsed().as_secs_f64();
+    let mut flight = QuadEnv::new(EnvConfig::flight());
+    flight.reset();
+    let t0 = Instant::now();
+    for i in 0..actions {
+        let s = flight.step(&action(i));
+        if s.truncated || s.terminated {
+            flight.reset();
+        }
+        black_box(s);
+    }
+    let flight_rate = actions as f64 / t0.elapsed().as_secs_f64();
     let drones = 256;
     let rounds = (actions as usize / drones).max(4);
     let threads = rayon::current_num_threads();
@@ -138,5 +152,6 @@ pub fn measure(actions: u64) -> Throughput {
         actions_per_s_early_exit: early,
         early_exit_mean_control_steps: mean_steps,
         env_steps_per_s: env_rate,
+        flight_env_steps_per_s: flight_rate,
     }
 }
