@@ -54,6 +54,21 @@ impl Run {
         }
     }
 
+    /// Whether the run's settings fit together (agent and profile, --task, --lambda).
+    pub fn validate(&self) -> Result<(), String> {
+        check_profile(self.agent, self.profile)?;
+        if self.task.is_some() && self.profile != Profile::Flight {
+            return Err("--task sets the flight profile's task: add --profile flight".into());
+        }
+        if self.lambda.is_some() && !matches!(self.agent, Agent::Ser | Agent::SerFixed(_)) {
+            return Err(format!(
+                "--lambda weighs the SER utility; {} has none (use ser or ser-wW)",
+                self.agent.name()
+            ));
+        }
+        Ok(())
+    }
+
     /// The env configuration the run trains on.
     pub fn env(&self) -> EnvConfig {
         let mut cfg = match self.profile {
@@ -88,7 +103,32 @@ pub fn model_name(agent: Agent, profile: Profile, seed: u64) -> String {
     }
 }
 
-/// The training run of `run`.
+/// What the critic learns for `agent` trained on `weights`: a vector critic for the SER agents
+/// (advantages combined with the episode's w, or the member's fixed weight, only in the policy
+/// loss), the scalar reward for the others.
+pub fn objectives(
+    agent: Agent,
+    profile: Profile,
+    layout: autopilot::Layout,
+    weights: &crate::env::RewardWeights,
+) -> Objectives {
+    match agent {
+        Agent::Ser => Objectives::Vector {
+            weights: [weights.nav as f32, weights.err as f32],
+            pref_obs_index: layout.preference_index(),
+            normalized: profile == Profile::Flight,
+        },
+        // The member's weight is already in `weights.err` (λ·w).
+        Agent::SerFixed(_) => Objectives::Vector {
+            weights: [weights.nav as f32, weights.err as f32],
+            pref_obs_index: None,
+            normalized: false,
+        },
+        _ => Objectives::Scalar,
+    }
+}
+
+/// The training run of `run` (its env's defaults, [`N_ENVS`] envs).
 pub fn train_config(
     run: &Run,
     steps: u64,
@@ -97,26 +137,28 @@ pub fn train_config(
     resume: bool,
     progress: bool,
 ) -> TrainConfig {
+    let mut c = train_config_on(run, &run.env(), steps, seed, N_ENVS, out);
+    c.resume = resume;
+    c.progress = progress;
+    c
+}
+
+/// The training run of `run` on `env` with `n_envs` envs: the learner's defaults for the agent and
+/// profile, and the card of what it trains.
+pub fn train_config_on(
+    run: &Run,
+    env: &EnvConfig,
+    steps: u64,
+    seed: u64,
+    n_envs: usize,
+    out: PathBuf,
+) -> TrainConfig {
     let (agent, profile) = (run.agent, run.profile);
-    let env = run.env();
     let layout = env.layout;
-    let objectives = match agent {
-        // SER: a vector critic, advantages combined with the episode's w only in the policy loss.
-        Agent::Ser => Objectives::Vector {
-            weights: [1.0, env.weights.err as f32],
-            pref_obs_index: layout.preference_index(),
-            normalized: profile == Profile::Flight,
-        },
-        Agent::SerFixed(_) => Objectives::Vector {
-            weights: [1.0, agent.weights().err as f32],
-            pref_obs_index: None,
-            normalized: false,
-        },
-        _ => Objectives::Scalar,
-    };
+    let objectives = objectives(agent, profile, layout, &env.weights);
     let mut ppo = PpoConfig {
         seed,
-        n_envs: N_ENVS,
+        n_envs,
         objectives,
         ..PpoConfig::default()
     };
@@ -130,7 +172,7 @@ pub fn train_config(
     let algo = if agent.recurrent() {
         let mut c = RecurrentConfig::default();
         c.ppo.seed = seed;
-        c.ppo.n_envs = N_ENVS;
+        c.ppo.n_envs = n_envs;
         Algo::Lstm(c)
     } else {
         Algo::Mlp(ppo)
@@ -166,8 +208,8 @@ pub fn train_config(
         total_steps: steps,
         out_dir: out,
         checkpoint_every: 100_000,
-        resume,
-        progress,
+        resume: false,
+        progress: false,
         card,
     }
 }
@@ -180,44 +222,69 @@ pub fn ideal_for(agent: Agent, models: &Path) -> Result<Option<Arc<dyn IdealMode
     if !agent.learned_ideal() {
         return Ok(None);
     }
-    let dir = models.join("dynamics");
-    let m = LearnedDynamics::load(&dir)?;
-    Ok(Some(Arc::new(m)))
+    ideal_from(&models.join("dynamics")).map(Some)
+}
+
+/// The learned ideal-dynamics model in `dir` (the output of `policy fit-model`).
+pub fn ideal_from(dir: &Path) -> Result<Arc<dyn IdealModel>, String> {
+    let m = LearnedDynamics::load(dir).map_err(|e| {
+        format!("{e}, or give another with --ideal-model DIR (ideal_model in a run file)")
+    })?;
+    Ok(Arc::new(m))
 }
 
 /// The learner's environments: the profile's training setting, each env's wind schedule started at
 /// a different phase (seeded) so the batch sees every disturbance at once, and in the flight
-/// profile each env drawing its own episodes.
+/// profile each env drawing its own episodes. `N_ENVS` of them, no learned ideal model (a run
+/// that needs one, or other settings: `run_config::Settings::envs`).
 pub fn envs(run: &Run, seed: u64) -> Result<Vec<QuadEnv>, String> {
-    let agent = run.agent;
-    check_profile(agent, run.profile)?;
-    if run.task.is_some() && run.profile != Profile::Flight {
-        return Err("--task sets the flight profile's task: add --profile flight".into());
-    }
-    if run.lambda.is_some() && !matches!(agent, Agent::Ser | Agent::SerFixed(_)) {
+    run.validate()?;
+    if run.agent.learned_ideal() {
         return Err(format!(
-            "--lambda weighs the SER utility; {} has none (use ser or ser-wW)",
-            agent.name()
+            "{} needs its dynamics model: build the run with run_config::Settings",
+            run.agent.name()
         ));
     }
-    let ideal = ideal_for(agent, Path::new("models"))?;
-    Ok((0..N_ENVS)
+    Ok(envs_from(run.agent, &run.env(), None, seed, N_ENVS))
+}
+
+/// `n` envs of `cfg` for `agent`, env `i` seeded as the trainer seeds it ([`seed_env`]).
+pub fn envs_from(
+    agent: Agent,
+    cfg: &EnvConfig,
+    ideal: Option<Arc<dyn IdealModel>>,
+    seed: u64,
+    n: usize,
+) -> Vec<QuadEnv> {
+    (0..n)
         .map(|i| {
-            let mut cfg = run.env();
-            cfg.ideal = ideal.clone();
-            let mut env = QuadEnv::new(cfg);
-            env.set_wind_phase(env_seed(seed, i) % 140);
-            env.seed_task(env_seed(seed ^ TASK_STREAM, i));
-            if agent == Agent::Ser {
-                // Its own stream per env (not the wind phase's value), fixed by the run's seed.
-                env.sample_preferences(env_seed(seed ^ PREFERENCE_STREAM, i));
-            }
-            if let Some(w) = agent.fixed_preference() {
-                env.observer_mut().preference = w;
-            }
+            let mut env = make_env(agent, cfg.clone(), ideal.clone());
+            seed_env(&mut env, agent, seed, i);
             env
         })
-        .collect())
+        .collect()
+}
+
+/// The env of `cfg` as `agent` trains on it: with its ideal model and, for an array member, its
+/// fixed preference.
+pub fn make_env(agent: Agent, mut cfg: EnvConfig, ideal: Option<Arc<dyn IdealModel>>) -> QuadEnv {
+    cfg.ideal = ideal;
+    let mut env = QuadEnv::new(cfg);
+    if let Some(w) = agent.fixed_preference() {
+        env.observer_mut().preference = w;
+    }
+    env
+}
+
+/// Seeds env `i` of a run seeded `seed`: the phase of its wind schedule, the stream its flight
+/// task draws episodes from and, for `ser`, the stream of its preferences.
+pub fn seed_env(env: &mut QuadEnv, agent: Agent, seed: u64, i: usize) {
+    env.set_wind_phase(env_seed(seed, i) % 140);
+    env.seed_task(env_seed(seed ^ TASK_STREAM, i));
+    if agent == Agent::Ser {
+        // Its own stream per env (not the wind phase's value), fixed by the run's seed.
+        env.sample_preferences(env_seed(seed ^ PREFERENCE_STREAM, i));
+    }
 }
 
 /// Salts separating the preference and task streams from the other per-env seeds.

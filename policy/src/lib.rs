@@ -20,7 +20,9 @@ pub mod reach;
 pub mod recurrent_ppo;
 pub mod report;
 pub mod reproduce;
+pub mod run_config;
 pub mod sim_plant;
+pub mod sweep;
 #[cfg(test)]
 mod test_envs;
 pub mod throughput;

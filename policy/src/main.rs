@@ -52,41 +52,14 @@ enum Command {
         #[arg(long, default_value = "docs")]
         out: PathBuf,
     },
-    /// Train one of the paper's agents with PPO (1,000,000 steps as the paper).
-    Train {
-        /// baseline, dist, dist-err, dist-err-u, lstm, dist-err-learned (the paper's agents and the
-        /// learned-dynamics one); ser (preference-conditioned; with --profile flight, the product's
-        /// planner) or
-        /// ser-w0.00 … ser-w1.00 (the fixed-weight array).
-        #[arg(long)]
-        agent: Agent,
-        /// Environment steps (RL actions) to train for.
-        #[arg(long, default_value_t = 1_000_000, value_parser = clap::value_parser!(u64).range(1..))]
-        steps: u64,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Continue from the checkpoint of an interrupted run of the same command.
-        #[arg(long)]
-        resume: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// physical (the paper's experiment at 240 Hz, the default) or flight (the product's
-        /// planner: `--agent ser`, written to models/flight).
-        #[arg(long, default_value = "physical")]
-        profile: Profile,
-        /// λ of the SER utility u_w = R_nav + λ·w·R_err (ser, ser-wW); default: 10 in the physical
-        /// profile, the flight task's in the flight profile.
-        #[arg(long, value_parser = parse_positive)]
-        lambda: Option<f64>,
-        /// The flight profile's task as JSON (distributions, reward scales, λ; missing fields keep
-        /// their defaults); recorded on the model card.
-        #[arg(long, value_name = "FILE")]
-        task: Option<PathBuf>,
-    },
+    /// Train one of the paper's agents with PPO (1,000,000 steps as the paper). Every knob is a
+    /// flag, a `--set KEY=VALUE` or a key of a run file (`--config`); flags win over the file, the
+    /// file over the agent's defaults, and the model card records the result (`training`).
+    Train(Box<TrainArgs>),
+    /// Run a sweep file (agents × seeds × λ × wind × any setting): every trial on this machine
+    /// (`--jobs N` at once), one trial (`--trial K`: a Slurm array task), the list of trials, or
+    /// the sbatch script of a Slurm array.
+    Sweep(Box<policy::sweep::cli::SweepArgs>),
     /// The random-walk experiment: error statistics of the PID executing uniform random actions.
     RandomWalk {
         /// Actions to execute.
@@ -181,6 +154,60 @@ enum Command {
     },
 }
 
+#[derive(clap::Args, Debug)]
+struct TrainArgs {
+    /// baseline, dist, dist-err, dist-err-u, lstm, dist-err-learned (the paper's agents and the
+    /// learned-dynamics one); ser (preference-conditioned; with --profile flight, the product's
+    /// planner) or ser-w0.00 … ser-w1.00 (the fixed-weight array). Or `agent` in the run file.
+    #[arg(long)]
+    agent: Option<Agent>,
+    /// A run file (TOML if it ends in .toml, else JSON; a model card's `training` too): any of
+    /// agent, profile, seed, steps, envs, lambda, reward, wind, episode_steps, start, goal, task,
+    /// ppo, lstm_hidden, ideal_model, checkpoint_every. Its relative paths are its directory's.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// One setting, KEY=VALUE with a dotted key and a TOML value: ppo.learning_rate=1e-4,
+    /// reward.err=0.25, wind='"0.05,x"' (repeatable; applied after --config).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Environment steps (RL actions) to train for (default 1,000,000).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    steps: Option<u64>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Environments stepped per rollout (default 8).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    envs: Option<u64>,
+    /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue from the checkpoint of an interrupted run of the same command.
+    #[arg(long)]
+    resume: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// physical (the paper's experiment at 240 Hz, the default) or flight (the product's
+    /// planner: `--agent ser`, written to models/flight).
+    #[arg(long)]
+    profile: Option<Profile>,
+    /// λ of the SER utility u_w = R_nav + λ·w·R_err (ser, ser-wW); default: 10 in the physical
+    /// profile, the flight task's in the flight profile.
+    #[arg(long, value_parser = parse_positive)]
+    lambda: Option<f64>,
+    /// The wind the episodes fly in (physical profile): calm, paper-training, or MAG,AXES.
+    #[arg(long)]
+    wind: Option<String>,
+    /// The flight profile's task as JSON (distributions, reward scales, λ; missing fields keep
+    /// their defaults); recorded on the model card.
+    #[arg(long, value_name = "FILE")]
+    task: Option<PathBuf>,
+    /// The learned ideal dynamics (dist-err-learned; default: `dynamics` beside the model
+    /// directory, where `policy fit-model` writes it).
+    #[arg(long, value_name = "DIR")]
+    ideal_model: Option<PathBuf>,
+}
+
 fn parse_positive(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
@@ -266,45 +293,14 @@ fn main() -> ExitCode {
             out.as_deref(),
         )),
         Command::Report { models, out } => report_result(report(&models, &out)),
-        Command::Train {
-            agent,
-            steps,
-            seed,
-            out,
-            resume,
-            quiet,
-            profile,
-            lambda,
-            task,
-        } => {
-            let task = match task
-                .map(|p| {
-                    std::fs::read_to_string(&p)
-                        .map_err(|e| format!("cannot read {}: {e}", p.display()))
-                        .and_then(|t| policy::flight_task::FlightTask::from_json(&t))
-                })
-                .transpose()
-            {
-                Ok(t) => t,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(2);
-                }
-            };
-            train(
-                policy::agents::Run {
-                    agent,
-                    profile,
-                    lambda,
-                    task,
-                },
-                steps,
-                seed,
-                out,
-                resume,
-                quiet,
-            )
-        }
+        Command::Train(args) => train(*args),
+        Command::Sweep(args) => match policy::sweep::cli::run(&args) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {}", e.message);
+                ExitCode::from(e.code)
+            }
+        },
         Command::RandomWalk {
             steps,
             seed,
@@ -534,87 +530,72 @@ fn arrival(
     Ok(())
 }
 
-fn train(
-    run: policy::agents::Run,
-    steps: u64,
-    seed: u64,
-    out: Option<PathBuf>,
-    resume: bool,
-    quiet: bool,
-) -> ExitCode {
-    let agent = run.agent;
-    if let Err(e) = policy::agents::check_profile(agent, run.profile) {
-        eprintln!("error: {e}");
-        return ExitCode::from(2);
+/// The run the flags describe: the run file, then `--set`, then the named flags.
+fn train_settings(a: &TrainArgs) -> Result<policy::run_config::Settings, String> {
+    use policy::run_config;
+    use serde_json::{json, Value};
+    let mut over = match &a.config {
+        Some(p) => run_config::read_file(p)?,
+        None => json!({}),
+    };
+    // A path typed on the command line is relative to where it was typed.
+    let here = Path::new("");
+    for s in &a.set {
+        run_config::set(&mut over, s, here)?;
     }
-    let out = out.unwrap_or_else(|| {
-        PathBuf::from("models").join(policy::agents::model_name(agent, run.profile, seed))
-    });
-    let staging = PathBuf::from(format!("{}.partial", out.display()));
-    if let Err(e) = std::fs::create_dir_all(&staging) {
-        eprintln!(
-            "error: cannot write {}: {e}; choose a writable --out",
-            staging.display()
-        );
-        return ExitCode::from(2);
+    let mut flags = serde_json::Map::new();
+    let mut flag = |k: &str, v: Option<Value>| {
+        if let Some(v) = v {
+            flags.insert(k.to_string(), v);
+        }
+    };
+    flag("agent", a.agent.map(|x| x.name().into()));
+    flag("profile", a.profile.map(|x| x.name().into()));
+    flag("steps", a.steps.map(Value::from));
+    flag("seed", a.seed.map(Value::from));
+    flag("envs", a.envs.map(Value::from));
+    flag("lambda", a.lambda.map(Value::from));
+    flag("wind", a.wind.clone().map(Value::from));
+    flag(
+        "ideal_model",
+        a.ideal_model
+            .as_ref()
+            .map(|p| p.to_string_lossy().into_owned().into()),
+    );
+    if let Some(p) = &a.task {
+        let text =
+            std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        let t: Value = serde_json::from_str(&text)
+            .map_err(|e| format!("bad flight task {}: {e}", p.display()))?;
+        flag("task", Some(t));
     }
-    if resume && !staging.join(policy::train::CHECKPOINT_STATE).exists() {
-        eprintln!(
-            "error: nothing to resume in {}; run without --resume",
-            staging.display()
-        );
-        return ExitCode::from(2);
-    }
-    let cfg = policy::agents::train_config(&run, steps, seed, staging.clone(), resume, !quiet);
-    let envs = match policy::agents::envs(&run, seed) {
-        Ok(e) => e,
+    run_config::merge(&mut over, &Value::Object(flags));
+    run_config::Settings::resolve(&over)
+}
+
+fn train(a: TrainArgs) -> ExitCode {
+    let settings = match train_settings(&a) {
+        Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
-    let report = match policy::train::train(&cfg, envs) {
+    let agent = settings.agent();
+    let out = a.out.clone().unwrap_or_else(|| {
+        PathBuf::from("models").join(policy::agents::model_name(
+            agent,
+            settings.run.profile,
+            settings.seed,
+        ))
+    });
+    let report = match settings.train(&out, a.resume, !a.quiet) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!(
-                "error: training {} failed: {e} (partial run kept in {} for --resume)",
-                agent.name(),
-                staging.display()
-            );
+            eprintln!("error: {e}");
             return ExitCode::from(1);
         }
     };
-    let curve = staging.join(policy::train::CURVE_FILE);
-    if let Err(e) =
-        policy::figures::training_curve(&curve, &staging.join("curve.png"), agent.name())
-    {
-        eprintln!("warning: {e}");
-    }
-    // The checkpoint only serves --resume of an unfinished run; the shipped model is card + weights.
-    for f in [
-        policy::train::CHECKPOINT_STATE,
-        policy::train::CHECKPOINT_TENSORS,
-    ] {
-        let _ = std::fs::remove_file(staging.join(f));
-    }
-    if out.exists() {
-        if let Err(e) = std::fs::remove_dir_all(&out) {
-            eprintln!(
-                "error: cannot replace {}: {e} (new model in {})",
-                out.display(),
-                staging.display()
-            );
-            return ExitCode::from(1);
-        }
-    }
-    if let Err(e) = std::fs::rename(&staging, &out) {
-        eprintln!(
-            "error: cannot move {} to {}: {e}",
-            staging.display(),
-            out.display()
-        );
-        return ExitCode::from(1);
-    }
     println!(
         "trained {} for {} steps in {:.1} s ({:.0} steps/s); final mean return {}; model in {}",
         agent.name(),

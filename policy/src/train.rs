@@ -1,6 +1,8 @@
 //! The training driver the `policy train` CLI calls: runs a [`Learner`] for a number of steps
 //! with a progress bar (timesteps/s, mean return), appends one row per iteration to
-//! `curve.csv`, writes checkpoints (`checkpoint.safetensors` + `checkpoint.json`: parameters,
+//! `curve.csv` and to `progress.csv` (the same figures under stable-baselines3's column names,
+//! `rollout/ep_rew_mean`, `time/fps`, `train/approx_kl`, …, so tools that read SB3's logs read
+//! marq's), writes checkpoints (`checkpoint.safetensors` + `checkpoint.json`: parameters,
 //! Adam moments, RNG position, counters) and finally the model directory (`card.json`,
 //! `model.safetensors`) that `autopilot::net::Policy` loads. With `resume` it continues from the
 //! checkpoint in the output directory. This is the I/O edge; the learners do none.
@@ -55,6 +57,25 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub const CURVE_FILE: &str = "curve.csv";
+pub const PROGRESS_FILE: &str = "progress.csv";
+/// stable-baselines3's PPO logger keys, as its `progress.csv` names them.
+pub const PROGRESS_HEADER: [&str; 15] = [
+    "time/iterations",
+    "time/total_timesteps",
+    "time/time_elapsed",
+    "time/fps",
+    "rollout/ep_rew_mean",
+    "train/learning_rate",
+    "train/policy_gradient_loss",
+    "train/value_loss",
+    "train/entropy_loss",
+    "train/loss",
+    "train/approx_kl",
+    "train/clip_fraction",
+    "train/clip_range",
+    "train/explained_variance",
+    "train/std",
+];
 pub const CHECKPOINT_TENSORS: &str = "checkpoint.safetensors";
 pub const CHECKPOINT_STATE: &str = "checkpoint.json";
 
@@ -143,17 +164,13 @@ fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, Tra
         wall_before = load_checkpoint(dir, &mut learner)?;
     }
     let curve_path = dir.join(CURVE_FILE);
-    let mut curve = std::fs::OpenOptions::new()
-        .create(true)
-        .append(cfg.resume)
-        .write(true)
-        .truncate(!cfg.resume)
-        .open(&curve_path)
-        .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
-    if !cfg.resume || curve.metadata().map(|m| m.len() == 0).unwrap_or(true) {
-        writeln!(curve, "timesteps,wall_s,mean_return,episodes,pg_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,std,fps")
-            .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
-    }
+    let mut curve = open_log(&curve_path, cfg.resume, "timesteps,wall_s,mean_return,episodes,pg_loss,value_loss,entropy,approx_kl,clip_fraction,explained_variance,std,fps")?;
+    let progress_path = dir.join(PROGRESS_FILE);
+    let mut progress = open_log(&progress_path, cfg.resume, &PROGRESS_HEADER.join(","))?;
+    let ppo = match &cfg.algo {
+        Algo::Mlp(p) => p,
+        Algo::Lstm(r) => &r.ppo,
+    };
 
     let bar = ProgressBar::with_draw_target(
         Some(cfg.total_steps),
@@ -196,6 +213,8 @@ fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, Tra
             last.std
         )
         .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
+        writeln!(progress, "{}", progress_row(&last, ppo, before, wall, fps))
+            .map_err(|e| TrainError::Io(progress_path.clone(), e))?;
         bar.set_position(last.timesteps);
         bar.set_message(format!(
             "return {}",
@@ -220,6 +239,116 @@ fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, Tra
         model_dir: dir.clone(),
         last,
     })
+}
+
+/// A log file, appended to when resuming (its header written when it is new or empty).
+fn open_log(path: &Path, resume: bool, header: &str) -> Result<std::fs::File, TrainError> {
+    let io = |e| TrainError::Io(path.to_path_buf(), e);
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(resume)
+        .write(true)
+        .truncate(!resume)
+        .open(path)
+        .map_err(io)?;
+    if !resume || f.metadata().map(|m| m.len() == 0).unwrap_or(true) {
+        writeln!(f, "{header}").map_err(io)?;
+    }
+    Ok(f)
+}
+
+/// One iteration as SB3 logs it ([`PROGRESS_HEADER`]); `before`: timesteps when it began. The
+/// losses are means over the update's minibatches (SB3 logs the last minibatch's `train/loss`),
+/// and `entropy_loss` is −entropy as SB3 defines it; an empty `ep_rew_mean` means no episode has
+/// finished yet (SB3 leaves the key out).
+pub fn progress_row(s: &IterStats, ppo: &PpoConfig, before: u64, wall_s: f64, fps: f64) -> String {
+    let loss = s.pg_loss - ppo.ent_coef as f64 * s.entropy + ppo.vf_coef as f64 * s.value_loss;
+    let ret = s.mean_return.map(|r| format!("{r}")).unwrap_or_default();
+    format!(
+        "{},{},{wall_s:.3},{fps:.0},{ret},{},{},{},{},{loss},{},{},{},{},{}",
+        s.iteration,
+        s.timesteps,
+        ppo.learning_rate_at(before),
+        s.pg_loss,
+        s.value_loss,
+        -s.entropy,
+        s.approx_kl,
+        s.clip_fraction,
+        ppo.clip_range,
+        s.explained_variance,
+        s.std
+    )
+}
+
+/// Where a run of the model directory `out` is written until it finishes (`<out>.partial`).
+pub fn staging_dir(out: &Path) -> PathBuf {
+    PathBuf::from(format!("{}.partial", out.display()))
+}
+
+/// Trains into [`staging_dir`]`(out)` (which `cfg.out_dir` must be) and moves it to `out` only
+/// when the run finished, so an interrupted or failed run never leaves a half-written model where
+/// the autopilot would load it: the partial directory stays for `resume`. Draws `curve.png` and
+/// drops the checkpoint, which only serves resuming an unfinished run.
+pub fn train_into<E: Env>(
+    cfg: &TrainConfig,
+    envs: Vec<E>,
+    out: &Path,
+) -> Result<TrainReport, String> {
+    let staging = staging_dir(out);
+    if cfg.out_dir != staging {
+        return Err(format!(
+            "the run writes to {}, not to {}'s staging directory",
+            cfg.out_dir.display(),
+            out.display()
+        ));
+    }
+    std::fs::create_dir_all(&staging).map_err(|e| {
+        format!(
+            "cannot write {}: {e}; choose a writable output directory",
+            staging.display()
+        )
+    })?;
+    if cfg.resume && !staging.join(CHECKPOINT_STATE).exists() {
+        return Err(format!(
+            "nothing to resume in {}; run without --resume",
+            staging.display()
+        ));
+    }
+    let mut report = train(cfg, envs).map_err(|e| {
+        format!(
+            "training {} failed: {e} (partial run kept in {} for --resume)",
+            cfg.card.agent,
+            staging.display()
+        )
+    })?;
+    if let Err(e) = crate::figures::training_curve(
+        &staging.join(CURVE_FILE),
+        &staging.join("curve.png"),
+        &cfg.card.agent,
+    ) {
+        eprintln!("warning: {e}");
+    }
+    for f in [CHECKPOINT_STATE, CHECKPOINT_TENSORS] {
+        let _ = std::fs::remove_file(staging.join(f));
+    }
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(|e| {
+            format!(
+                "cannot replace {}: {e} (new model in {})",
+                out.display(),
+                staging.display()
+            )
+        })?;
+    }
+    std::fs::rename(&staging, out).map_err(|e| {
+        format!(
+            "cannot move {} to {}: {e}",
+            staging.display(),
+            out.display()
+        )
+    })?;
+    report.model_dir = out.to_path_buf();
+    Ok(report)
 }
 
 /// Agent fields from `template`, shape and run facts from the learner.

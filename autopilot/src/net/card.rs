@@ -101,6 +101,10 @@ pub struct ModelCard {
     /// reward scales), as the trainer wrote them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub task: Option<serde_json::Value>,
+    /// Every knob of the training run, resolved (`policy::run_config`): a config file that
+    /// `policy train --config card.json` trains the same run from. Absent on older cards.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<serde_json::Value>,
 }
 
 fn one() -> usize {
@@ -142,6 +146,7 @@ impl ModelCard {
             ideal_model: None,
             residual: false,
             task: None,
+            training: None,
         }
     }
 
