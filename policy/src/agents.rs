@@ -259,7 +259,7 @@ pub fn envs_from(
     (0..n)
         .map(|i| {
             let mut env = make_env(agent, cfg.clone(), ideal.clone());
-            seed_env(&mut env, agent, seed, i);
+            seed_env(&mut env, seed, i, agent == Agent::Ser);
             env
         })
         .collect()
@@ -277,11 +277,12 @@ pub fn make_env(agent: Agent, mut cfg: EnvConfig, ideal: Option<Arc<dyn IdealMod
 }
 
 /// Seeds env `i` of a run seeded `seed`: the phase of its wind schedule, the stream its flight
-/// task draws episodes from and, for `ser`, the stream of its preferences.
-pub fn seed_env(env: &mut QuadEnv, agent: Agent, seed: u64, i: usize) {
+/// task draws episodes from and, when it samples them (`ser` in training), the stream of its
+/// preferences.
+pub fn seed_env(env: &mut QuadEnv, seed: u64, i: usize, sample_preferences: bool) {
     env.set_wind_phase(env_seed(seed, i) % 140);
     env.seed_task(env_seed(seed ^ TASK_STREAM, i));
-    if agent == Agent::Ser {
+    if sample_preferences {
         // Its own stream per env (not the wind phase's value), fixed by the run's seed.
         env.sample_preferences(env_seed(seed ^ PREFERENCE_STREAM, i));
     }

@@ -118,19 +118,7 @@ pub fn run(a: &SweepArgs) -> Result<(), CliError> {
 
 fn list(sweep: &Sweep, json: bool) -> Result<(), CliError> {
     if json {
-        let v: Vec<_> = sweep
-            .trials
-            .iter()
-            .map(|t| {
-                serde_json::json!({
-                    "index": t.index,
-                    "name": t.name,
-                    "model_dir": sweep.model_dir(t),
-                    "run": t.run,
-                })
-            })
-            .collect();
-        println!("{}", serde_json::Value::Array(v));
+        println!("{}", sweep.listing()["trials"]);
     } else {
         for t in &sweep.trials {
             println!("{:>4}  {}", t.index, sweep.model_dir(t).display());

@@ -179,6 +179,23 @@ impl Sweep {
         self.out.join(&t.name)
     }
 
+    /// The sweep as JSON: `out`, `jobs` and its `trials` (index, name, model_dir, run).
+    pub fn listing(&self) -> Value {
+        let trials: Vec<Value> = self
+            .trials
+            .iter()
+            .map(|t| {
+                serde_json::json!({
+                    "index": t.index,
+                    "name": t.name,
+                    "model_dir": self.model_dir(t),
+                    "run": t.run,
+                })
+            })
+            .collect();
+        serde_json::json!({ "out": self.out, "jobs": self.jobs, "trials": trials })
+    }
+
     /// Trial `index`, or a one-line error naming the range.
     pub fn trial(&self, index: usize) -> Result<&Trial, String> {
         self.trials.get(index).ok_or_else(|| {
