@@ -181,7 +181,9 @@ pub fn merge(base: &mut Value, top: &Value) {
 pub fn rebase(v: &mut Value, base: &Path) {
     if let Some(Value::String(p)) = v.get_mut("ideal_model") {
         if Path::new(p.as_str()).is_relative() {
-            *p = base.join(p.as_str()).to_string_lossy().into_owned();
+            *p = normalize(&base.join(p.as_str()))
+                .to_string_lossy()
+                .into_owned();
         }
     }
 }
@@ -569,28 +571,30 @@ fn check_ppo(p: &PpoConfig) -> Result<(), String> {
     Ok(())
 }
 
+/// `p` absolute (against the working directory, for paths typed on a command line) with `.` and
+/// `..` resolved lexically (the directories may not exist yet).
+pub fn normalize(p: &Path) -> PathBuf {
+    let p = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    let mut out = PathBuf::new();
+    for c in p.components() {
+        match c {
+            Component::ParentDir => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 /// `path` relative to `dir` when both lie under one root (`../dynamics`), else `path` absolute.
 pub fn relative_to(path: &Path, dir: &Path) -> PathBuf {
-    let abs = |p: &Path| -> PathBuf {
-        let p = if p.is_absolute() {
-            p.to_path_buf()
-        } else {
-            std::env::current_dir().unwrap_or_default().join(p)
-        };
-        // Lexical normalisation: the model directory may not exist yet.
-        let mut out = PathBuf::new();
-        for c in p.components() {
-            match c {
-                Component::ParentDir => {
-                    out.pop();
-                }
-                Component::CurDir => {}
-                c => out.push(c),
-            }
-        }
-        out
-    };
-    let (p, d) = (abs(path), abs(dir));
+    let (p, d) = (normalize(path), normalize(dir));
     let common = p
         .components()
         .zip(d.components())

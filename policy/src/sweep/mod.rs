@@ -105,7 +105,7 @@ impl Sweep {
         let f: SweepFile = serde_json::from_value(v)
             .map_err(|e| format!("{e} (a sweep file has out, jobs, [base], [grid] and [slurm])"))?;
         let dir = file.parent().unwrap_or(Path::new("/"));
-        let out = dir.join(f.out.unwrap_or_else(|| PathBuf::from("sweep")));
+        let out = run_config::normalize(&dir.join(f.out.unwrap_or_else(|| PathBuf::from("sweep"))));
         let mut base = Value::Object(f.base);
         run_config::rebase(&mut base, dir);
         if f.jobs == Some(0) {
