@@ -47,6 +47,20 @@ def rollout_rate(agent: str, seconds: float = 3.0) -> float:
     return n / (time.perf_counter() - t0)
 
 
+def untrained(agent: str, seed: int) -> float:
+    """Mean return of 8 episodes of an untrained policy: actions ~ N(0, 1) (both trainers start at
+    log-std 0 with means near 0), clipped to [-1, 1]."""
+    env = marq.make_vec(agent, num_envs=8)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    total, done = np.zeros(8), np.zeros(8, bool)
+    while not done.all():
+        _, r, te, tr, _ = env.step(np.clip(rng.normal(size=(8, 4)), -1, 1).astype(np.float32))
+        total += np.where(done, 0.0, r)
+        done |= te | tr
+    return float(total.mean())
+
+
 def ours(agent: str, steps: int, seed: int) -> dict:
     with tempfile.TemporaryDirectory() as d:
         r = marq.train(os.path.join(d, agent), agent, steps=steps, seed=seed)
@@ -72,6 +86,7 @@ def main() -> None:
         "torch_threads": torch.get_num_threads(),
         "load_before": os.getloadavg()[0],
         "sb3_vecenv_steps_per_s": rollout_rate(a.agent),
+        "untrained_mean_return": untrained(a.agent, a.seed),
         "marq": ours(a.agent, a.steps, a.seed),
         "sb3": sb3(a.agent, a.steps, a.seed),
         "load_after": os.getloadavg()[0],
@@ -81,6 +96,7 @@ def main() -> None:
         return
     print(f"{a.agent}, {a.steps} steps, seed {a.seed} (load {out['load_before']:.1f} before, {out['load_after']:.1f} after)")
     print(f"SB3 VecEnv interface alone: {out['sb3_vecenv_steps_per_s']:.0f} env steps/s (8 envs)")
+    print(f"untrained policy (actions ~ N(0, 1), clipped): mean return {out['untrained_mean_return']:.3f}")
     for k in ("marq", "sb3"):
         r = out[k]
         print(f"{k:>5} PPO: {r['steps']} steps in {r['wall_s']:.1f} s = {r['steps_per_s']:.0f} steps/s; "
