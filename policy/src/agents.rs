@@ -19,6 +19,11 @@ pub const FLIGHT_TARGET_KL: f32 = 0.02;
 /// LSTM (sb3-contrib's 128 steps per env).
 pub const N_ENVS: usize = 8;
 
+/// Environments per learner in `profile` when a run sets none.
+pub fn n_envs(_profile: Profile) -> usize {
+    N_ENVS
+}
+
 /// Whether `agent` can be trained in `profile`: the flight profile trains the product's planner,
 /// the preference-conditioned `ser`, only.
 pub fn check_profile(agent: Agent, profile: Profile) -> Result<(), String> {

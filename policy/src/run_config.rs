@@ -19,7 +19,7 @@
 //! n_steps = 128
 //! ```
 
-use crate::agents::{self, Run, N_ENVS};
+use crate::agents::{self, Run};
 use crate::env::{Agent, EnvConfig, IdealModel, QuadEnv, RewardWeights};
 use crate::flight_task::FlightTask;
 use crate::ppo::PpoConfig;
@@ -273,7 +273,7 @@ impl Settings {
         let profile: Profile = parsed(m, "profile")?.unwrap_or_default();
         let seed = field(m, "seed")?.unwrap_or(0);
         let steps = positive("steps", field(m, "steps")?.unwrap_or(DEFAULT_STEPS))?;
-        let envs = positive("envs", field(m, "envs")?.unwrap_or(N_ENVS))?;
+        let envs = positive("envs", field(m, "envs")?.unwrap_or(agents::n_envs(profile)))?;
         let lambda: Option<f64> = field(m, "lambda")?;
         if lambda.is_some_and(|l| !(l.is_finite() && l >= 0.0)) {
             return Err("setting `lambda` must be a non-negative number".into());
@@ -635,7 +635,10 @@ mod tests {
             let c = s.train_config(PathBuf::from("x"), Path::new("models/x"));
             assert_eq!(format!("{:?}", c.algo), format!("{:?}", d.algo), "{agent}");
             assert_eq!(c.card.reward, d.card.reward);
-            assert_eq!((s.envs, s.steps, s.seed), (N_ENVS, DEFAULT_STEPS, 0));
+            assert_eq!(
+                (s.envs, s.steps, s.seed),
+                (agents::N_ENVS, DEFAULT_STEPS, 0)
+            );
             let (e, r) = (s.env_config(), run.env());
             assert_eq!(
                 (e.wind, e.start, e.goal, e.episode_steps),
