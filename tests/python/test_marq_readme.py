@@ -5,6 +5,7 @@ Costs about 40 s (a venv, gymnasium and numpy from PyPI, the build reusing targe
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -24,8 +25,12 @@ def test_a_fresh_venv_installs_the_package_and_runs_the_readme_example(tmp_path)
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
+    # The user's command, with the versions CI pins (pip applies PIP_CONSTRAINT to the isolated
+    # build environment too, so maturin is the pinned one).
+    pins = tmp_path / "pins.txt"
+    pins.write_text("maturin==1.16.0\ngymnasium==1.4.0\nnumpy==2.3.5\n")
     r = subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", str(ROOT / "python")],
-                       capture_output=True, text=True, timeout=900)
+                       capture_output=True, text=True, timeout=900, env=dict(os.environ, PIP_CONSTRAINT=str(pins)))
     assert r.returncode == 0, r.stderr[-3000:]
     (tmp_path / "example.py").write_text(readme_example())
     r = subprocess.run([str(py), "example.py"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
