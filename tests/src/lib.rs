@@ -5,7 +5,7 @@
 //! Finding the binaries: `env!("CARGO_BIN_EXE_…")` only exists for a package's own binaries, and
 //! `sim`/`autopilot` belong to other workspace members, so the harness looks next to the test
 //! executable (`target/<profile>/deps/..` = `target/<profile>/`) and, once per test binary, runs
-//! `$CARGO build --bins -p sim -p autopilot -p marq-sil` in the same profile first, so a fresh clone's
+//! `$CARGO build --bins -p sim -p autopilot -p marq-sil -p policy` in the same profile first, so a fresh clone's
 //! `cargo test --workspace --release` tests the current sources. Every child gets `--die-with-parent`
 //! and a piped stdin, so a test that dies (even killed) leaves no processes behind; every wait is
 //! bounded.
@@ -43,6 +43,8 @@ pub fn bin(name: &str) -> PathBuf {
             "autopilot",
             "-p",
             "marq-sil",
+            "-p",
+            "policy",
         ]);
         if release {
             cmd.arg("--release");
@@ -50,7 +52,7 @@ pub fn bin(name: &str) -> PathBuf {
         cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
         cmd.stdout(Stdio::null());
         let status = cmd.status().expect("running cargo build for the binaries");
-        assert!(status.success(), "building sim and autopilot failed");
+        assert!(status.success(), "building the workspace binaries failed");
     });
     let p = bin_dir().join(name);
     assert!(p.exists(), "{} missing", p.display());
