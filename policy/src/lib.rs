@@ -16,7 +16,7 @@ pub mod output;
 pub mod paper;
 pub mod pareto;
 pub mod ppo;
-pub mod reach;
+pub mod reachability;
 pub mod recurrent_ppo;
 pub mod report;
 pub mod reproduce;

@@ -109,7 +109,7 @@ enum Command {
         json: bool,
     },
     /// Backward reachable tube of the paper's model (HJ reachability), its volume and z-slice.
-    Reach(Box<policy::reach::cli::ReachArgs>),
+    Reach(Box<policy::reachability::cli::ReachArgs>),
     /// The inner loop alone: the DSL PID and the flight profile's autopilot, and the flight one
     /// with each of its changes taken back out, holding a point under seeded steady winds up to
     /// 0.15 N per axis from the hover and from the floor: tumbles, still off after 15 s,
@@ -393,7 +393,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Command::Reach(args) => match policy::reach::cli::run(&args) {
+        Command::Reach(args) => match policy::reachability::cli::run(&args) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("policy reach: {}", e.message);

@@ -122,7 +122,7 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
     // Reachability reads the error statistics just written.
     inputs
         .sections
-        .push(crate::reach::report::section(models, docs)?);
+        .push(crate::reachability::report::section(models, docs)?);
     // Multi-objective: the conditioned policy's front against the array's, when they are shipped.
     if models.join("ser").join("card.json").exists() {
         let p = crate::pareto::run(models)?;

@@ -2,7 +2,7 @@
 //! trials, or writes the Slurm array script; a bad sweep file is refused before anything runs.
 
 use super::{local, run_trial, slurm, Outcome, Sweep};
-pub use crate::reach::cli::CliError;
+pub use crate::reachability::cli::CliError;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

@@ -495,8 +495,8 @@ fn local_alpha<D: Dynamics>(grid: &Grid, dynamics: &D) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reach::hamiltonian::BoxInputs;
-    use crate::reach::sets::ball;
+    use crate::hamiltonian::BoxInputs;
+    use crate::sets::ball;
 
     #[test]
     fn the_step_is_the_cfl_bound_and_lands_on_tau() {

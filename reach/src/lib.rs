@@ -1,41 +1,28 @@
-//! Hamilton–Jacobi reachability (paper § "Reachability Analysis of Single-objective Reinforcement
-//! Learning"): backward reachable tubes of ẋ = f(x, u, d) on regular grids in 1–6 dimensions, by
-//! the level-set method — V_t + min(0, H(x, ∇V)) = 0 solved backward from the target's signed
-//! distance, H = min_u max_d ∇V·f.
+//! Hamilton–Jacobi reachability on regular grids: backward reachable tubes of ẋ = f(x, u, d) in
+//! 1–6 dimensions by the level-set method, V_t + min(0, H(x, ∇V)) = 0 solved backward in time from
+//! the target's signed distance, with H = min_u max_d ∇V·f (control steers towards the target,
+//! disturbance away from it).
 //!
-//! Pure: no I/O outside [`cli`], [`model`], the shell of [`report`] and the writers in [`sets`],
-//! which take any `Write`.
+//! A library of its own: no I/O except the writers in [`sets`], which take any `Write`; nothing of
+//! marq's flight code. marq's `policy reach` (the paper's reachability analysis) is one user; see
+//! `README.md` and `examples/` for using it alone.
 //!
 //! - [`grid`]: the grid and its indexing;
 //! - [`derivative`]: ENO2 / WENO5 upwind derivatives with extrapolating boundaries;
-//! - [`hamiltonian`]: the paper's box system, state feedback, Lax–Friedrichs;
+//! - [`hamiltonian`]: the box system ẋ = u + d, state feedback, Lax–Friedrichs;
 //! - [`integrate`]: CFL step, TVD Runge–Kutta, the parallel sweep;
 //! - [`sweep_f32`]: the same sweep in single precision for axis-separable Hamiltonians (the fast path);
-//! - [`sets`]: target ball, volumes, slices, closed forms, npy/CSV;
-//! - [`stats`]: an agent's action-error statistics → disturbance rates;
-//! - [`policy_tube`]: the tube of a trained policy (its actions as the control field);
-//! - [`model`]: loading a trained policy once, one instance per worker;
-//! - [`rollout`]: the real closed loop flown from grid points, against a tube's verdict;
-//! - [`claims`]: the paper's qualitative claims → holds / partly / does not hold;
-//! - [`report`]: the results section (tubes, figures, data, markdown);
-//! - [`cli`]: `policy reach`.
+//! - [`sets`]: target ball, volumes, slices, closed forms, npy/CSV.
 
 // The numeric kernels index several arrays in lockstep by axis or node; iterator chains would hide
 // the stencils.
 #![allow(clippy::needless_range_loop)]
 
-pub mod claims;
-pub mod cli;
 pub mod derivative;
 pub mod grid;
 pub mod hamiltonian;
 pub mod integrate;
-pub mod model;
-pub mod policy_tube;
-pub mod report;
-pub mod rollout;
 pub mod sets;
-pub mod stats;
 pub mod sweep_f32;
 
 pub use derivative::Scheme;
@@ -55,16 +42,11 @@ impl std::fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
-/// The paper's target: the ball of radius 0.1 m about the hover point (0, 0, 1).
-pub const TARGET_CENTER: [f64; 3] = [0.0, 0.0, 1.0];
-pub const TARGET_RADIUS: f64 = 0.1;
-/// The paper's horizon τ, seconds.
-pub const PAPER_TAU: f64 = 3.0;
-
-/// Half-width of the default cube domain: the fastest possible tube (no disturbance) reaches
-/// r + u_max·τ from the centre; a quarter more keeps it clear of the extrapolated boundary. It does
-/// not depend on the disturbance, so every agent's tube lands on the same grid and slices compare
-/// node for node.
+/// Half-width of a cube domain that holds the fastest possible tube of a ball target of `radius`
+/// under control bound `umax` over horizon `tau` (no disturbance: r + u_max·τ from the centre),
+/// with a quarter more to keep it clear of the extrapolated boundary. It does not depend on the
+/// disturbance, so tubes under different disturbances land on the same grid and compare node for
+/// node.
 pub fn default_half_width(umax: f64, radius: f64, tau: f64) -> f64 {
     1.25 * (radius + umax * tau)
 }
@@ -75,6 +57,11 @@ mod tests {
         self, ball, box_ball_volume, box_tube_sides, rect_disc_area, slice_area, volume,
     };
     use super::*;
+
+    /// A ball of radius 0.1 about (0, 0, 1) over 3 s: the paper's case, as test data.
+    const TARGET_CENTER: [f64; 3] = [0.0, 0.0, 1.0];
+    const TARGET_RADIUS: f64 = 0.1;
+    const PAPER_TAU: f64 = 3.0;
 
     /// The tube of the paper's box system on an n³ cube grid of half-width `hw` around the target.
     fn box_tube(

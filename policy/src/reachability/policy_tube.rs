@@ -5,12 +5,12 @@
 //! Pure: the actor comes in as a factory (one per worker thread, since a policy holds scratch
 //! buffers), the field goes out as a [`Feedback`]; loading models is the caller's business.
 
-use super::grid::{Grid, MAX_DIM};
-use super::hamiltonian::{optimal_control, Feedback};
 use super::stats::ACTION_LIMIT_M;
 use super::Error;
 use crate::experiments::eval::Actor;
 use rayon::prelude::*;
+use reach::grid::{Grid, MAX_DIM};
+use reach::hamiltonian::{optimal_control, Feedback};
 
 /// The observation a policy sees hovering at rest at world position `x` with the goal at (0, 0, 1):
 /// positions are p − goal + (0, 0, 1) = p, attitude level, velocities zero, and (15-d layout) the
@@ -149,9 +149,9 @@ pub fn feedback(grid: &Grid, field: Vec<f64>, dmax: &[f64; 3]) -> Result<Feedbac
 
 #[cfg(test)]
 mod tests {
-    use super::super::integrate::{solve, Settings};
-    use super::super::sets::{ball, volume};
     use super::*;
+    use reach::integrate::{solve, Settings};
+    use reach::sets::{ball, volume};
 
     /// A radial law with a speed limit: u = −min(k·‖e‖, u_max)·e/‖e‖, e = x − c, written as an
     /// actor (it reads the observation the policy would) so it runs the network's path.

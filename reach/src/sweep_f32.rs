@@ -413,8 +413,8 @@ impl Kernel {
 
 #[cfg(test)]
 mod tests {
-    use super::super::hamiltonian::{BoxInputs, Dynamics};
     use super::*;
+    use crate::hamiltonian::{BoxInputs, Dynamics};
 
     /// The reference interface in f64 against this one: same reconstruction, f32 round-off only,
     /// over differences of very different magnitudes (the rescaling must not change the weights).
@@ -425,7 +425,7 @@ mod tests {
                 let w64: [f64; 5] = std::array::from_fn(|i| {
                     scale * ((k * 7 + i * 13) as f64 * 0.37).sin() * (1.0 + (k % 3) as f64)
                 });
-                let (m64, p64) = super::super::derivative::weno5_interface(w64);
+                let (m64, p64) = crate::derivative::weno5_interface(w64);
                 let (m32, p32) = weno5(w64.map(|x| x as f32));
                 let tol = 3e-5 * scale;
                 assert!(

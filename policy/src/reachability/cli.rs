@@ -3,16 +3,17 @@
 //! JSON summary (`--json`) and the value grid and z-slice written for others to load (`--out`).
 //! All of the module's file and terminal I/O is here.
 
-use super::derivative::Scheme;
-use super::grid::Grid;
-use super::hamiltonian::BoxInputs;
-use super::integrate::{solve, Dissipation, Precision, Settings};
 use super::model::Model;
 use super::policy_tube;
-use super::sets::{self, box_ball_volume, box_tube_sides, rect_disc_area};
 use super::stats::ErrStats;
-use super::{default_half_width, TARGET_CENTER, TARGET_RADIUS};
+use super::{TARGET_CENTER, TARGET_RADIUS};
 use clap::{Args, ValueEnum};
+use reach::default_half_width;
+use reach::derivative::Scheme;
+use reach::grid::Grid;
+use reach::hamiltonian::BoxInputs;
+use reach::integrate::{solve, Dissipation, Precision, Settings};
+use reach::sets::{self, box_ball_volume, box_tube_sides, rect_disc_area};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;

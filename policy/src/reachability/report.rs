@@ -8,17 +8,18 @@
 //! figures, data and markdown out).
 
 use super::claims;
-use super::grid::{Grid, MAX_DIM};
-use super::hamiltonian::{optimal_control, BoxInputs, Dynamics};
-use super::integrate::{solve, Settings};
 use super::model::Model;
 use super::policy_tube::{self, Likeness};
 use super::rollout::{self, Agreement, Flight, WindCase};
-use super::sets;
 use super::stats::{self, ErrStats, ACTION_LIMIT_M};
-use super::{default_half_width, PAPER_TAU, TARGET_CENTER, TARGET_RADIUS};
+use super::{PAPER_TAU, TARGET_CENTER, TARGET_RADIUS};
 use crate::env::Agent;
 use crate::output::{write_csv, write_json};
+use reach::default_half_width;
+use reach::grid::{Grid, MAX_DIM};
+use reach::hamiltonian::{optimal_control, BoxInputs, Dynamics};
+use reach::integrate::{solve, Settings};
+use reach::sets;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -611,7 +612,7 @@ axis the tube is the target ball itself.\n",
         c.step_seconds
     );
 
-    let _ = writeln!(s, "**The paper's claims, judged on these numbers** (rules in `reach::claims`: \"much larger\" = ratio ≥ {}, partly if > {}):\n", claims::MUCH_LARGER, claims::LARGER);
+    let _ = writeln!(s, "**The paper's claims, judged on these numbers** (rules in `policy::reachability::claims`: \"much larger\" = ratio ≥ {}, partly if > {}):\n", claims::MUCH_LARGER, claims::LARGER);
     for source in ["ours", READ_VAR, READ_STD] {
         if let Some(q) = std_ratios(r, source) {
             let _ = writeln!(
@@ -674,7 +675,7 @@ at τ = {} s, bang-bang against the trained policies). Data: `data/reach/<agent>
             s,
             "At every grid node the control is the network's deterministic action for the hover \
 observation there (attitude level, velocities and error states zero), as the velocity \
-0.05 m·a[0:3] / T; the disturbance is adversarial within the same measured box (`reach::Feedback`). \
+0.05 m·a[0:3] / T; the disturbance is adversarial within the same measured box (`reach::Feedback`, the solver crate). \
 Time scale: one RL action is a {:.0}-s closed-loop move, so the paper's τ = {} s is {:.1} actions and \
 can grow the target by at most u_max·τ = {:.3} m; τ = {} s ({:.0} actions, up to {:.2} m) is where the \
 tubes say something about the policy.\n",
@@ -865,7 +866,7 @@ The bang-bang tube: {} of {} promised reached, holds {} of those that reached.",
         .collect();
     let _ = writeln!(
         s,
-        "Computed in {:.1} s on {} threads by `policy::reach::report::section` ({}).",
+        "Computed in {:.1} s on {} threads by `policy::reachability::report::section` ({}).",
         r.wall_s,
         rayon::current_num_threads(),
         phases.join(", ")
