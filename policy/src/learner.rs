@@ -2,9 +2,13 @@
 //! time, the model to save, and the full resumable state (parameters, Adam moments, RNG
 //! position, counters) split into tensors and a small JSON record.
 
+use crate::env::Env;
+use crate::ppo::{MinibatchStats, PpoConfig};
+use crate::vec_env::VecEnv;
 use autopilot::net::{ModelCard, Tensors};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use std::time::Instant;
 
 /// Summary of one rollout + update.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -89,4 +93,104 @@ pub trait Learner {
     /// Everything needed to continue exactly where this learner is.
     fn save_state(&self) -> (Tensors, LearnerState);
     fn load_state(&mut self, tensors: &Tensors, state: &LearnerState) -> Result<(), String>;
+}
+
+/// What both PPO learners count besides their networks: timesteps collected and iterations done.
+/// The iteration's statistics, the checkpoint record and its restore are written once here.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Progress {
+    pub timesteps: u64,
+    pub iterations: u64,
+}
+
+impl Progress {
+    /// Close one iteration: `st` holds the update's averaged losses; add the counters, the
+    /// rollout's episode record, the phases' wall times and the mean policy σ.
+    pub fn finish<E: Env>(
+        &mut self,
+        mut st: IterStats,
+        started: Instant,
+        collected: Instant,
+        venv: &VecEnv<E>,
+        log_std: &[f32],
+    ) -> IterStats {
+        self.iterations += 1;
+        st.rollout_s = (collected - started).as_secs_f64();
+        st.update_s = collected.elapsed().as_secs_f64();
+        st.timesteps = self.timesteps;
+        st.iteration = self.iterations;
+        st.mean_return = venv.mean_return();
+        st.episodes = venv.episodes;
+        st.std = log_std.iter().map(|l| l.exp() as f64).sum::<f64>() / log_std.len() as f64;
+        st
+    }
+
+    /// The non-tensor part of a checkpoint.
+    pub fn state<E: Env>(
+        &self,
+        algo: &str,
+        cfg: &PpoConfig,
+        adam_t: u64,
+        rng: &ChaCha8Rng,
+        venv: &VecEnv<E>,
+    ) -> LearnerState {
+        LearnerState {
+            algo: algo.into(),
+            seed: cfg.seed,
+            n_envs: cfg.n_envs,
+            timesteps: self.timesteps,
+            iterations: self.iterations,
+            adam_t,
+            rng: RngState::of(rng),
+            episodes: venv.episodes,
+            recent_returns: venv.recent.iter().copied().collect(),
+        }
+    }
+
+    /// Continue from `s` (checked to be this algorithm, seed and env count): the counters, the
+    /// episode record and the envs' restart here, the RNG returned.
+    pub fn restore<E: Env>(
+        &mut self,
+        s: &LearnerState,
+        algo: &str,
+        cfg: &PpoConfig,
+        venv: &mut VecEnv<E>,
+    ) -> Result<ChaCha8Rng, String> {
+        if s.algo != algo || s.seed != cfg.seed || s.n_envs != cfg.n_envs {
+            return Err(format!(
+                "checkpoint is {} seed {} n_envs {}, this run is {algo} seed {} n_envs {}",
+                s.algo, s.seed, s.n_envs, cfg.seed, cfg.n_envs
+            ));
+        }
+        let rng = s.rng.restore()?;
+        self.timesteps = s.timesteps;
+        self.iterations = s.iterations;
+        venv.episodes = s.episodes;
+        venv.recent = s.recent_returns.iter().copied().collect();
+        venv.restart();
+        Ok(rng)
+    }
+}
+
+impl IterStats {
+    /// Add one minibatch's losses (averaged over the minibatches by [`IterStats::average`]).
+    pub(crate) fn add(&mut self, m: &MinibatchStats) {
+        self.pg_loss += m.pg.loss;
+        self.value_loss += m.value_loss;
+        self.entropy += m.pg.entropy;
+        self.approx_kl += m.pg.approx_kl;
+        self.clip_fraction += m.pg.clip_fraction;
+    }
+
+    pub(crate) fn average(&mut self, minibatches: f64) {
+        for v in [
+            &mut self.pg_loss,
+            &mut self.value_loss,
+            &mut self.entropy,
+            &mut self.approx_kl,
+            &mut self.clip_fraction,
+        ] {
+            *v /= minibatches;
+        }
+    }
 }

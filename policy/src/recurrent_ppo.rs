@@ -11,14 +11,12 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_coefficient, Adam};
 use crate::env::Env;
-use crate::init;
-use crate::learner::{IterStats, Learner, LearnerState, RngState};
-use crate::ppo::{self, Buffer, Minibatch, MinibatchStats, PpoConfig, VecEnv};
-use autopilot::net::{
-    self, io, Arch, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, ModelCard, Tensors,
-};
+use crate::learner::{IterStats, Learner, LearnerState, Progress};
+pub use crate::lstm_agent::{Branch, LstmAgent, Sequences, LSTM_GROUPS};
+use crate::lstm_agent::{States, StepWork};
+use crate::ppo::{self, Buffer, Minibatch, PpoConfig, VecEnv};
+use autopilot::net::{Arch, ModelCard, Tensors};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -45,338 +43,6 @@ impl Default for RecurrentConfig {
 }
 
 // ---------------------------------------------------------------------------------------------
-// One branch (actor or critic): LSTM → tanh MLP head, with its training scratch.
-
-pub struct Branch {
-    pub lstm: Lstm,
-    pub head: Mlp,
-    seq_ws: LstmSeqWork,
-    head_ws: MlpWork,
-    /// LSTM outputs of the real (unpadded) steps, minibatch order.
-    h_real: Vec<f32>,
-    dh_real: Vec<f32>,
-    dhs: Vec<f32>,
-    dout: Vec<f32>,
-    pub g_lstm: Vec<f32>,
-    pub g_head: Vec<f32>,
-}
-
-impl Branch {
-    fn new(
-        obs_dim: usize,
-        lstm_hidden: usize,
-        hidden: &[usize],
-        out: usize,
-        out_gain: f32,
-        rng: &mut ChaCha8Rng,
-    ) -> Self {
-        let mut lstm = Lstm::new(obs_dim, lstm_hidden);
-        init::init_lstm(&mut lstm, rng);
-        let mut head = Mlp::new(&[&[lstm_hidden][..], hidden, &[out]].concat());
-        init::init_mlp(&mut head, std::f32::consts::SQRT_2, out_gain, rng);
-        Branch {
-            g_lstm: vec![0.0; lstm.n_params()],
-            g_head: vec![0.0; head.n_params()],
-            lstm,
-            head,
-            seq_ws: LstmSeqWork::default(),
-            head_ws: MlpWork::default(),
-            h_real: Vec::new(),
-            dh_real: Vec::new(),
-            dhs: Vec::new(),
-            dout: Vec::new(),
-        }
-    }
-
-    /// Runs the packed sequences from `h0`/`c0` and the head on every step; returns the head
-    /// output `[len×out]` in minibatch order.
-    fn forward(&mut self, seq: &Sequences, h0: &[f32], c0: &[f32]) -> &[f32] {
-        let hd = self.lstm.hidden_dim();
-        let hs = self.lstm.forward_seq(
-            &seq.xs,
-            &seq.batch_sizes,
-            h0,
-            c0,
-            &seq.starts,
-            &mut self.seq_ws,
-        );
-        self.h_real.clear();
-        for &r in &seq.rows {
-            self.h_real.extend_from_slice(&hs[r * hd..(r + 1) * hd]);
-        }
-        self.head
-            .forward(&self.h_real, seq.rows.len(), &mut self.head_ws)
-    }
-
-    /// Back-propagates ∂L/∂output (in `self.dout`) into `g_head` and `g_lstm` (overwritten).
-    fn backward(&mut self, seq: &Sequences) {
-        let hd = self.lstm.hidden_dim();
-        let m = seq.rows.len();
-        self.g_lstm.fill(0.0);
-        self.g_head.fill(0.0);
-        self.dh_real.resize(m * hd, 0.0);
-        self.head.backward(
-            &self.h_real,
-            &mut self.head_ws,
-            &self.dout,
-            &mut self.g_head,
-            Some(&mut self.dh_real),
-        );
-        self.dhs.resize(m * hd, 0.0);
-        for (k, &r) in seq.rows.iter().enumerate() {
-            self.dhs[r * hd..(r + 1) * hd].copy_from_slice(&self.dh_real[k * hd..(k + 1) * hd]);
-        }
-        self.lstm.backward_seq(
-            &seq.xs,
-            &seq.starts,
-            &mut self.seq_ws,
-            &self.dhs,
-            &mut self.g_lstm,
-        );
-    }
-}
-
-/// A minibatch as sequences in the packed layout of [`Lstm::forward_seq`] (the equivalent of
-/// sb3-contrib's zero-padded batch with masks, without computing the padding).
-#[derive(Clone, Debug, Default)]
-pub struct Sequences {
-    pub t_max: usize,
-    pub n_seq: usize,
-    /// Sequences still running at step t (they are sorted longest first).
-    pub batch_sizes: Vec<usize>,
-    /// Observations, packed `[len×obs_dim]`.
-    pub xs: Vec<f32>,
-    /// Episode start entering each packed row.
-    pub starts: Vec<bool>,
-    /// Stored initial states `[n_seq×H]` of actor and critic.
-    pub actor_h0: Vec<f32>,
-    pub actor_c0: Vec<f32>,
-    pub critic_h0: Vec<f32>,
-    pub critic_c0: Vec<f32>,
-    /// Packed row of each sample, in minibatch order.
-    pub rows: Vec<usize>,
-}
-
-// ---------------------------------------------------------------------------------------------
-// The agent: two branches, log-std, one Adam over all five parameter groups.
-
-pub struct LstmAgent {
-    pub actor: Branch,
-    pub critic: Branch,
-    pub log_std: Vec<f32>,
-    pub adam: Adam,
-    g_log_std: Vec<f32>,
-}
-
-pub const LSTM_GROUPS: [&str; 5] = [
-    net::ACTOR_LSTM,
-    net::ACTOR,
-    net::LOG_STD,
-    net::CRITIC_LSTM,
-    net::CRITIC,
-];
-
-impl LstmAgent {
-    pub fn new(
-        obs_dim: usize,
-        act_dim: usize,
-        cfg: &RecurrentConfig,
-        rng: &mut ChaCha8Rng,
-    ) -> Self {
-        let p = &cfg.ppo;
-        let actor = Branch::new(obs_dim, cfg.lstm_hidden, &p.hidden, act_dim, 0.01, rng);
-        let critic = Branch::new(
-            obs_dim,
-            cfg.lstm_hidden,
-            &p.hidden,
-            p.objectives.count(),
-            1.0,
-            rng,
-        );
-        let adam = Adam::new(
-            &[
-                actor.lstm.n_params(),
-                actor.head.n_params(),
-                act_dim,
-                critic.lstm.n_params(),
-                critic.head.n_params(),
-            ],
-            p.learning_rate,
-        );
-        LstmAgent {
-            actor,
-            critic,
-            log_std: vec![p.log_std_init; act_dim],
-            adam,
-            g_log_std: vec![0.0; act_dim],
-        }
-    }
-
-    pub fn tensors(&self) -> Tensors {
-        let mut t = Tensors::new();
-        io::put_lstm(&mut t, net::ACTOR_LSTM, &self.actor.lstm);
-        io::put_mlp(&mut t, net::ACTOR, &self.actor.head);
-        io::put_lstm(&mut t, net::CRITIC_LSTM, &self.critic.lstm);
-        io::put_mlp(&mut t, net::CRITIC, &self.critic.head);
-        t.insert(net::LOG_STD, vec![self.log_std.len()], self.log_std.clone());
-        t
-    }
-
-    fn load_tensors(&mut self, t: &Tensors) -> Result<(), String> {
-        let e = |e: net::NetError| e.to_string();
-        let (od, hd) = (self.actor.lstm.input_dim(), self.actor.lstm.hidden_dim());
-        self.actor.lstm = io::get_lstm(t, net::ACTOR_LSTM, od, hd).map_err(e)?;
-        self.actor.head = io::get_mlp(t, net::ACTOR, self.actor.head.sizes()).map_err(e)?;
-        self.critic.lstm = io::get_lstm(t, net::CRITIC_LSTM, od, hd).map_err(e)?;
-        self.critic.head = io::get_mlp(t, net::CRITIC, self.critic.head.sizes()).map_err(e)?;
-        self.log_std = t
-            .expect(net::LOG_STD, &[self.log_std.len()])
-            .map_err(e)?
-            .to_vec();
-        Ok(())
-    }
-
-    /// Gradients of the PPO loss of one minibatch into the branches' and `g_log_std` buffers.
-    fn compute_gradients(
-        &mut self,
-        seq: &Sequences,
-        mb: &Minibatch,
-        p: &PpoConfig,
-    ) -> MinibatchStats {
-        let LstmAgent {
-            actor,
-            critic,
-            log_std,
-            g_log_std,
-            ..
-        } = self;
-        let (pg, value_loss) = rayon::join(
-            || {
-                let mean = actor.forward(seq, &seq.actor_h0, &seq.actor_c0).to_vec();
-                actor.dout.resize(mean.len(), 0.0);
-                g_log_std.fill(0.0);
-                let pg = ppo::policy_loss_grad(
-                    &mean,
-                    log_std,
-                    mb,
-                    p.clip_range,
-                    p.ent_coef,
-                    &mut actor.dout,
-                    g_log_std,
-                );
-                actor.backward(seq);
-                pg
-            },
-            || {
-                let values = critic.forward(seq, &seq.critic_h0, &seq.critic_c0).to_vec();
-                critic.dout.resize(values.len(), 0.0);
-                let vl = ppo::value_loss_grad(&values, &mb.returns, p.vf_coef, &mut critic.dout);
-                critic.backward(seq);
-                vl
-            },
-        );
-        MinibatchStats { pg, value_loss }
-    }
-
-    pub fn update_minibatch(
-        &mut self,
-        seq: &Sequences,
-        mb: &Minibatch,
-        p: &PpoConfig,
-    ) -> MinibatchStats {
-        let st = self.compute_gradients(seq, mb, p);
-        let LstmAgent {
-            actor,
-            critic,
-            log_std,
-            adam,
-            g_log_std,
-        } = self;
-        let grads: [&[f32]; 5] = [
-            &actor.g_lstm,
-            &actor.g_head,
-            g_log_std,
-            &critic.g_lstm,
-            &critic.g_head,
-        ];
-        let (_, coef) = clip_coefficient(&grads, p.max_grad_norm);
-        adam.step_scaled(
-            &mut [
-                actor.lstm.params_mut(),
-                actor.head.params_mut(),
-                log_std,
-                critic.lstm.params_mut(),
-                critic.head.params_mut(),
-            ],
-            &grads,
-            coef,
-        );
-        st
-    }
-
-    /// Total loss at the current parameters (gradient checks).
-    pub fn loss(&mut self, seq: &Sequences, mb: &Minibatch, p: &PpoConfig) -> f64 {
-        let st = self.compute_gradients(seq, mb, p);
-        st.pg.loss - p.ent_coef as f64 * st.pg.entropy + p.vf_coef as f64 * st.value_loss
-    }
-
-    /// Gradients per group, in [`LSTM_GROUPS`] order (gradient checks).
-    pub fn gradients(&mut self, seq: &Sequences, mb: &Minibatch, p: &PpoConfig) -> [Vec<f32>; 5] {
-        self.compute_gradients(seq, mb, p);
-        [
-            self.actor.g_lstm.clone(),
-            self.actor.g_head.clone(),
-            self.g_log_std.clone(),
-            self.critic.g_lstm.clone(),
-            self.critic.g_head.clone(),
-        ]
-    }
-
-    pub fn params_mut(&mut self, group: usize) -> &mut [f32] {
-        match group {
-            0 => self.actor.lstm.params_mut(),
-            1 => self.actor.head.params_mut(),
-            2 => &mut self.log_std,
-            3 => self.critic.lstm.params_mut(),
-            _ => self.critic.head.params_mut(),
-        }
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Rollout-time inference for all envs at once.
-
-/// Recurrent state of every env, `[n_envs×H]` each.
-#[derive(Clone)]
-struct States {
-    ah: Vec<f32>,
-    ac: Vec<f32>,
-    ch: Vec<f32>,
-    cc: Vec<f32>,
-}
-
-#[derive(Default)]
-struct StepWork {
-    lstm: LstmStepWork,
-    mlp: MlpWork,
-}
-
-impl Branch {
-    /// One step of `n` envs; advances `h`, `c` and returns the head output.
-    fn step<'w>(
-        &self,
-        obs: &[f32],
-        n: usize,
-        h: &mut [f32],
-        c: &mut [f32],
-        ws: &'w mut StepWork,
-    ) -> &'w [f32] {
-        self.lstm.step(obs, n, h, c, &mut ws.lstm);
-        self.head.forward(h, n, &mut ws.mlp)
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
 // The learner.
 
 pub struct RecurrentPpo<E: Env> {
@@ -390,36 +56,21 @@ pub struct RecurrentPpo<E: Env> {
     stored: States,
     seq: Sequences,
     mb: Minibatch,
-    timesteps: u64,
-    iterations: u64,
+    progress: Progress,
 }
+
+/// The algorithm's name in checkpoints.
+const ALGO: &str = "recurrent_ppo";
 
 impl<E: Env> RecurrentPpo<E> {
     pub fn new(cfg: RecurrentConfig, envs: Vec<E>) -> Result<Self, String> {
         let p = &cfg.ppo;
-        if envs.len() != p.n_envs {
-            return Err(format!(
-                "{} envs given, config says n_envs = {}",
-                envs.len(),
-                p.n_envs
-            ));
+        if cfg.lstm_hidden == 0 {
+            return Err("lstm_hidden must be positive".into());
         }
-        if p.batch_size == 0 || p.n_steps == 0 || p.n_epochs == 0 || cfg.lstm_hidden == 0 {
-            return Err("n_steps, batch_size, n_epochs and lstm_hidden must be positive".into());
-        }
+        let n_given = envs.len();
         let venv = VecEnv::new(envs)?;
-        if let ppo::Objectives::Vector {
-            pref_obs_index: Some(i),
-            ..
-        } = p.objectives
-        {
-            if i >= venv.obs_dim {
-                return Err(format!(
-                    "pref_obs_index {i} is outside the {}-d observation",
-                    venv.obs_dim
-                ));
-            }
-        }
+        p.check(n_given, venv.obs_dim)?;
         let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
         let agent = LstmAgent::new(venv.obs_dim, venv.act_dim, &cfg, &mut rng);
         let buf = Buffer::new(
@@ -452,8 +103,7 @@ impl<E: Env> RecurrentPpo<E> {
             stored,
             seq: Sequences::default(),
             mb: Minibatch::default(),
-            timesteps: 0,
-            iterations: 0,
+            progress: Progress::default(),
         })
     }
 
@@ -559,7 +209,7 @@ impl<E: Env> RecurrentPpo<E> {
             p.gamma,
             p.gae_lambda,
         );
-        self.timesteps += (n * p.n_steps) as u64;
+        self.progress.timesteps += (n * p.n_steps) as u64;
     }
 
     /// Builds padded sequences and per-sample data for the samples `ids` (env-major flat
@@ -666,7 +316,7 @@ impl<E: Env> RecurrentPpo<E> {
         let total = p.n_envs * p.n_steps;
         let mut st = IterStats::default();
         let mut count = 0.0;
-        self.agent.adam.lr = p.learning_rate_at(self.timesteps);
+        self.agent.adam.lr = p.learning_rate_at(self.progress.timesteps);
         'epochs: for _ in 0..p.n_epochs {
             let split = self.rng.random_range(0..total);
             let ids: Vec<usize> = (split..total).chain(0..split).collect();
@@ -674,26 +324,14 @@ impl<E: Env> RecurrentPpo<E> {
                 self.gather(chunk);
                 let m = self.agent.update_minibatch(&self.seq, &self.mb, &p);
                 let stop = p.kl_exceeded(m.pg.approx_kl);
-                st.pg_loss += m.pg.loss;
-                st.value_loss += m.value_loss;
-                st.entropy += m.pg.entropy;
-                st.approx_kl += m.pg.approx_kl;
-                st.clip_fraction += m.pg.clip_fraction;
+                st.add(&m);
                 count += 1.0;
                 if stop {
                     break 'epochs;
                 }
             }
         }
-        for v in [
-            &mut st.pg_loss,
-            &mut st.value_loss,
-            &mut st.entropy,
-            &mut st.approx_kl,
-            &mut st.clip_fraction,
-        ] {
-            *v /= count;
-        }
+        st.average(count);
         st.explained_variance = self.buf.explained_variance();
         st
     }
@@ -715,26 +353,13 @@ impl<E: Env> Learner for RecurrentPpo<E> {
         let t0 = Instant::now();
         self.collect_rollout();
         let t1 = Instant::now();
-        let mut st = self.update();
-        self.iterations += 1;
-        st.rollout_s = (t1 - t0).as_secs_f64();
-        st.update_s = t1.elapsed().as_secs_f64();
-        st.timesteps = self.timesteps;
-        st.iteration = self.iterations;
-        st.mean_return = self.venv.mean_return();
-        st.episodes = self.venv.episodes;
-        st.std = self
-            .agent
-            .log_std
-            .iter()
-            .map(|l| l.exp() as f64)
-            .sum::<f64>()
-            / self.agent.log_std.len() as f64;
-        st
+        let st = self.update();
+        self.progress
+            .finish(st, t0, t1, &self.venv, &self.agent.log_std)
     }
 
     fn timesteps(&self) -> u64 {
-        self.timesteps
+        self.progress.timesteps
     }
 
     fn model(&self) -> (ModelCard, Tensors) {
@@ -749,43 +374,30 @@ impl<E: Env> Learner for RecurrentPpo<E> {
         card.n_objectives = self.buf.n_obj;
         card.seed = self.cfg.ppo.seed;
         card.n_envs = self.cfg.ppo.n_envs;
-        card.steps = self.timesteps;
+        card.steps = self.progress.timesteps;
         (card, self.agent.tensors())
     }
 
     fn save_state(&self) -> (Tensors, LearnerState) {
         let mut t = self.agent.tensors();
         ppo::save_adam(&mut t, &self.agent.adam, &LSTM_GROUPS);
-        let state = LearnerState {
-            algo: "recurrent_ppo".into(),
-            seed: self.cfg.ppo.seed,
-            n_envs: self.cfg.ppo.n_envs,
-            timesteps: self.timesteps,
-            iterations: self.iterations,
-            adam_t: self.agent.adam.t,
-            rng: RngState::of(&self.rng),
-            episodes: self.venv.episodes,
-            recent_returns: self.venv.recent.iter().copied().collect(),
-        };
+        let state = self.progress.state(
+            ALGO,
+            &self.cfg.ppo,
+            self.agent.adam.t,
+            &self.rng,
+            &self.venv,
+        );
         (t, state)
     }
 
     fn load_state(&mut self, t: &Tensors, s: &LearnerState) -> Result<(), String> {
-        let p = &self.cfg.ppo;
-        if s.algo != "recurrent_ppo" || s.seed != p.seed || s.n_envs != p.n_envs {
-            return Err(format!(
-                "checkpoint is {} seed {} n_envs {}, this run is recurrent_ppo seed {} n_envs {}",
-                s.algo, s.seed, s.n_envs, p.seed, p.n_envs
-            ));
-        }
+        let rng = self
+            .progress
+            .restore(s, ALGO, &self.cfg.ppo, &mut self.venv)?;
         self.agent.load_tensors(t)?;
         ppo::load_adam(t, &mut self.agent.adam, &LSTM_GROUPS, s.adam_t)?;
-        self.rng = s.rng.restore()?;
-        self.timesteps = s.timesteps;
-        self.iterations = s.iterations;
-        self.venv.episodes = s.episodes;
-        self.venv.recent = s.recent_returns.iter().copied().collect();
-        self.venv.restart();
+        self.rng = rng;
         Ok(())
     }
 }
@@ -841,7 +453,8 @@ mod tests {
             .forward(&seq, &seq.actor_h0, &seq.actor_c0)
             .to_vec();
         for (i, lp_old) in mb.logp_old.iter().enumerate() {
-            let lp = ppo::log_prob(&mean[i..i + 1], &r.agent.log_std, &mb.actions[i..i + 1]);
+            let lp =
+                crate::ppo_loss::log_prob(&mean[i..i + 1], &r.agent.log_std, &mb.actions[i..i + 1]);
             assert!((lp - lp_old).abs() < 1e-5, "sample {i}: {lp} vs {lp_old}");
         }
     }
@@ -871,7 +484,7 @@ mod tests {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         for p in r.agent.params_mut(1) {
-            *p += 0.3 * init::normal(&mut rng);
+            *p += 0.3 * crate::init::normal(&mut rng);
         }
         let agent = &mut r.agent;
         let grads = agent.gradients(&seq, &mb, &cfg.ppo);
