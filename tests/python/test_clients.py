@@ -70,7 +70,8 @@ def sil(procs, tmp_path, parm):
 
 
 def test_mavsdk_decodes_the_mode_sets_a_parameter_flies_a_mission_and_the_actions(sil, parm):
-    mavsdk = pytest.importorskip("mavsdk_grpc")
+    # Pinned in requirements.txt: a missing package is a failure, not a skip.
+    import mavsdk_grpc as mavsdk
     from mavsdk_grpc.mission_raw import MissionItem
     from mavsdk_grpc.telemetry import FlightMode
 

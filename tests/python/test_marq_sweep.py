@@ -125,7 +125,7 @@ def free_tcp_port() -> int:
 
 
 def test_a_two_trial_sweep_on_a_local_ray_head(local, tmp_path, procs):
-    pytest.importorskip("ray")
+    import ray as _  # noqa: F401  (pinned in requirements-marq.txt: missing is a failure, not a skip)
     ray = shutil.which("ray", path=str(Path(sys.executable).parent))
     assert ray, "the ray CLI is installed with the ray package"
     # Everything on loopback (Ray otherwise advertises the machine's own address).

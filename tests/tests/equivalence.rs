@@ -221,10 +221,11 @@ fn the_wire_is_exact_with_the_shipped_gains_and_the_demo_wind() {
 fn a_trained_policy_flies_the_same_over_udp() {
     const STEPS: usize = 40;
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/dist-err");
-    if !dir.join("card.json").exists() {
-        eprintln!("no trained model shipped yet: skipped");
-        return;
-    }
+    assert!(
+        dir.join("card.json").exists(),
+        "models/dist-err ships with the repository: {} has no card.json",
+        dir.display()
+    );
     let mut brain = NetBrain::load(&dir, &Config::default().executor).unwrap();
     let layout = brain.layout();
     let expected = fly_wire(&mut brain, layout, STEPS);

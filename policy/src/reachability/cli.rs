@@ -618,14 +618,15 @@ mod tests {
         assert!(parse("--section").unwrap().section);
     }
 
-    /// The shipped dist-err model through the CLI path on a coarse grid (skipped without it).
+    /// The shipped dist-err model through the CLI path on a coarse grid.
     #[test]
     fn a_policy_tube_from_the_cli() {
         let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/dist-err");
-        if !model.join("card.json").exists() {
-            println!("no model at {}: skipped", model.display());
-            return;
-        }
+        assert!(
+            model.join("card.json").exists(),
+            "models/dist-err ships with the repository: no card in {}",
+            model.display()
+        );
         let dir = std::env::temp_dir().join(format!("marq-reach-policy-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(

@@ -1401,10 +1401,10 @@ mod tests {
     #[test]
     fn statistics_are_measured_when_the_file_is_missing() {
         let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models");
-        if !models.join("dist-err/card.json").exists() {
-            println!("no shipped models: skipped");
-            return;
-        }
+        assert!(
+            models.join("dist-err/card.json").exists(),
+            "models/dist-err ships with the repository"
+        );
         let m = Model::load(&models.join("dist-err")).unwrap();
         let s = measure_stats(Agent::DistErr, &m).unwrap();
         assert_eq!(
