@@ -202,16 +202,8 @@ pub(crate) fn pair(
         format!("udpout:{}", station.addr()),
         "--gcs-listen".into(),
         "127.0.0.1:0".into(),
-        "--policy".into(),
-        cli.policy.clone(),
-        "--tlog".into(),
-        run.display().to_string(),
-        "--record".into(),
-        run.display().to_string(),
     ]);
-    if let Some(p) = cli.profile {
-        args.extend(["--profile".into(), p.name().into()]);
-    }
+    args.extend(flight_args(cli, run));
     let ap = spawn("autopilot", &args, quiet)?;
     let kids = Arc::new(Mutex::new(vec![sim, ap]));
     let watched = Arc::clone(&kids);
@@ -219,4 +211,21 @@ pub(crate) fn pair(
         watched.lock().ok().and_then(|mut k| any_exited(&mut k))
     }));
     Ok(Flight { gcs: station, kids })
+}
+
+/// The autopilot's arguments every `sil` run passes: the planner, the profile, and where the tlog
+/// and the trajectory records go.
+pub(crate) fn flight_args(cli: &Cli, run: &Path) -> Vec<String> {
+    let mut args = vec![
+        "--policy".into(),
+        cli.policy.clone(),
+        "--tlog".into(),
+        run.display().to_string(),
+        "--record".into(),
+        run.display().to_string(),
+    ];
+    if let Some(p) = cli.profile {
+        args.extend(["--profile".into(), p.name().into()]);
+    }
+    args
 }

@@ -195,17 +195,7 @@ fn up(cli: &Cli) -> Result<(), String> {
     if let Some(p) = &cli.params {
         ap_args.extend(["--params".into(), p.display().to_string()]);
     }
-    if let Some(p) = cli.profile {
-        ap_args.extend(["--profile".into(), p.name().into()]);
-    }
-    ap_args.extend([
-        "--policy".into(),
-        cli.policy.clone(),
-        "--tlog".into(),
-        run.display().to_string(),
-        "--record".into(),
-        run.display().to_string(),
-    ]);
+    ap_args.extend(children::flight_args(cli, &run));
     let ap = spawn("autopilot", &ap_args, false)?;
     let mut kids = [sim, ap];
     let first = outs.first().map(|a| a.to_string());
