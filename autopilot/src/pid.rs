@@ -74,6 +74,12 @@ impl Pid {
         (self.i_pos, self.i_att)
     }
 
+    /// Set the integrators (position, attitude): a batched PID's state handed back to this one.
+    pub fn set_integrals(&mut self, i_pos: Vector3<f64>, i_att: Vector3<f64>) {
+        self.i_pos = i_pos;
+        self.i_att = i_att;
+    }
+
     /// The force the position integral adds [N, world frame]: what the loop has learnt of a steady
     /// disturbance such as wind.
     pub fn integral_force(&self) -> Vector3<f64> {

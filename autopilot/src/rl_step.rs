@@ -127,10 +127,19 @@ impl Stepper {
         self.observer.observe_into(est, obs);
     }
 
-    /// Fly the raw action `raw` (missing entries are 0) from the plant's current state.
+    /// Fly the raw action `raw` (missing entries are 0) from the plant's current state:
+    /// [`Stepper::prepare`], the executor, [`Stepper::record`].
     pub fn step<P: Plant>(&mut self, plant: &mut P, raw: &[f32]) -> Result<StepRecord, PlantError> {
+        let p = self.prepare(&plant.estimate(), raw);
+        let outcome = self.executor.execute(plant, &mut self.pid, &p.action)?;
+        Ok(self.record(p, outcome))
+    }
+
+    /// The first half of a step: what the raw action `raw` flies from `start` (the residual's
+    /// base, the scaling, the fence) and what its error will be measured against. A batched
+    /// executor runs the action of many steppers at once between this and [`Stepper::record`].
+    pub fn prepare(&self, start: &Estimate, raw: &[f32]) -> Prepared {
         let raw: [f32; 4] = std::array::from_fn(|i| raw.get(i).copied().unwrap_or(0.0));
-        let start = plant.estimate();
         let applied = if self.residual {
             let rel = self.shown_goal(&start.pos) - start.pos;
             let base = planner::p_step(&rel, self.executor.cfg.delta_m);
@@ -154,22 +163,41 @@ impl Stepper {
             None => action.delta,
             Some(model) => {
                 let kin = Observer::new(Layout::Kinematic, self.shown_goal(&start.pos));
-                let kin = kin.observe(&start);
+                let kin = kin.observe(start);
                 model.displacement(&kin, &applied.map(|x| x.clamp(-1.0, 1.0)))
             }
         };
-        let outcome = self.executor.execute(plant, &mut self.pid, &action)?;
-        self.observer
-            .record_action(&outcome.start, &expected, &outcome.end);
-        Ok(StepRecord {
+        Prepared {
             raw,
             applied,
             action,
             expected,
+        }
+    }
+
+    /// The second half of a step: the action error of what the executor did with `p`.
+    pub fn record(&mut self, p: Prepared, outcome: Outcome) -> StepRecord {
+        self.observer
+            .record_action(&outcome.start, &p.expected, &outcome.end);
+        StepRecord {
+            raw: p.raw,
+            applied: p.applied,
+            action: p.action,
+            expected: p.expected,
             outcome,
             error_state: self.observer.error(),
-        })
+        }
     }
+}
+
+/// A step decided but not yet flown ([`Stepper::prepare`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prepared {
+    pub raw: [f32; 4],
+    pub applied: [f32; 4],
+    /// What the executor is to fly.
+    pub action: Action,
+    pub expected: Vector3<f64>,
 }
 
 #[cfg(test)]

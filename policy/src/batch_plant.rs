@@ -86,9 +86,9 @@ impl BatchPlant for SimBatchPlant {
         let dt = self.params.dt();
         for k in 0..self.steps_per_control {
             for i in 0..self.batch.len() {
-                // Only the random schedule changes within an RL step; the others are looked up
-                // once per control period (the same value World::step would get each step).
-                if k == 0 || matches!(self.winds[i], Wind::Random { .. }) {
+                // Only the time-driven schedules change within an RL step; the others are looked
+                // up once per control period (the same value World::step would get each step).
+                if k == 0 || matches!(self.winds[i], Wind::Random { .. } | Wind::Piecewise { .. }) {
                     let f = self.winds[i].force(self.time(i), self.rl_steps[i]);
                     for a in 0..3 {
                         self.force[a][i] = f[a];

@@ -26,6 +26,14 @@ pub trait Env: Send {
     fn reset(&mut self) -> Vec<f32>;
     /// Apply one action (already clipped to [-1, 1] by the caller).
     fn step(&mut self, action: &[f32]) -> Step;
+    /// An engine that steps envs like `envs` all together, with the results of stepping each
+    /// (`crate::vec_env`); `None`: they are stepped one by one.
+    fn batch_engine(_envs: &[Self]) -> Option<Box<dyn crate::vec_env::BatchEngine<Self>>>
+    where
+        Self: Sized,
+    {
+        None
+    }
 }
 
 use crate::flight_task::{self, FlightTask};
@@ -34,6 +42,7 @@ use autopilot::config::Config;
 use autopilot::fence::Fence;
 use autopilot::handover::{Handover, Phase};
 pub use autopilot::rl_step::IdealModel;
+use autopilot::rl_step::Prepared;
 use autopilot::{reward, Action, Layout, Mode, Outcome, Plant, Profile, Stepper};
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -413,14 +422,34 @@ impl QuadEnv {
         &self.stepper
     }
 
-    /// One RL step with everything that happened.
+    /// One RL step with everything that happened: [`QuadEnv::begin_step`], the executor on this
+    /// env's plant, [`QuadEnv::finish_step`].
     pub fn step_full(&mut self, a: &[f32]) -> (Step, StepInfo) {
-        let goal = self.stepper.goal();
-        let d_before = (self.plant.estimate().pos - goal).norm();
-        let rec = self
-            .stepper
-            .step(&mut self.plant, a)
+        let p = self.begin_step(a);
+        let s = &mut self.stepper;
+        let outcome = s
+            .executor
+            .execute(&mut self.plant, &mut s.pid, &p.action)
             .expect("the in-process plant cannot fail");
+        self.finish_step(p, outcome)
+    }
+
+    /// What action `a` flies from here (a batched executor flies many envs' at once between this
+    /// and [`QuadEnv::finish_step`], `crate::batch_env`).
+    pub(crate) fn begin_step(&self, a: &[f32]) -> Prepared {
+        self.stepper.prepare(&self.plant.estimate(), a)
+    }
+
+    /// The plant and the flight code, for a batched executor to fly this env's action.
+    pub(crate) fn parts(&mut self) -> (&mut SimPlant, &mut Stepper) {
+        (&mut self.plant, &mut self.stepper)
+    }
+
+    /// The step's reward, ends and observation once `p` was flown with `outcome`.
+    pub(crate) fn finish_step(&mut self, p: Prepared, outcome: Outcome) -> (Step, StepInfo) {
+        let goal = self.stepper.goal();
+        let d_before = (outcome.start - goal).norm();
+        let rec = self.stepper.record(p, outcome);
         self.plant.world.rl_step += 1;
         self.t += 1;
 
@@ -512,6 +541,11 @@ impl Env for QuadEnv {
 
     fn step(&mut self, action: &[f32]) -> Step {
         self.step_full(action).0
+    }
+
+    fn batch_engine(envs: &[Self]) -> Option<Box<dyn crate::vec_env::BatchEngine<Self>>> {
+        crate::batch_env::BatchedQuadEnvs::for_envs(envs)
+            .map(|e| Box::new(e) as Box<dyn crate::vec_env::BatchEngine<Self>>)
     }
 }
 

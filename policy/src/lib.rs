@@ -3,6 +3,7 @@
 
 pub mod adam;
 pub mod agents;
+pub mod batch_env;
 pub mod batch_plant;
 pub mod bench;
 pub mod dynamics;

@@ -263,6 +263,17 @@ impl<E: Env> Ppo<E> {
         })
     }
 
+    /// Step the envs through their batch engine (the default where they have one; same results)
+    /// or one by one (the reference path).
+    pub fn set_batched(&mut self, on: bool) {
+        self.venv.set_batched(on);
+    }
+
+    /// Whether the envs step through a batch engine.
+    pub fn batched(&self) -> bool {
+        self.venv.batched()
+    }
+
     /// Fills the buffer with `n_steps` steps of every env, then computes advantages.
     fn collect_rollout(&mut self) {
         let (n, od, ad, k) = (

@@ -107,6 +107,17 @@ impl<E: Env> RecurrentPpo<E> {
         })
     }
 
+    /// Step the envs through their batch engine (the default where they have one; same results)
+    /// or one by one (the reference path).
+    pub fn set_batched(&mut self, on: bool) {
+        self.venv.set_batched(on);
+    }
+
+    /// Whether the envs step through a batch engine.
+    pub fn batched(&self) -> bool {
+        self.venv.batched()
+    }
+
     fn collect_rollout(&mut self) {
         let p = &self.cfg.ppo;
         let (n, od, ad, k, hd) = (

@@ -1,8 +1,13 @@
 //! N environments stepped as one (rayon, results gathered in env order so runs stay deterministic):
 //! auto-reset at episode ends, the time-limit observation kept for bootstrapping, and the episode
 //! returns the training curve reports. Both PPO learners collect their rollouts through it.
+//!
+//! Where the env kind has a batch engine ([`Env::batch_engine`]: the quadrotor env's flies every
+//! env's action through the batched PID, executor and physics at once, `crate::batch_env`) the
+//! envs step through it, with the results of stepping each one by one, bit for bit (tested); the
+//! scalar loop stays the reference and steps whatever the engine declines.
 
-use crate::env::Env;
+use crate::env::{Env, Step};
 use rayon::prelude::*;
 use std::collections::VecDeque;
 
@@ -14,8 +19,18 @@ pub(crate) struct Outcome {
     pub timeout_obs: Option<Vec<f32>>,
 }
 
+/// Steps many envs of one kind together.
+pub trait BatchEngine<E>: Send {
+    /// Step every env with its action (`actions` `[n_envs×act_dim]`, already clipped) and return
+    /// what each env's own `step` would have; `None` when it cannot fly these envs as they are
+    /// now (nothing was stepped: the caller steps them one by one).
+    fn step(&mut self, envs: &mut [E], actions: &[f32]) -> Option<Vec<Step>>;
+}
+
 pub(crate) struct VecEnv<E> {
     pub envs: Vec<E>,
+    /// The batch engine, when the env kind has one and it is not switched off.
+    engine: Option<Box<dyn BatchEngine<E>>>,
     pub obs_dim: usize,
     pub act_dim: usize,
     /// Current observation of every env, `[n_envs×obs_dim]`.
@@ -49,8 +64,10 @@ impl<E: Env> VecEnv<E> {
             obs.extend(o);
         }
         let n = envs.len();
+        let engine = E::batch_engine(&envs);
         Ok(VecEnv {
             envs,
+            engine,
             obs_dim,
             act_dim,
             obs,
@@ -59,6 +76,20 @@ impl<E: Env> VecEnv<E> {
             recent: VecDeque::new(),
             episodes: 0,
         })
+    }
+
+    /// Step through the batch engine (when the envs have one) or one env at a time.
+    pub fn set_batched(&mut self, on: bool) {
+        self.engine = if on {
+            E::batch_engine(&self.envs)
+        } else {
+            None
+        };
+    }
+
+    /// Whether the envs step through a batch engine.
+    pub fn batched(&self) -> bool {
+        self.engine.is_some()
     }
 
     pub fn restart(&mut self) {
@@ -82,17 +113,32 @@ impl<E: Env> VecEnv<E> {
     /// resets finished ones, and returns the outcomes in env order.
     pub fn step(&mut self, actions: &[f32]) -> Vec<Outcome> {
         let (od, ad) = (self.obs_dim, self.act_dim);
-        let results: Vec<_> = self
-            .envs
-            .par_iter_mut()
-            .zip(actions.par_chunks(ad))
-            .map(|(env, a)| {
-                let clipped: Vec<f32> = a.iter().map(|v| v.clamp(-1.0, 1.0)).collect();
-                let step = env.step(&clipped);
-                let next = (step.terminated || step.truncated).then(|| env.reset());
-                (step, next)
-            })
-            .collect();
+        let clipped: Vec<f32> = actions.iter().map(|v| v.clamp(-1.0, 1.0)).collect();
+        let batched = self
+            .engine
+            .as_mut()
+            .and_then(|e| e.step(&mut self.envs, &clipped));
+        let results: Vec<_> = match batched {
+            Some(steps) => self
+                .envs
+                .par_iter_mut()
+                .zip(steps)
+                .map(|(env, step)| {
+                    let next = (step.terminated || step.truncated).then(|| env.reset());
+                    (step, next)
+                })
+                .collect(),
+            None => self
+                .envs
+                .par_iter_mut()
+                .zip(clipped.par_chunks(ad))
+                .map(|(env, a)| {
+                    let step = env.step(a);
+                    let next = (step.terminated || step.truncated).then(|| env.reset());
+                    (step, next)
+                })
+                .collect(),
+        };
         let mut out = Vec::with_capacity(results.len());
         for (i, (step, next)) in results.into_iter().enumerate() {
             let done = step.terminated || step.truncated;

@@ -43,6 +43,12 @@ impl World {
         self.steps
     }
 
+    /// The clock moved on by `steps` physics steps taken elsewhere (a batched plant flew this
+    /// world's state and hands it back).
+    pub fn advance_clock(&mut self, steps: u64) {
+        self.steps += steps;
+    }
+
     /// The wind force acting now [N, world frame].
     pub fn wind_force(&self) -> Vector3<f64> {
         let f = self.wind.force(self.time(), self.rl_step);
