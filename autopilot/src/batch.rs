@@ -18,7 +18,7 @@ use crate::config::{ExecutorConfig, PidGains, Vehicle};
 use crate::executor::{Action, Mode};
 use crate::plant::PlantError;
 
-use marq_lanes::{load, rotation, store, Lane as L};
+use marq_lanes::{load, rotation, store, width};
 pub use marq_lanes::{padded, LANES};
 
 /// What the autopilot knows of N vehicles, one array per component (world-frame position and
@@ -169,7 +169,7 @@ impl PidBatch {
                 return;
             }
         }
-        self.control_all(est, target, active, rpm)
+        self.control_any(est, target, active, rpm)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -181,7 +181,7 @@ impl PidBatch {
         active: &[bool],
         rpm: &mut [Vec<f64>; 4],
     ) {
-        self.control_all(est, target, active, rpm)
+        self.control_any(est, target, active, rpm)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -193,19 +193,35 @@ impl PidBatch {
         active: &[bool],
         rpm: &mut [Vec<f64>; 4],
     ) {
-        self.control_all(est, target, active, rpm)
+        self.control_any(est, target, active, rpm)
     }
 
+    /// `control_all` at the chunk width for the batch's size.
     #[inline(always)]
-    fn control_all(
+    fn control_any(
         &mut self,
         est: &Estimates,
         target: &Targets,
         active: &[bool],
         rpm: &mut [Vec<f64>; 4],
     ) {
-        for at in (0..self.n).step_by(LANES) {
-            let keep: [bool; LANES] = std::array::from_fn(|l| at + l < self.n && active[at + l]);
+        match width(self.n) {
+            4 => self.control_all::<4>(est, target, active, rpm),
+            8 => self.control_all::<8>(est, target, active, rpm),
+            _ => self.control_all::<LANES>(est, target, active, rpm),
+        }
+    }
+
+    #[inline(always)]
+    fn control_all<const W: usize>(
+        &mut self,
+        est: &Estimates,
+        target: &Targets,
+        active: &[bool],
+        rpm: &mut [Vec<f64>; 4],
+    ) {
+        for at in (0..self.n).step_by(W) {
+            let keep: [bool; W] = std::array::from_fn(|l| at + l < self.n && active[at + l]);
             if !keep.iter().any(|&k| k) {
                 continue;
             }
@@ -218,8 +234,8 @@ impl PidBatch {
                 &load(&est.rates, at),
                 &load(&target.pos, at),
                 &load(&target.vel, at),
-                &target.yaw_cos[at..at + LANES].try_into().expect("padded"),
-                &target.yaw_sin[at..at + LANES].try_into().expect("padded"),
+                &target.yaw_cos[at..at + W].try_into().expect("padded"),
+                &target.yaw_sin[at..at + W].try_into().expect("padded"),
                 &mut i_pos,
                 &mut i_att,
             );
@@ -232,25 +248,25 @@ impl PidBatch {
     /// `Pid::control` lane by lane.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn chunk(
+    fn chunk<const W: usize>(
         &self,
-        pos: &[L; 3],
-        quat: &[L; 4],
-        vel: &[L; 3],
-        rates: &[L; 3],
-        t_pos: &[L; 3],
-        t_vel: &[L; 3],
-        yaw_cos: &L,
-        yaw_sin: &L,
-        i_pos: &mut [L; 3],
-        i_att: &mut [L; 3],
-    ) -> [L; 4] {
+        pos: &[[f64; W]; 3],
+        quat: &[[f64; W]; 4],
+        vel: &[[f64; W]; 3],
+        rates: &[[f64; W]; 3],
+        t_pos: &[[f64; W]; 3],
+        t_vel: &[[f64; W]; 3],
+        yaw_cos: &[f64; W],
+        yaw_sin: &[f64; W],
+        i_pos: &mut [[f64; W]; 3],
+        i_att: &mut [[f64; W]; 3],
+    ) -> [[f64; W]; 4] {
         let g = &self.gains;
         let v = &self.vehicle;
         let dt = self.dt;
         let r = rotation(quat);
-        let mut out = [[0.0; LANES]; 4];
-        for l in 0..LANES {
+        let mut out = [[0.0; W]; 4];
+        for l in 0..W {
             let rm = |i: usize, j: usize| r[i][j][l];
             // Position loop → desired force in the world frame.
             let mut force = [0.0; 3];
@@ -483,17 +499,19 @@ mod tests {
     use nalgebra::{UnitQuaternion, Vector3};
 
     /// The batched PID against `Pid::control`, bit for bit, over 40 vehicles (a ragged last
-    /// chunk) at varied attitudes, errors and integrator states (clips reached), 200 steps, with
+    /// chunk; and 3 and 6, the narrow chunks) at varied attitudes, errors and integrator states (clips reached), 200 steps, with
     /// one vehicle sitting out every other step and a non-zero yaw target.
     #[test]
     fn batched_pid_is_bit_identical_to_the_scalar_pid() {
         for c in [crate::Config::default(), crate::Config::flight()] {
-            pid_matches(&c);
+            // A ragged full-width batch, and the 4- and 8-lane chunks of small ones.
+            for n in [40, 3, 6] {
+                pid_matches(&c, n);
+            }
         }
     }
 
-    fn pid_matches(c: &crate::Config) {
-        let n = 40;
+    fn pid_matches(c: &crate::Config, n: usize) {
         let dt = 1.0 / c.executor.control_hz;
         let mut scalar: Vec<Pid> = (0..n)
             .map(|_| Pid::new(c.vehicle.clone(), c.pid.clone(), dt))
@@ -504,7 +522,7 @@ mod tests {
         let mut rpm: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; padded(n)]);
         let mut want = vec![[0.0; 4]; n];
         for k in 0..200 {
-            let active: Vec<bool> = (0..n).map(|i| !(i == 5 && k % 2 == 1)).collect();
+            let active: Vec<bool> = (0..n).map(|i| !(i == 5 % n && k % 2 == 1)).collect();
             for i in 0..n {
                 let f = (i * 31 + k) as f64;
                 let e = Estimate {
@@ -525,7 +543,7 @@ mod tests {
                 let t = Target {
                     pos: Vector3::new(0.0, 0.0, 1.0) + Vector3::new(i as f64 * 0.4, -0.2, 0.0),
                     vel: Vector3::new(0.25, 0.0, -0.25),
-                    yaw: if i == 7 { 0.8 } else { 0.0 },
+                    yaw: if i == 7 % n { 0.8 } else { 0.0 },
                 };
                 for a in 0..3 {
                     est.pos[a][i] = e.pos[a];

@@ -273,6 +273,128 @@ pub fn bench(env_us: f64) -> BenchReport {
     }
 }
 
+/// Wall time of real dist-err PPO (its default config, 8 envs, seed 0) through the scalar envs and
+/// through the batch engine, back to back in this process, projected to 1M steps (`policy bench
+/// --train STEPS`). Both runs train the same weights (tested in `batch_env`).
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainSpeed {
+    /// Steps each run trained (whole rollouts).
+    pub steps: u64,
+    pub threads: usize,
+    pub scalar: TrainRun,
+    pub batched: TrainRun,
+    /// scalar wall / batched wall.
+    pub speedup: f64,
+}
+
+/// One timed run, its wall time and the learner's rollout/update split, per 1M steps.
+#[derive(Clone, Debug, Serialize)]
+pub struct TrainRun {
+    pub wall_s_per_1m: f64,
+    pub rollout_s_per_1m: f64,
+    pub update_s_per_1m: f64,
+    /// Process CPU seconds per 1M steps (all threads): less sensitive than wall time to what else
+    /// the machine runs.
+    pub cpu_s_per_1m: f64,
+}
+
+/// This process's user + system CPU time [s] (Linux `/proc/self/stat`; 0 elsewhere).
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the command name (which may hold spaces) start after the last ')'.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // utime and stime are fields 14 and 15 of the line, 12 and 13 after the name; 100 ticks/s.
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+fn timed<L: Learner>(mut learner: L, steps: u64) -> TrainRun {
+    let (t, cpu) = (Instant::now(), cpu_seconds());
+    let (mut roll, mut upd) = (0.0, 0.0);
+    while learner.timesteps() < steps {
+        let st = learner.iterate();
+        roll += st.rollout_s;
+        upd += st.update_s;
+    }
+    let k = 1e6 / learner.timesteps() as f64;
+    TrainRun {
+        wall_s_per_1m: t.elapsed().as_secs_f64() * k,
+        rollout_s_per_1m: roll * k,
+        update_s_per_1m: upd * k,
+        cpu_s_per_1m: (cpu_seconds() - cpu) * k,
+    }
+}
+
+/// Env steps per second of dist-err's 8 training envs stepped as PPO's rollout steps them (the
+/// vectorised env, seeded actions, resets), through the scalar envs and through the batch engine,
+/// alternating, best of 5 rounds of `steps_per_env` each: the rollout's env cost without the
+/// policy and with the least of what else the machine ran.
+pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
+    use crate::agents::{envs, Run};
+    let run = Run::new(crate::env::Agent::DistErr, autopilot::Profile::Physical);
+    let mk = |batched: bool| {
+        let mut v =
+            crate::vec_env::VecEnv::new(envs(&run, 0).expect("dist-err's envs")).expect("8 envs");
+        v.set_batched(batched);
+        v
+    };
+    let (mut scalar, mut batched) = (mk(false), mk(true));
+    let n = scalar.envs.len();
+    let mut round = |v: &mut crate::vec_env::VecEnv<crate::env::QuadEnv>, k: usize| {
+        let t = Instant::now();
+        for s in 0..steps_per_env {
+            let a: Vec<f32> = (0..n * 4)
+                .map(|j| (((j * 7 + (k * steps_per_env + s) * 13) as f32) * 0.61).sin())
+                .collect();
+            std::hint::black_box(v.step(&a));
+        }
+        (n * steps_per_env) as f64 / t.elapsed().as_secs_f64()
+    };
+    let (mut best_s, mut best_b) = (0.0f64, 0.0f64);
+    for k in 0..5 {
+        best_s = best_s.max(round(&mut scalar, k));
+        best_b = best_b.max(round(&mut batched, k));
+    }
+    (best_s, best_b)
+}
+
+/// Train `agent` (dist-err or lstm: the MLP and the recurrent learner) for `steps` both ways.
+pub fn train_speed(agent: crate::env::Agent, steps: u64) -> Result<TrainSpeed, String> {
+    use crate::agents::{envs, train_config, Run};
+    use crate::train::Algo;
+    let run = Run::new(agent, autopilot::Profile::Physical);
+    let cfg = train_config(&run, steps, 0, std::env::temp_dir(), false, false);
+    let go = |batched: bool| -> Result<TrainRun, String> {
+        let envs = envs(&run, 0)?;
+        Ok(match &cfg.algo {
+            Algo::Mlp(c) => {
+                let mut l = Ppo::new(c.clone(), envs)?;
+                l.set_batched(batched);
+                timed(l, steps)
+            }
+            Algo::Lstm(c) => {
+                let mut l = RecurrentPpo::new(c.clone(), envs)?;
+                l.set_batched(batched);
+                timed(l, steps)
+            }
+        })
+    };
+    let scalar = go(false)?;
+    let batched = go(true)?;
+    let rollout = match &cfg.algo {
+        Algo::Mlp(c) => c.n_envs * c.n_steps,
+        Algo::Lstm(c) => c.ppo.n_envs * c.ppo.n_steps,
+    } as u64;
+    Ok(TrainSpeed {
+        steps: steps.div_ceil(rollout) * rollout,
+        threads: rayon::current_num_threads(),
+        speedup: scalar.wall_s_per_1m / batched.wall_s_per_1m,
+        scalar,
+        batched,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     /// `cargo test -p policy --release bench -- --ignored --nocapture` prints the figures.
@@ -327,6 +449,13 @@ mod tests {
             r.wall_s * 1e6 / r.steps as f64
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    #[ignore]
+    fn print_env_rates() {
+        let (s, b) = super::env_steps_per_s(300);
+        println!("env steps/s: scalar {s:.0}, batched {b:.0}");
     }
 
     /// Just the two learner figures, twice (the box is shared: compare both).

@@ -94,6 +94,14 @@ enum Command {
         /// docs/data/train-cost.json).
         #[arg(long, value_name = "FILE", requires = "train_ratio")]
         record: Option<PathBuf>,
+        /// Train dist-err PPO (8 envs) for STEPS through the scalar envs and through the batch
+        /// engine, back to back, and report both wall times per 1M steps (0: skip; 1000000 for
+        /// the full run, ~1 min).
+        #[arg(long, value_name = "STEPS", default_value_t = 204_800)]
+        train: u64,
+        /// The same for recurrent PPO (the lstm agent); its update dominates (0: skip).
+        #[arg(long, value_name = "STEPS", default_value_t = 10_240)]
+        train_lstm: u64,
     },
     /// Multi-objective: the SER-conditioned policy (models/ser) swept over w = 0, 0.1, …, 1
     /// and the fixed-weight array (models/ser-array/wW) on the evaluation grid: fronts, hypervolume,
@@ -313,6 +321,8 @@ fn main() -> ExitCode {
             learner,
             train_ratio,
             record,
+            train,
+            train_lstm,
         } => {
             if train_ratio.is_some_and(|s| s < 2048) {
                 eprintln!(
@@ -324,6 +334,20 @@ fn main() -> ExitCode {
             let learner = learner.then(policy::bench::learner_cost);
             let cost = match train_ratio.map(policy::train_cost::measure).transpose() {
                 Ok(c) => c,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            let speed = |agent: policy::env::Agent, steps: u64| {
+                (steps > 0)
+                    .then(|| policy::bench::train_speed(agent, steps))
+                    .transpose()
+            };
+            let (mlp_train, lstm_train) = match speed(policy::env::Agent::DistErr, train)
+                .and_then(|m| Ok((m, speed(policy::env::Agent::Lstm, train_lstm)?)))
+            {
+                Ok(v) => v,
                 Err(e) => {
                     eprintln!("error: {e}");
                     return ExitCode::from(1);
@@ -342,6 +366,12 @@ fn main() -> ExitCode {
                 }
                 if let Some(l) = &learner {
                     v["learner"] = serde_json::to_value(l).expect("plain numbers serialise");
+                }
+                if let Some(m) = &mlp_train {
+                    v["train_dist_err"] = serde_json::to_value(m).expect("plain numbers serialise");
+                }
+                if let Some(m) = &lstm_train {
+                    v["train_lstm"] = serde_json::to_value(m).expect("plain numbers serialise");
                 }
                 println!("{v}");
             } else {
@@ -371,6 +401,22 @@ fn main() -> ExitCode {
                         l.lstm_update_s_per_1m,
                         l.threads
                     );
+                }
+                for (name, m) in [("dist-err", &mlp_train), ("lstm", &lstm_train)] {
+                    if let Some(m) = m {
+                        println!(
+                            "{name} PPO ({} steps, {} threads), s per 1M steps: scalar envs {:.1} (rollout {:.1}, update {:.1}), batched {:.1} (rollout {:.1}, update {:.1}): {:.2}×",
+                            m.steps,
+                            m.threads,
+                            m.scalar.wall_s_per_1m,
+                            m.scalar.rollout_s_per_1m,
+                            m.scalar.update_s_per_1m,
+                            m.batched.wall_s_per_1m,
+                            m.batched.rollout_s_per_1m,
+                            m.batched.update_s_per_1m,
+                            m.speedup
+                        );
+                    }
                 }
                 if let Some(c) = &cost {
                     println!(

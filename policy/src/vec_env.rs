@@ -119,9 +119,10 @@ impl<E: Env> VecEnv<E> {
             .as_mut()
             .and_then(|e| e.step(&mut self.envs, &clipped));
         let results: Vec<_> = match batched {
+            // Resets are rare and cheap: on this thread, without a second fork-join per step.
             Some(steps) => self
                 .envs
-                .par_iter_mut()
+                .iter_mut()
                 .zip(steps)
                 .map(|(env, step)| {
                     let next = (step.terminated || step.truncated).then(|| env.reset());

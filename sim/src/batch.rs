@@ -22,7 +22,7 @@ use crate::params::{Params, ROTOR_LAYOUT};
 use crate::physics::State;
 use nalgebra::{UnitQuaternion, Vector3};
 
-use marq_lanes::{load, rotation, store, Lane as L};
+use marq_lanes::{load, rotation, store, width};
 pub use marq_lanes::{padded, LANES};
 
 /// How the quaternion exponential's sin and cos are evaluated.
@@ -164,7 +164,7 @@ pub fn step(
             return;
         }
     }
-    step_all(&c, b, rpm_cmd, f_ext, active)
+    step_any(&c, b, rpm_cmd, f_ext, active)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -176,7 +176,7 @@ fn step_avx512(
     f_ext: &[Vec<f64>; 3],
     active: &[bool],
 ) {
-    step_all(c, b, rpm_cmd, f_ext, active)
+    step_any(c, b, rpm_cmd, f_ext, active)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -188,19 +188,35 @@ fn step_avx2(
     f_ext: &[Vec<f64>; 3],
     active: &[bool],
 ) {
-    step_all(c, b, rpm_cmd, f_ext, active)
+    step_any(c, b, rpm_cmd, f_ext, active)
 }
 
+/// `step_all` at the chunk width for the batch's size.
 #[inline(always)]
-fn step_all(
+fn step_any(
     c: &Consts,
     b: &mut Batch,
     rpm_cmd: &[Vec<f64>; 4],
     f_ext: &[Vec<f64>; 3],
     active: &[bool],
 ) {
-    for at in (0..b.n).step_by(LANES) {
-        let keep: [bool; LANES] = std::array::from_fn(|l| at + l < b.n && active[at + l]);
+    match width(b.n) {
+        4 => step_all::<4>(c, b, rpm_cmd, f_ext, active),
+        8 => step_all::<8>(c, b, rpm_cmd, f_ext, active),
+        _ => step_all::<LANES>(c, b, rpm_cmd, f_ext, active),
+    }
+}
+
+#[inline(always)]
+fn step_all<const W: usize>(
+    c: &Consts,
+    b: &mut Batch,
+    rpm_cmd: &[Vec<f64>; 4],
+    f_ext: &[Vec<f64>; 3],
+    active: &[bool],
+) {
+    for at in (0..b.n).step_by(W) {
+        let keep: [bool; W] = std::array::from_fn(|l| at + l < b.n && active[at + l]);
         if !keep.iter().any(|&k| k) {
             continue;
         }
@@ -219,8 +235,9 @@ fn step_all(
             &mut rpm,
             &load(rpm_cmd, at),
             &load(f_ext, at),
+            &keep,
         );
-        for l in 0..LANES {
+        for l in 0..W {
             if keep[l] && pos[2][l] < 0.0 {
                 // Resting on the floor (rare: the scalar path's code, lane by lane).
                 let att = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
@@ -273,19 +290,20 @@ const POLY_MAX: f64 = 0.25;
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn chunk(
+fn chunk<const W: usize>(
     c: &Consts,
-    pos: &mut [L; 3],
-    q: &mut [L; 4],
-    vel: &mut [L; 3],
-    w: &mut [L; 3],
-    rpm: &mut [L; 4],
-    cmd: &[L; 4],
-    f_ext: &[L; 3],
+    pos: &mut [[f64; W]; 3],
+    q: &mut [[f64; W]; 4],
+    vel: &mut [[f64; W]; 3],
+    w: &mut [[f64; W]; 3],
+    rpm: &mut [[f64; W]; 4],
+    cmd: &[[f64; W]; 4],
+    f_ext: &[[f64; W]; 3],
+    keep: &[bool; W],
 ) {
     // Motor lag.
     for m in 0..4 {
-        for l in 0..LANES {
+        for l in 0..W {
             rpm[m][l] = match c.lag {
                 None => cmd[m][l],
                 Some(k) => rpm[m][l] + k * (cmd[m][l] - rpm[m][l]),
@@ -293,9 +311,9 @@ fn chunk(
         }
     }
     let r = rotation(q);
-    let mut half = [[0.0; LANES]; 3];
-    let mut nn = [0.0; LANES];
-    for l in 0..LANES {
+    let mut half = [[0.0; W]; 3];
+    let mut nn = [0.0; W];
+    for l in 0..W {
         // Rotor thrusts with ground effect.
         let mut f: [f64; 4] = std::array::from_fn(|m| c.kf * rpm[m][l] * rpm[m][l]);
         let on = c.ground_effect && r[2][2][l] > 0.0;
@@ -345,24 +363,25 @@ fn chunk(
     }
 
     // exp of the pure quaternion (0, half): (cos n, half·sin(n)/n), identity when n ≤ ε.
-    let mut sin = [0.0; LANES];
-    let mut cos = [0.0; LANES];
-    let mut n = [0.0; LANES];
-    for l in 0..LANES {
+    let mut sin = [0.0; W];
+    let mut cos = [0.0; W];
+    let mut n = [0.0; W];
+    for l in 0..W {
         n[l] = nn[l].sqrt();
     }
     let poly = c.trig == Trig::Poly;
     if poly {
-        for l in 0..LANES {
+        for l in 0..W {
             (sin[l], cos[l]) = sin_cos_small(n[l]);
         }
     }
-    for l in 0..LANES {
-        if !poly || n[l] > POLY_MAX {
+    for l in 0..W {
+        // libm only where the result is kept: padding and drones sitting out are discarded.
+        if keep[l] && (!poly || n[l] > POLY_MAX) {
             (sin[l], cos[l]) = (n[l].sin(), n[l].cos());
         }
     }
-    for l in 0..LANES {
+    for l in 0..W {
         let tiny = nn[l] <= f64::EPSILON * f64::EPSILON;
         let s = 1.0 * sin[l] / n[l];
         let e = [
@@ -472,7 +491,7 @@ mod tests {
 
     /// With libm's sin and cos the batch is the scalar path, bit for bit: every effect on
     /// (drag, ground effect, the floor, motor lag, wind), 37 drones (a ragged last vector),
-    /// 2000 steps.
+    /// 2000 steps, and batches of 3 and 7 (4- and 8-lane chunks), 300 steps.
     #[test]
     fn libm_batch_is_bit_identical_to_the_scalar_step() {
         for p in [
@@ -483,6 +502,13 @@ mod tests {
                 ..Params::cf2x()
             },
         ] {
+            // 37 at full width; 3 and 7 at the narrow chunk widths small batches run at.
+            for n in [3, 7] {
+                let (scalar, b) = run(&p, n, 300, Trig::Libm);
+                for (i, s) in scalar.iter().enumerate() {
+                    assert_eq!(bits(s), bits(&b.get(i)), "{n} drones, drone {i}");
+                }
+            }
             let (scalar, b) = run(&p, 37, 2000, Trig::Libm);
             for (i, s) in scalar.iter().enumerate() {
                 assert_eq!(
