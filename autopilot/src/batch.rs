@@ -265,48 +265,61 @@ impl PidBatch {
         let v = &self.vehicle;
         let dt = self.dt;
         let r = rotation(quat);
-        let mut out = [[0.0; W]; 4];
+        // Three lane loops, each short and branch-free enough to vectorise (one loop over the
+        // whole controller compiled to scalar code); the values between them live in chunks.
+        let mut pwm_thrust = [0.0; W];
+        let mut z_d = [[0.0; W]; 3];
+        let weight = v.mass * v.g;
         for l in 0..W {
             let rm = |i: usize, j: usize| r[i][j][l];
             // Position loop → desired force in the world frame.
-            let mut force = [0.0; 3];
+            let mut f = [0.0; 3];
             for k in 0..3 {
                 let e_pos = t_pos[k][l] - pos[k][l];
                 let e_vel = t_vel[k][l] - vel[k][l];
                 i_pos[k][l] = clamp(i_pos[k][l] + e_pos * dt, -g.i_pos_clip[k], g.i_pos_clip[k]);
-                let weight = if k == 2 { v.mass * v.g } else { 0.0 };
-                force[k] =
-                    g.p_for[k] * e_pos + g.i_for[k] * i_pos[k][l] + g.d_for[k] * e_vel + weight;
+                let w = if k == 2 { weight } else { 0.0 };
+                f[k] = g.p_for[k] * e_pos + g.i_for[k] * i_pos[k][l] + g.d_for[k] * e_vel + w;
             }
             if let Some(tilt) = g.max_tilt_rad {
                 // `pid::limit_tilt`, operation for operation.
-                let fz = force[2].max(0.05 * (v.mass * v.g));
-                let h = (force[0] * force[0] + force[1] * force[1]).sqrt();
+                let fz = f[2].max(0.05 * weight);
+                let h = (f[0] * f[0] + f[1] * f[1]).sqrt();
                 let h_max = fz * tilt.tan();
                 let s = if h > h_max { h_max / h } else { 1.0 };
-                force = [force[0] * s, force[1] * s, fz];
+                f = [f[0] * s, f[1] * s, fz];
             }
-            let thrust = (force[0] * rm(0, 2) + force[1] * rm(1, 2) + force[2] * rm(2, 2)).max(0.0);
-            let pwm_thrust = ((thrust / (4.0 * v.kf)).sqrt() - v.pwm2rpm_const) / v.pwm2rpm_scale;
-
-            // Desired attitude: body z along the force, body x toward the target yaw.
-            let f_norm = (force[0] * force[0] + force[1] * force[1] + force[2] * force[2]).sqrt();
-            let z_d = if f_norm > 1e-9 {
-                [force[0] / f_norm, force[1] / f_norm, force[2] / f_norm]
-            } else {
-                [0.0, 0.0, 1.0]
-            };
+            let thrust = (f[0] * rm(0, 2) + f[1] * rm(1, 2) + f[2] * rm(2, 2)).max(0.0);
+            pwm_thrust[l] = ((thrust / (4.0 * v.kf)).sqrt() - v.pwm2rpm_const) / v.pwm2rpm_scale;
+            // Desired attitude: body z along the force.
+            let f_norm = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+            let big = f_norm > 1e-9;
+            let zd = [f[0] / f_norm, f[1] / f_norm, f[2] / f_norm];
+            z_d[0][l] = if big { zd[0] } else { 0.0 };
+            z_d[1][l] = if big { zd[1] } else { 0.0 };
+            z_d[2][l] = if big { zd[2] } else { 1.0 };
+        }
+        let mut torque = [[0.0; W]; 3];
+        for l in 0..W {
+            let rm = |i: usize, j: usize| r[i][j][l];
+            // Body x toward the target yaw.
+            let z = [z_d[0][l], z_d[1][l], z_d[2][l]];
             let x_c = [yaw_cos[l], yaw_sin[l], 0.0];
-            let y_d = cross(&z_d, &x_c);
-            let y_norm = (y_d[0] * y_d[0] + y_d[1] * y_d[1] + y_d[2] * y_d[2]).sqrt();
-            let y_d = if y_norm > 1e-9 {
-                [y_d[0] / y_norm, y_d[1] / y_norm, y_d[2] / y_norm]
-            } else {
-                [0.0, 1.0, 0.0]
-            };
-            let x_d = cross(&y_d, &z_d);
+            let y = cross(&z, &x_c);
+            let y_norm = (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]).sqrt();
+            let big = y_norm > 1e-9;
+            let y_d = [
+                if big { y[0] / y_norm } else { 0.0 },
+                if big { y[1] / y_norm } else { 1.0 },
+                if big { y[2] / y_norm } else { 0.0 },
+            ];
+            let x_d = cross(&y_d, &z);
             // R_d's columns are x_d, y_d, z_d.
-            let rd = |i: usize, j: usize| [x_d, y_d, z_d][j][i];
+            let rd = |i: usize, j: usize| match j {
+                0 => x_d[i],
+                1 => y_d[i],
+                _ => z[i],
+            };
 
             // Attitude loop: M = R_dᵀ·R − Rᵀ·R_d, each product summed as nalgebra's gemv does.
             let m = |i: usize, j: usize| {
@@ -315,7 +328,6 @@ impl PidBatch {
                 a - b
             };
             let e_rot = [m(2, 1), m(0, 2), m(1, 0)];
-            let mut torque = [0.0; 3];
             for k in 0..3 {
                 let e_rate = -rates[k][l];
                 i_att[k][l] = clamp(
@@ -323,15 +335,21 @@ impl PidBatch {
                     -g.i_att_clip[k],
                     g.i_att_clip[k],
                 );
-                torque[k] = clamp(
+                torque[k][l] = clamp(
                     -(g.p_tor[k] * e_rot[k]) + g.d_tor[k] * e_rate + g.i_tor[k] * i_att[k][l],
                     -g.torque_clip,
                     g.torque_clip,
                 );
             }
+        }
+        let mut out = [[0.0; W]; 4];
+        for l in 0..W {
             let mut pwm = [0.0; 4];
             for (p, mix) in pwm.iter_mut().zip(MIXER.iter()) {
-                *p = pwm_thrust + mix[0] * torque[0] + mix[1] * torque[1] + mix[2] * torque[2];
+                *p = pwm_thrust[l]
+                    + mix[0] * torque[0][l]
+                    + mix[1] * torque[1][l]
+                    + mix[2] * torque[2][l];
             }
             if g.desaturate {
                 // `pid::desaturate`, operation for operation.

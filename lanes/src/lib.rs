@@ -23,8 +23,9 @@ pub fn padded(n: usize) -> usize {
 
 /// The chunk width for a batch of `n`: 4 or 8 lanes (one AVX2 or AVX-512 register per quantity)
 /// when the batch fits, else [`LANES`]. Each divides [`LANES`], so [`padded`] arrays hold whole
-/// chunks of any of them. Measured on this machine's Xeon (8 envs' dist-err actions on 2
-/// threads, `policy bench --train`): a batch of 4 at 16 lanes was slower than the scalar path.
+/// chunks of any of them. PPO's 8 envs on 2 threads are two batches of 4: in 16-lane chunks
+/// (and libm on every lane) its batched rollouts ran at half the scalar envs' speed on this
+/// machine's Xeon (`policy bench --train`).
 pub fn width(n: usize) -> usize {
     if n <= 4 {
         4

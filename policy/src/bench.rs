@@ -285,6 +285,10 @@ pub struct TrainSpeed {
     pub batched: TrainRun,
     /// scalar wall / batched wall.
     pub speedup: f64,
+    /// The rollout's env stepping alone (dist-err's 8 envs, no policy), env steps per second,
+    /// best of 5 ([`env_steps_per_s`]): scalar envs, batch engine.
+    pub env_steps_per_s_scalar: f64,
+    pub env_steps_per_s_batched: f64,
 }
 
 /// One timed run, its wall time and the learner's rollout/update split, per 1M steps.
@@ -341,7 +345,7 @@ pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
     };
     let (mut scalar, mut batched) = (mk(false), mk(true));
     let n = scalar.envs.len();
-    let mut round = |v: &mut crate::vec_env::VecEnv<crate::env::QuadEnv>, k: usize| {
+    let round = |v: &mut crate::vec_env::VecEnv<crate::env::QuadEnv>, k: usize| {
         let t = Instant::now();
         for s in 0..steps_per_env {
             let a: Vec<f32> = (0..n * 4)
@@ -386,7 +390,10 @@ pub fn train_speed(agent: crate::env::Agent, steps: u64) -> Result<TrainSpeed, S
         Algo::Mlp(c) => c.n_envs * c.n_steps,
         Algo::Lstm(c) => c.ppo.n_envs * c.ppo.n_steps,
     } as u64;
+    let (env_s, env_b) = env_steps_per_s(300);
     Ok(TrainSpeed {
+        env_steps_per_s_scalar: env_s,
+        env_steps_per_s_batched: env_b,
         steps: steps.div_ceil(rollout) * rollout,
         threads: rayon::current_num_threads(),
         speedup: scalar.wall_s_per_1m / batched.wall_s_per_1m,
