@@ -102,7 +102,9 @@ mod tests {
             assert_eq!(a[0][LANES + l], if l % 3 == 0 { 7.0 } else { 1.0 });
         }
         assert_eq!(load::<1, LANES>(&a, LANES)[0][3], 7.0);
-        assert!([1, 4, 8, 9, 100].iter().all(|&n| LANES % width(n) == 0));
+        assert!([1, 4, 8, 9, 100]
+            .iter()
+            .all(|&n| LANES.is_multiple_of(width(n))));
         assert_eq!(padded(LANES + 1), 2 * LANES);
     }
 }

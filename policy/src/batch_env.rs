@@ -260,7 +260,6 @@ mod tests {
                 ..ppo.clone()
             },
             lstm_hidden: 8,
-            ..RecurrentConfig::default()
         };
         let state = |batched: bool| {
             let mut l = RecurrentPpo::new(lstm.clone(), envs()).unwrap();

@@ -1,7 +1,9 @@
 //! `policy bench`: the learner's cost on this machine — µs per MLP PPO minibatch step
 //! (15→64→64→4 actor + critic, batch 64: forward, backward, clipping, Adam), ms per recurrent
 //! PPO minibatch update (2 × LSTM-256 + [64, 64] heads, 128 steps of BPTT), and short end-to-end
-//! runs against a synthetic 15-d env that costs `env_us` per step, projected to 1M steps.
+//! runs against a synthetic 15-d env that costs `env_us` per step, projected to 1M steps; and real
+//! dist-err and LSTM training through the scalar envs and through the batch engine
+//! ([`train_speed`], `policy bench --train`).
 //!
 //! Why no autodiff crate: the project's notes (shared/reference/rl.md §5.1) measured one
 //! 15→64→64→4 MLP step (forward, backward, Adam) at ≈ 150 µs hand-written on nalgebra against
