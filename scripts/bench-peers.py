@@ -131,7 +131,7 @@ def main():
         peers = physics_rates(a.seconds)
         peers.update(action_rate(a.seconds))
     try:
-        marq = json.loads(subprocess.run([a.marq, "bench", "--json"], check=True,
+        marq = json.loads(subprocess.run([a.marq, "bench", "--json", "--train", "0", "--train-lstm", "0"], check=True,
                                          capture_output=True, text=True).stdout)
     except (OSError, subprocess.CalledProcessError, ValueError) as e:
         sys.exit(f"bench-peers.py: error: `{a.marq} bench --json` failed ({e}); build it with "

@@ -315,7 +315,13 @@ fn cpu_seconds() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
-fn timed<L: Learner>(mut learner: L, steps: u64) -> TrainRun {
+/// Train as `train::train` does: on a pool thread (inside a rayon scope), so the learners'
+/// fork-joins are cheap; called from outside the pool each one wakes a worker and sleeps.
+fn timed<L: Learner + Send>(learner: L, steps: u64) -> TrainRun {
+    rayon::scope(|_| timed_here(learner, steps))
+}
+
+fn timed_here<L: Learner>(mut learner: L, steps: u64) -> TrainRun {
     let (t, cpu) = (Instant::now(), cpu_seconds());
     let (mut roll, mut upd) = (0.0, 0.0);
     while learner.timesteps() < steps {
@@ -345,7 +351,14 @@ pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
         v.set_batched(batched);
         v
     };
-    let (mut scalar, mut batched) = (mk(false), mk(true));
+    rayon::scope(|_| env_rates_here(mk(false), mk(true), steps_per_env))
+}
+
+fn env_rates_here(
+    mut scalar: crate::vec_env::VecEnv<crate::env::QuadEnv>,
+    mut batched: crate::vec_env::VecEnv<crate::env::QuadEnv>,
+    steps_per_env: usize,
+) -> (f64, f64) {
     let n = scalar.envs.len();
     let round = |v: &mut crate::vec_env::VecEnv<crate::env::QuadEnv>, k: usize| {
         let t = Instant::now();
