@@ -129,11 +129,11 @@ pub struct Fsm {
     pub last_gcs: Option<f64>,
     /// Bumped whenever the running action must stop (mode change, disarm, failsafe).
     pub epoch: u64,
-    /// Set when a flight starts from the ground: PID, observer and planner start fresh (as
-    /// `QuadEnv::reset` does); cleared by the flight loop.
-    pub episode_start: bool,
-    /// Set when the goal changes: observer and planner start a new episode (PID keeps flying).
-    pub new_goal: bool,
+    /// A flight started from the ground and the flight loop has not taken it yet
+    /// ([`Fsm::take_flight_start`]).
+    pub(crate) episode_start: bool,
+    /// The goal changed and the flight loop has not taken it yet ([`Fsm::take_new_goal`]).
+    pub(crate) new_goal: bool,
     pub goal_reached: bool,
     touchdown_s: f64,
     pub notices: Vec<Notice>,
@@ -193,6 +193,23 @@ const FLOOR_SINK_MPS: f64 = 0.05;
 const FENCE_HOLD_MARGIN_M: f64 = 0.5;
 
 impl Fsm {
+    /// Whether a flight started from the ground since the last call: then PID, observer and
+    /// planner start fresh, as `QuadEnv::reset` does, and the goal it flies to is part of that
+    /// fresh start (a pending new goal is taken with it).
+    pub fn take_flight_start(&mut self) -> bool {
+        let started = std::mem::take(&mut self.episode_start);
+        if started {
+            self.new_goal = false;
+        }
+        started
+    }
+
+    /// Whether the goal changed since the last call: observer and planner start a new episode
+    /// toward it while the PID keeps flying.
+    pub fn take_new_goal(&mut self) -> bool {
+        std::mem::take(&mut self.new_goal)
+    }
+
     pub(crate) fn say(&mut self, severity: Severity, text: impl Into<String>) {
         self.notices.push(Notice {
             severity,
@@ -636,6 +653,19 @@ mod tests {
         let goal = Vector3::new(0.0, 0.0, 1.0);
         f.set_goal(&goal, &p).unwrap();
         assert_eq!(f.activity(), Activity::Guided(goal));
+        assert!(
+            f.take_flight_start(),
+            "the flight loop learns of the flight once"
+        );
+        assert!(!f.take_flight_start());
+        assert!(
+            !f.take_new_goal(),
+            "the first goal is part of the flight's fresh start"
+        );
+        let second = Vector3::new(1.0, 0.0, 1.0);
+        f.set_goal(&second, &p).unwrap();
+        assert!(f.take_new_goal(), "a later goal is a new episode");
+        assert!(!f.take_new_goal());
         assert_eq!(f.disarm(false), Verdict::Denied, "no disarm in the air");
         assert_eq!(f.set_mode(0, &air), Verdict::Denied);
         assert_eq!(f.land(), Verdict::Accepted);

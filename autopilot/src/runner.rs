@@ -523,10 +523,7 @@ impl Autopilot {
             self.seen_epoch = Some(self.io.fsm.epoch);
             self.land_target = est.pos;
         }
-        if activity != Activity::Off && self.io.fsm.episode_start {
-            // A flight starts from the ground: a fresh episode, as QuadEnv::reset.
-            self.io.fsm.episode_start = false;
-            self.io.fsm.new_goal = false;
+        if activity != Activity::Off && self.io.fsm.take_flight_start() {
             self.guided.start_flight();
         }
         let epoch = self.io.fsm.epoch;
@@ -573,8 +570,7 @@ impl Autopilot {
             Activity::Guided(goal) => {
                 let io = &mut *plant.io;
                 let g = &mut self.guided;
-                if io.fsm.new_goal {
-                    io.fsm.new_goal = false;
+                if io.fsm.take_new_goal() {
                     g.new_goal(goal);
                 }
                 // Parameters apply at once, as the training env's settings do.
@@ -627,5 +623,128 @@ impl Autopilot {
         if let Some(e) = plant.fail {
             self.fail(e);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The process loop in process: the sim's HIL server and the autopilot each on a thread, over
+    //! loopback UDP, flown by the project's ground station.
+
+    use super::*;
+    use mavlink::dialects::common::MavResult;
+    use sim::hil::{HilConfig, HilServer};
+    use station::Station;
+    use std::sync::Arc;
+    use std::thread::JoinHandle;
+
+    struct Pair {
+        stop: Arc<AtomicBool>,
+        sim: JoinHandle<sim::hil::HilStats>,
+        autopilot: JoinHandle<Result<(), String>>,
+        gcs: Station,
+    }
+
+    impl Pair {
+        /// The sim at `sim_hz`, the autopilot with the p-controller in the flight profile, the
+        /// station its only ground station; `record` receives the trajectory and action CSVs.
+        fn start(sim_hz: f64, record: Option<PathBuf>) -> Pair {
+            let mut cfg = HilConfig::new("127.0.0.1:0".parse().unwrap());
+            cfg.control_hz = sim_hz;
+            let world = sim::World::new(
+                sim::Params::cf2x(),
+                Vector3::new(2.0, 0.0, 0.0),
+                sim::Wind::Calm,
+            );
+            let mut server = HilServer::bind(cfg, world).unwrap();
+            let sim_addr = server.local_addr().unwrap();
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = Arc::clone(&stop);
+            let sim = std::thread::spawn(move || server.run(&flag));
+            let mut gcs = Station::bind_loopback(None).unwrap();
+            let options = Options {
+                sim: sim_addr,
+                gcs_listen: "127.0.0.1:0".parse().unwrap(),
+                gcs: vec![gcs.addr()],
+                policy: "p-controller".into(),
+                tlog_dir: None,
+                record_dir: record,
+                config: None,
+                profile: Some(Profile::Flight),
+                signing_key: None,
+                speed: None,
+                params: Params::default(),
+                param_file: None,
+            };
+            let flag = Arc::clone(&stop);
+            // Built on its thread: a planner need not be `Send`.
+            let autopilot = std::thread::spawn(move || Autopilot::new(options)?.run(&flag));
+            Pair {
+                stop,
+                sim,
+                autopilot,
+                gcs,
+            }
+        }
+
+        fn stop(self) -> Result<(), String> {
+            self.stop.store(true, Ordering::Relaxed);
+            let flown = self.autopilot.join().unwrap();
+            self.sim.join().unwrap();
+            flown
+        }
+    }
+
+    /// From the floor at (2, 0, 0) to (0, 0, 1) in GUIDED; LOITER then holds where it is, the
+    /// running action aborted at the mode change; the stop flag ends the loop with the records
+    /// flushed.
+    #[test]
+    fn a_guided_flight_arrives_then_loiter_holds_and_the_records_are_written() {
+        let dir = std::env::temp_dir().join(format!("marq-runner-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut pair = Pair::start(240.0, Some(dir.clone()));
+        pair.gcs.connect(Duration::from_secs(10));
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        pair.gcs.fly_to(goal).unwrap();
+        let near = pair
+            .gcs
+            .wait_position(Duration::from_secs(60), |p| (p - goal).norm() < 0.05);
+        assert!(near.is_some(), "never within 5 cm of the goal");
+        assert!(pair
+            .gcs
+            .wait_text(Duration::from_secs(30), "goal reached")
+            .is_some());
+        assert_eq!(pair.gcs.set_mode(5), Some(MavResult::MAV_RESULT_ACCEPTED));
+        let held = pair
+            .gcs
+            .wait_position(Duration::from_secs(5), |_| true)
+            .unwrap();
+        pair.gcs.idle(Duration::from_millis(500));
+        let later = pair
+            .gcs
+            .wait_position(Duration::from_secs(5), |_| true)
+            .unwrap();
+        assert!((later - held).norm() < 0.05, "{held:?} → {later:?}");
+        pair.stop().unwrap();
+        let actions = std::fs::read_to_string(dir.join("actions.csv")).unwrap();
+        let trajectory = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        assert!(actions.lines().count() > 10, "{actions}");
+        assert!(trajectory.lines().count() > 1000);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A sim at another control rate is refused with a STATUSTEXT, and the loop ends with an
+    /// error that says how to start the sim.
+    #[test]
+    fn a_sim_at_another_control_rate_is_refused() {
+        let mut pair = Pair::start(48.0, None);
+        let said = pair
+            .gcs
+            .wait_text(Duration::from_secs(10), "control rate mismatch");
+        assert!(said.is_some());
+        pair.stop.store(true, Ordering::Relaxed);
+        let err = pair.autopilot.join().unwrap().unwrap_err();
+        assert!(err.contains("--control-hz 240"), "{err}");
+        pair.sim.join().unwrap();
     }
 }
