@@ -661,7 +661,7 @@ mod tests {
             let stop = Arc::new(AtomicBool::new(false));
             let flag = Arc::clone(&stop);
             let sim = std::thread::spawn(move || server.run(&flag));
-            let mut gcs = Station::bind_loopback(None).unwrap();
+            let gcs = Station::bind_loopback(None).unwrap();
             let options = Options {
                 sim: sim_addr,
                 gcs_listen: "127.0.0.1:0".parse().unwrap(),
