@@ -313,21 +313,7 @@ pub fn compute(inputs: &Inputs, cfg: &Config) -> Result<(Results, Grids), String
         "bang-bang tubes (ours)".to_string(),
         t0.elapsed().as_secs_f64(),
     )];
-    let mut paper = Vec::new();
-    for (source, as_var) in [(READ_VAR, true), (READ_STD, false)] {
-        for (name, cov) in [
-            ("baseline", stats::PAPER_BASELINE_COV),
-            ("dist-err", stats::PAPER_DIST_ERR_COV),
-        ] {
-            let std_m = if as_var {
-                stats::std_of(&cov)
-            } else {
-                [cov[0][0], cov[1][1], cov[2][2]]
-            };
-            let d = std_m.map(|v| v / step);
-            paper.push(bang_bang(&grids.paper, name, source, umax, d, PAPER_TAU)?);
-        }
-    }
+    let paper = paper_tubes(&grids.paper, umax, step)?;
 
     let mut lap = Instant::now();
     timings.push((
@@ -349,26 +335,17 @@ pub fn compute(inputs: &Inputs, cfg: &Config) -> Result<(Results, Grids), String
                 agent.layout().dim()
             ));
         }
-        let mut tubes = Vec::new();
-        let mut likeness = None;
-        for (grid, tau) in [(&grids.paper, PAPER_TAU), (&grids.long, cfg.tau_long)] {
-            lap = Instant::now();
-            let field = policy_tube::control_field(grid, obs_dim, step, || model.policy())
-                .map_err(|e| e.0)?;
-            t_field += lap.elapsed().as_secs_f64();
-            lap = Instant::now();
-            if tau == cfg.tau_long {
-                likeness = Some(policy_tube::likeness(grid, &field, &TARGET_CENTER, umax));
-            }
-            let fb = policy_tube::feedback(grid, field, &d).map_err(|e| e.0)?;
-            tubes.push(tube_of(
-                grid,
-                &fb,
-                tau,
-                (agent.name(), "ours", "policy", umax, d),
-            )?);
-            t_solve += lap.elapsed().as_secs_f64();
-        }
+        let (tubes, likeness) = policy_tubes(
+            model,
+            &grids,
+            cfg,
+            step,
+            umax,
+            d,
+            agent.name(),
+            &mut t_field,
+            &mut t_solve,
+        )?;
         lap = Instant::now();
         let bb = |tau: f64| {
             if tau == PAPER_TAU { &ours } else { &ours_long }
@@ -378,46 +355,13 @@ pub fn compute(inputs: &Inputs, cfg: &Config) -> Result<(Results, Grids), String
         let mut rollouts = Vec::new();
         for (grid, tube) in [(&grids.paper, &tubes[0]), (&grids.long, &tubes[1])] {
             let bang = bb(tube.tau_s).ok_or("bang-bang tube missing")?;
-            let starts = rays(0.5 * (grid.hi()[0] - grid.lo()[0]), cfg.radii);
-            let v_policy: Vec<f64> = starts
-                .iter()
-                .map(|x| value_at(grid, &tube.values, x))
-                .collect();
-            let v_bang: Vec<f64> = starts
-                .iter()
-                .map(|x| value_at(grid, &bang.values, x))
-                .collect();
-            for wind in [WindCase::Away(cfg.wind_n), WindCase::Xyz(cfg.wind_n)] {
-                let flights = rollout::fly_all(
-                    *agent,
-                    || model.policy(),
-                    &starts,
-                    wind,
-                    tube.tau_s,
-                    &TARGET_CENTER,
-                    TARGET_RADIUS,
-                );
-                let judge = |v: &[f64]| {
-                    Agreement::from_pairs(
-                        v.iter().zip(&flights).map(|(v, f)| (*v <= 0.0, f.reached)),
-                    )
-                };
-                rollouts.push(Rollouts {
-                    tau_s: tube.tau_s,
-                    wind: wind.name(),
-                    policy: judge(&v_policy),
-                    bang_bang: judge(&v_bang),
-                    flights,
-                    v_policy: v_policy.clone(),
-                    v_bang_bang: v_bang.clone(),
-                });
-            }
+            rollouts.extend(fly_against(*agent, model, grid, tube, bang, cfg));
         }
         t_fly += lap.elapsed().as_secs_f64();
         policies.push(PolicyResult {
             agent: agent.name().into(),
             tubes,
-            likeness: likeness.ok_or("no long-horizon field")?,
+            likeness,
             rollouts,
         });
     }
@@ -425,24 +369,7 @@ pub fn compute(inputs: &Inputs, cfg: &Config) -> Result<(Results, Grids), String
     timings.push(("policy control fields".into(), t_field));
     timings.push(("policy tubes".into(), t_solve));
     timings.push(("rollouts".into(), t_fly));
-    // eq. opt_u toward the target on the long grid's nodes.
-    let opt_u_toward = {
-        let g = &grids.long;
-        let mut x = [0.0; MAX_DIM];
-        let (mut toward, mut n) = (0usize, 0usize);
-        for k in 0..g.len() {
-            g.point(k, &mut x);
-            let p: Vec<f64> = (0..3).map(|i| x[i] - TARGET_CENTER[i]).collect();
-            if p.iter().all(|v| *v == 0.0) {
-                continue;
-            }
-            let mut u = [0.0; 3];
-            optimal_control(&[umax; 3], &p, &mut u);
-            n += 1;
-            toward += ((0..3).map(|i| -u[i] * p[i]).sum::<f64>() > 0.0) as usize;
-        }
-        toward as f64 / n.max(1) as f64
-    };
+    let opt_u_toward = opt_u_toward(&grids.long, umax);
 
     let results = Results {
         config: ConfigSummary {
@@ -467,6 +394,125 @@ pub fn compute(inputs: &Inputs, cfg: &Config) -> Result<(Results, Grids), String
         wall_s: t0.elapsed().as_secs_f64(),
     };
     Ok((results, grids))
+}
+
+/// A trained policy's tubes on both grids (its actions as the control field against the measured
+/// disturbance), and how its long-horizon field compares with eq. `opt_u`; the seconds spent on
+/// the fields and on the solves are added to the two timers.
+#[allow(clippy::too_many_arguments)]
+fn policy_tubes(
+    model: &Model,
+    grids: &Grids,
+    cfg: &Config,
+    step: f64,
+    umax: f64,
+    d: [f64; 3],
+    agent: &str,
+    t_field: &mut f64,
+    t_solve: &mut f64,
+) -> Result<(Vec<Tube>, Likeness), String> {
+    let obs_dim = model.card.obs_dim;
+    let mut tubes = Vec::new();
+    let mut likeness = None;
+    for (grid, tau) in [(&grids.paper, PAPER_TAU), (&grids.long, cfg.tau_long)] {
+        let lap = Instant::now();
+        let field =
+            policy_tube::control_field(grid, obs_dim, step, || model.policy()).map_err(|e| e.0)?;
+        *t_field += lap.elapsed().as_secs_f64();
+        let lap = Instant::now();
+        if tau == cfg.tau_long {
+            likeness = Some(policy_tube::likeness(grid, &field, &TARGET_CENTER, umax));
+        }
+        let fb = policy_tube::feedback(grid, field, &d).map_err(|e| e.0)?;
+        tubes.push(tube_of(grid, &fb, tau, (agent, "ours", "policy", umax, d))?);
+        *t_solve += lap.elapsed().as_secs_f64();
+    }
+    Ok((tubes, likeness.ok_or("no long-horizon field")?))
+}
+
+/// The paper's covariance tables read both ways (as variances and as standard deviations), as
+/// bang-bang tubes on the paper's grid.
+fn paper_tubes(grid: &Grid, umax: f64, step: f64) -> Result<Vec<Tube>, String> {
+    let mut paper = Vec::new();
+    for (source, as_var) in [(READ_VAR, true), (READ_STD, false)] {
+        for (name, cov) in [
+            ("baseline", stats::PAPER_BASELINE_COV),
+            ("dist-err", stats::PAPER_DIST_ERR_COV),
+        ] {
+            let std_m = if as_var {
+                stats::std_of(&cov)
+            } else {
+                [cov[0][0], cov[1][1], cov[2][2]]
+            };
+            let d = std_m.map(|v| v / step);
+            paper.push(bang_bang(grid, name, source, umax, d, PAPER_TAU)?);
+        }
+    }
+    Ok(paper)
+}
+
+/// The share of `grid`'s nodes at which eq. `opt_u` points toward the target.
+fn opt_u_toward(g: &Grid, umax: f64) -> f64 {
+    let mut x = [0.0; MAX_DIM];
+    let (mut toward, mut n) = (0usize, 0usize);
+    for k in 0..g.len() {
+        g.point(k, &mut x);
+        let p: Vec<f64> = (0..3).map(|i| x[i] - TARGET_CENTER[i]).collect();
+        if p.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let mut u = [0.0; 3];
+        optimal_control(&[umax; 3], &p, &mut u);
+        n += 1;
+        toward += ((0..3).map(|i| -u[i] * p[i]).sum::<f64>() > 0.0) as usize;
+    }
+    toward as f64 / n.max(1) as f64
+}
+
+/// The real closed loop flown from rays of starts under both wind cases for `tube`'s horizon,
+/// each flight judged against the policy tube and the bang-bang one.
+fn fly_against(
+    agent: Agent,
+    model: &Model,
+    grid: &Grid,
+    tube: &Tube,
+    bang: &Tube,
+    cfg: &Config,
+) -> Vec<Rollouts> {
+    let mut rollouts = Vec::new();
+    let starts = rays(0.5 * (grid.hi()[0] - grid.lo()[0]), cfg.radii);
+    let v_policy: Vec<f64> = starts
+        .iter()
+        .map(|x| value_at(grid, &tube.values, x))
+        .collect();
+    let v_bang: Vec<f64> = starts
+        .iter()
+        .map(|x| value_at(grid, &bang.values, x))
+        .collect();
+    for wind in [WindCase::Away(cfg.wind_n), WindCase::Xyz(cfg.wind_n)] {
+        let flights = rollout::fly_all(
+            agent,
+            || model.policy(),
+            &starts,
+            wind,
+            tube.tau_s,
+            &TARGET_CENTER,
+            TARGET_RADIUS,
+        );
+        let judge = |v: &[f64]| {
+            Agreement::from_pairs(v.iter().zip(&flights).map(|(v, f)| (*v <= 0.0, f.reached)))
+        };
+        rollouts.push(Rollouts {
+            tau_s: tube.tau_s,
+            wind: wind.name(),
+            policy: judge(&v_policy),
+            bang_bang: judge(&v_bang),
+            flights,
+            v_policy: v_policy.clone(),
+            v_bang_bang: v_bang.clone(),
+        });
+    }
+    rollouts
 }
 
 /// The fastest mean approach among the flights that reached: (‖start − c‖ − r) / τ. Above u_max,
@@ -563,8 +609,37 @@ fn std_ratios(results: &Results, source: &str) -> Option<[f64; 3]> {
 
 /// The markdown section.
 pub fn render(r: &Results) -> String {
-    let c = &r.config;
     let mut s = String::new();
+    render_tubes(&mut s, r);
+    render_claims(&mut s, r);
+    let _ = writeln!(s, "### Beyond the paper: the tube of the trained policy\n");
+    if r.policies.is_empty() {
+        let _ = writeln!(s, "No trained models found, so no policy tubes.\n");
+    } else {
+        render_policy_tubes(&mut s, r);
+        render_closed_loop(&mut s, r);
+    }
+    for n in &r.notes {
+        let _ = writeln!(s, "Note: {n}\n");
+    }
+    let phases: Vec<String> = r
+        .timings
+        .iter()
+        .map(|(n, t)| format!("{n} {t:.1} s"))
+        .collect();
+    let _ = writeln!(
+        s,
+        "Computed in {:.1} s on {} threads by `policy::reachability::report::section` ({}).",
+        r.wall_s,
+        rayon::current_num_threads(),
+        phases.join(", ")
+    );
+    s
+}
+
+/// The set-up and the bang-bang tubes of every agent's statistics, ours and the paper's.
+fn render_tubes(s: &mut String, r: &Results) {
+    let c = &r.config;
     let _ = writeln!(
         s,
         "## Reachability (figs brt_base, brt_dist_err, brts_cmp)\n"
@@ -573,7 +648,7 @@ pub fn render(r: &Results) -> String {
         s,
         "The paper's backward reachable tubes of ẋ = u + d (eq. `opt_c_dyn` read in continuous time), \
 bang-bang control |u_i| ≤ u_max (eq. `opt_u`) against the adversarial box disturbance |d_i| ≤ d_i \
-(eq. `opt_d`), target the ball of radius {TARGET_RADIUS} m at (0, 0, 1), solved by `policy::reach` \
+(eq. `opt_d`), target the ball of radius {TARGET_RADIUS} m at (0, 0, 1), solved by the `reach` crate \
 ({}). Rates from per-step quantities: one RL step lasts T = {:.3} s (measured), so u_max = 0.05 m / T \
 = {:.4} m/s and d_i = std_i / T, one standard deviation of the action errors under the 0.075 N xyz \
 wind (`docs/data/err-stats/<agent>.json`, written by `policy eval`). τ = {} s on a {}³ grid over \
@@ -602,7 +677,7 @@ wind (`docs/data/err-stats/<agent>.json`, written by `policy eval`). τ = {} s o
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|");
     for t in r.ours.iter().chain(&r.paper) {
-        tube_row(&mut s, t);
+        tube_row(s, t);
     }
     let _ = writeln!(
         s,
@@ -611,7 +686,11 @@ variances (std_i = √Σ_ii m) or as standard deviations (std_i = Σ_ii m). Wher
 axis the tube is the target ball itself.\n",
         c.step_seconds
     );
+}
 
+/// The paper's claims judged on the tubes, and where the figures and data are.
+fn render_claims(s: &mut String, r: &Results) {
+    let c = &r.config;
     let _ = writeln!(s, "**The paper's claims, judged on these numbers** (rules in `policy::reachability::claims`: \"much larger\" = ratio ≥ {}, partly if > {}):\n", claims::MUCH_LARGER, claims::LARGER);
     for source in ["ours", READ_VAR, READ_STD] {
         if let Some(q) = std_ratios(r, source) {
@@ -666,212 +745,200 @@ at τ = {} s, bang-bang against the trained policies). Data: `data/reach/<agent>
 `slice_z_tau3.csv`, `slice_z_tau{}.csv`, `rollouts.csv`; `data/reach/paper/summary.json`.\n",
         c.tau_paper_s, c.tau_long_s, c.tau_long_s
     );
+}
 
-    let _ = writeln!(s, "### Beyond the paper: the tube of the trained policy\n");
-    if r.policies.is_empty() {
-        let _ = writeln!(s, "No trained models found, so no policy tubes.\n");
-    } else {
-        let _ = writeln!(
-            s,
-            "At every grid node the control is the network's deterministic action for the hover \
+/// The trained policies' own tubes beside the bang-bang ones, and the claims about them.
+fn render_policy_tubes(s: &mut String, r: &Results) {
+    let c = &r.config;
+    let _ = writeln!(
+        s,
+        "At every grid node the control is the network's deterministic action for the hover \
 observation there (attitude level, velocities and error states zero), as the velocity \
 0.05 m·a[0:3] / T; the disturbance is adversarial within the same measured box (`reach::Feedback`, the solver crate). \
 Time scale: one RL action is a {:.0}-s closed-loop move, so the paper's τ = {} s is {:.1} actions and \
 can grow the target by at most u_max·τ = {:.3} m; τ = {} s ({:.0} actions, up to {:.2} m) is where the \
 tubes say something about the policy.\n",
-            c.step_seconds,
-            c.tau_paper_s,
-            c.tau_paper_s / c.step_seconds,
-            c.umax_mps * c.tau_paper_s,
-            c.tau_long_s,
-            c.tau_long_s / c.step_seconds,
-            c.umax_mps * c.tau_long_s
-        );
-        let _ = writeln!(
-            s,
-            "| agent | τ (s) | bang-bang volume | policy volume | policy ÷ bang-bang | z = 1 slice, bang-bang / policy | cos∠(u, u*) | ‖u‖ ÷ ‖u*‖ | toward target |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
-        for p in &r.policies {
-            for t in &p.tubes {
-                let bb = if t.tau_s == c.tau_paper_s {
-                    &r.ours
-                } else {
-                    &r.ours_long
-                };
-                let Some(b) = bb.iter().find(|b| b.agent == p.agent) else {
-                    continue;
-                };
-                let long = t.tau_s == c.tau_long_s;
-                let l = &p.likeness;
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {:.5} | {:.5} | {:.2} | {:.4} / {:.4} | {} | {} | {} |",
-                    p.agent,
-                    t.tau_s,
-                    b.volume_m3,
-                    t.volume_m3,
-                    t.volume_m3 / b.volume_m3,
-                    b.slice_area_m2,
-                    t.slice_area_m2,
-                    if long {
-                        format!("{:.2}", l.mean_cos)
-                    } else {
-                        "".into()
-                    },
-                    if long {
-                        format!("{:.2}", l.speed_ratio)
-                    } else {
-                        "".into()
-                    },
-                    if long {
-                        pct(l.toward_center)
-                    } else {
-                        "".into()
-                    },
-                );
-            }
-        }
-        let _ = writeln!(
-            s,
-            "\n(cos∠, speed ratio and \"toward target\" compare the policy's field with eq. `opt_u` over the \
-τ = {} s grid.)\n",
-            c.tau_long_s
-        );
-        for p in &r.policies {
-            if let (Some(t), Some(b)) = (
-                p.tubes.iter().find(|t| t.tau_s == c.tau_long_s),
-                r.ours_long.iter().find(|b| b.agent == p.agent),
-            ) {
-                let q = t.volume_m3 / b.volume_m3;
-                let _ = writeln!(
-                    s,
-                    "- *\"the optimal RL policy under no disturbance is similar to a bang-bang control policy\"* \
-({}, τ = {} s): policy tube ÷ bang-bang tube = {:.2} → **{}**.",
-                    p.agent,
-                    c.tau_long_s,
-                    q,
-                    claims::similar(q).text()
-                );
-            }
-        }
-        let pol = |name: &str| {
-            r.policies
-                .iter()
-                .find(|p| p.agent == name)
-                .and_then(|p| p.tubes.iter().find(|t| t.tau_s == c.tau_long_s))
-                .map(|t| t.volume_m3)
-        };
-        if let (Some(a), Some(b)) = (pol("dist-err"), pol("baseline")) {
-            let q = if b > 0.0 { a / b } else { f64::NAN };
+        c.step_seconds,
+        c.tau_paper_s,
+        c.tau_paper_s / c.step_seconds,
+        c.umax_mps * c.tau_paper_s,
+        c.tau_long_s,
+        c.tau_long_s / c.step_seconds,
+        c.umax_mps * c.tau_long_s
+    );
+    let _ = writeln!(
+        s,
+        "| agent | τ (s) | bang-bang volume | policy volume | policy ÷ bang-bang | z = 1 slice, bang-bang / policy | cos∠(u, u*) | ‖u‖ ÷ ‖u*‖ | toward target |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for p in &r.policies {
+        for t in &p.tubes {
+            let bb = if t.tau_s == c.tau_paper_s {
+                &r.ours
+            } else {
+                &r.ours_long
+            };
+            let Some(b) = bb.iter().find(|b| b.agent == p.agent) else {
+                continue;
+            };
+            let long = t.tau_s == c.tau_long_s;
+            let l = &p.likeness;
             let _ = writeln!(
                 s,
-                "- The paper's claim for the policies themselves (τ = {} s): policy tube dist-err ÷ baseline = {:.2} → **{}**.",
-                c.tau_long_s,
-                q,
-                claims::much_larger(q).text()
+                "| {} | {} | {:.5} | {:.5} | {:.2} | {:.4} / {:.4} | {} | {} | {} |",
+                p.agent,
+                t.tau_s,
+                b.volume_m3,
+                t.volume_m3,
+                t.volume_m3 / b.volume_m3,
+                b.slice_area_m2,
+                t.slice_area_m2,
+                if long {
+                    format!("{:.2}", l.mean_cos)
+                } else {
+                    "".into()
+                },
+                if long {
+                    format!("{:.2}", l.speed_ratio)
+                } else {
+                    "".into()
+                },
+                if long {
+                    pct(l.toward_center)
+                } else {
+                    "".into()
+                },
             );
         }
+    }
+    let _ = writeln!(
+        s,
+        "\n(cos∠, speed ratio and \"toward target\" compare the policy's field with eq. `opt_u` over the \
+τ = {} s grid.)\n",
+        c.tau_long_s
+    );
+    for p in &r.policies {
+        if let (Some(t), Some(b)) = (
+            p.tubes.iter().find(|t| t.tau_s == c.tau_long_s),
+            r.ours_long.iter().find(|b| b.agent == p.agent),
+        ) {
+            let q = t.volume_m3 / b.volume_m3;
+            let _ = writeln!(
+                s,
+                "- *\"the optimal RL policy under no disturbance is similar to a bang-bang control policy\"* \
+({}, τ = {} s): policy tube ÷ bang-bang tube = {:.2} → **{}**.",
+                p.agent,
+                c.tau_long_s,
+                q,
+                claims::similar(q).text()
+            );
+        }
+    }
+    let pol = |name: &str| {
+        r.policies
+            .iter()
+            .find(|p| p.agent == name)
+            .and_then(|p| p.tubes.iter().find(|t| t.tau_s == c.tau_long_s))
+            .map(|t| t.volume_m3)
+    };
+    if let (Some(a), Some(b)) = (pol("dist-err"), pol("baseline")) {
+        let q = if b > 0.0 { a / b } else { f64::NAN };
         let _ = writeln!(
             s,
-            "\n**Against the real closed loop.** From {} starts per horizon (26 rays from the target centre, \
+            "- The paper's claim for the policies themselves (τ = {} s): policy tube dist-err ÷ baseline = {:.2} → **{}**.",
+            c.tau_long_s,
+            q,
+            claims::much_larger(q).text()
+        );
+    }
+}
+
+/// The tubes' promises against the real closed loop flown from the grid.
+fn render_closed_loop(s: &mut String, r: &Results) {
+    let c = &r.config;
+    let _ = writeln!(
+        s,
+        "\n**Against the real closed loop.** From {} starts per horizon (26 rays from the target centre, \
 {} radii up to the grid's half-width), the vehicle starts at rest in the air and flies its policy for τ under a constant wind: the tube's \
 adversary (0.075 N per axis pointing away from the target) or the statistics' 0.075 N xyz. \
 \"in → reached\": of the starts a tube puts inside, the fraction that entered the target within τ; \
 \"reached → in\": of the starts that reached, the fraction the tube puts inside; \
 \"fastest closing\": the largest (distance to the ball) / τ among the starts that reached, to hold \
 against u_max.\n",
-            r.policies
-                .first()
-                .and_then(|p| p.rollouts.first())
-                .map(|ro| ro.flights.len())
-                .unwrap_or(0),
-            r.policies
-                .first()
-                .and_then(|p| p.rollouts.first())
-                .map(|ro| ro.flights.len() / 26)
-                .unwrap_or(0)
-        );
-        let _ = writeln!(
-            s,
-            "| agent | τ (s) | wind | starts | reached | fastest closing (m/s) | policy tube: in | in → reached | reached → in | bang-bang tube: in | in → reached | reached → in |"
-        );
-        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
-        for p in &r.policies {
-            for ro in &p.rollouts {
-                let reached = ro.flights.iter().filter(|f| f.reached).count();
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {} | {} | {:.4} | {} | {} | {} | {} | {} | {} |",
-                    p.agent,
-                    ro.tau_s,
-                    ro.wind,
-                    ro.flights.len(),
-                    reached,
-                    closing_speed(&ro.flights, ro.tau_s),
-                    ro.policy.tube_in,
-                    pct(ro.policy.inside_reached()),
-                    pct(ro.policy.reached_inside()),
-                    ro.bang_bang.tube_in,
-                    pct(ro.bang_bang.inside_reached()),
-                    pct(ro.bang_bang.reached_inside()),
-                );
-            }
-        }
-        let _ = writeln!(s);
-        for p in &r.policies {
-            for tau in [c.tau_paper_s, c.tau_long_s] {
-                let pool = |pick: fn(&Rollouts) -> &Agreement| {
-                    p.rollouts.iter().filter(|ro| ro.tau_s == tau).fold(
-                        Agreement::default(),
-                        |mut acc, ro| {
-                            let a = pick(ro);
-                            acc.n += a.n;
-                            acc.tube_in += a.tube_in;
-                            acc.in_reached += a.in_reached;
-                            acc.tube_out += a.tube_out;
-                            acc.out_reached += a.out_reached;
-                            acc
-                        },
-                    )
-                };
-                let (pa, ba) = (pool(|ro| &ro.policy), pool(|ro| &ro.bang_bang));
-                let _ = writeln!(
-                    s,
-                    "- {}, τ = {} s, both winds: of the starts its policy tube promises ({}), {:.1} % reached → the \
-promise **{}**; the tube holds {} of the starts that reached, and agrees with {:.1} % of all. \
-The bang-bang tube: {} of {} promised reached, holds {} of those that reached.",
-                    p.agent,
-                    tau,
-                    pa.tube_in,
-                    100.0 * pa.inside_reached(),
-                    claims::fraction(pa.inside_reached(), 0.9, 0.7).text(),
-                    pct(pa.reached_inside()),
-                    100.0 * pa.accuracy(),
-                    pct(ba.inside_reached()),
-                    ba.tube_in,
-                    pct(ba.reached_inside()),
-                );
-            }
-        }
-        let _ = writeln!(s);
-    }
-    for n in &r.notes {
-        let _ = writeln!(s, "Note: {n}\n");
-    }
-    let phases: Vec<String> = r
-        .timings
-        .iter()
-        .map(|(n, t)| format!("{n} {t:.1} s"))
-        .collect();
+        r.policies
+            .first()
+            .and_then(|p| p.rollouts.first())
+            .map(|ro| ro.flights.len())
+            .unwrap_or(0),
+        r.policies
+            .first()
+            .and_then(|p| p.rollouts.first())
+            .map(|ro| ro.flights.len() / 26)
+            .unwrap_or(0)
+    );
     let _ = writeln!(
         s,
-        "Computed in {:.1} s on {} threads by `policy::reachability::report::section` ({}).",
-        r.wall_s,
-        rayon::current_num_threads(),
-        phases.join(", ")
+        "| agent | τ (s) | wind | starts | reached | fastest closing (m/s) | policy tube: in | in → reached | reached → in | bang-bang tube: in | in → reached | reached → in |"
     );
-    s
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for p in &r.policies {
+        for ro in &p.rollouts {
+            let reached = ro.flights.iter().filter(|f| f.reached).count();
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.4} | {} | {} | {} | {} | {} | {} |",
+                p.agent,
+                ro.tau_s,
+                ro.wind,
+                ro.flights.len(),
+                reached,
+                closing_speed(&ro.flights, ro.tau_s),
+                ro.policy.tube_in,
+                pct(ro.policy.inside_reached()),
+                pct(ro.policy.reached_inside()),
+                ro.bang_bang.tube_in,
+                pct(ro.bang_bang.inside_reached()),
+                pct(ro.bang_bang.reached_inside()),
+            );
+        }
+    }
+    let _ = writeln!(s);
+    for p in &r.policies {
+        for tau in [c.tau_paper_s, c.tau_long_s] {
+            let pool = |pick: fn(&Rollouts) -> &Agreement| {
+                p.rollouts.iter().filter(|ro| ro.tau_s == tau).fold(
+                    Agreement::default(),
+                    |mut acc, ro| {
+                        let a = pick(ro);
+                        acc.n += a.n;
+                        acc.tube_in += a.tube_in;
+                        acc.in_reached += a.in_reached;
+                        acc.tube_out += a.tube_out;
+                        acc.out_reached += a.out_reached;
+                        acc
+                    },
+                )
+            };
+            let (pa, ba) = (pool(|ro| &ro.policy), pool(|ro| &ro.bang_bang));
+            let _ = writeln!(
+                s,
+                "- {}, τ = {} s, both winds: of the starts its policy tube promises ({}), {:.1} % reached → the \
+promise **{}**; the tube holds {} of the starts that reached, and agrees with {:.1} % of all. \
+The bang-bang tube: {} of {} promised reached, holds {} of those that reached.",
+                p.agent,
+                tau,
+                pa.tube_in,
+                100.0 * pa.inside_reached(),
+                claims::fraction(pa.inside_reached(), 0.9, 0.7).text(),
+                pct(pa.reached_inside()),
+                100.0 * pa.accuracy(),
+                pct(ba.inside_reached()),
+                ba.tube_in,
+                pct(ba.reached_inside()),
+            );
+        }
+    }
+    let _ = writeln!(s);
 }
 
 impl Results {
