@@ -218,133 +218,151 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
 
 /// One telemetry message by id, if we can say anything (position messages need an estimate).
 pub fn build(id: u32, s: &Snapshot) -> Option<MavMessage> {
-    let est = s.est;
-    let ned = |v: &Vector3<f64>| frames::enu_to_ned(v);
-    Some(match id {
-        HEARTBEAT_DATA::ID => heartbeat(s),
-        SYS_STATUS_DATA::ID => {
-            let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
-                | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_EXTERNAL_GROUND_TRUTH
-                | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
-            let health = if s.sim_ok {
-                sensors
-            } else {
-                MavSysStatusSensor::empty()
-            };
-            let total = s.gcs.accepted + s.gcs.dropped();
-            MavMessage::SYS_STATUS(SYS_STATUS_DATA {
-                onboard_control_sensors_present: sensors,
-                onboard_control_sensors_enabled: sensors,
-                onboard_control_sensors_health: health,
-                load: 0,
-                voltage_battery: u16::MAX,
-                current_battery: -1,
-                drop_rate_comm: u16_sat((s.gcs.dropped() * 10_000).checked_div(total).unwrap_or(0)),
-                // errors_comm: GCS datagrams dropped; count1: HIL datagrams dropped;
-                // count2: MAVLink 1 dropped; count3: unsigned/badly signed; count4: bad CRC.
-                errors_comm: u16_sat(s.gcs.dropped()),
-                errors_count1: u16_sat(s.hil.dropped()),
-                errors_count2: u16_sat(s.gcs.mavlink1),
-                errors_count3: u16_sat(s.gcs.unsigned),
-                errors_count4: u16_sat(s.gcs.bad_crc),
-                battery_remaining: -1,
-            })
-        }
-        ATTITUDE_DATA::ID => {
-            let e = est?;
-            let q = frames::att_enu_to_ned(&e.att);
-            let (r, p, y) = q.euler_angles();
-            let w = frames::flu_to_frd(&e.body_rates);
-            MavMessage::ATTITUDE(ATTITUDE_DATA {
-                time_boot_ms: s.boot_ms,
-                roll: r as f32,
-                pitch: p as f32,
-                yaw: y as f32,
-                rollspeed: w.x as f32,
-                pitchspeed: w.y as f32,
-                yawspeed: w.z as f32,
-            })
-        }
-        LOCAL_POSITION_NED_DATA::ID => {
-            let e = est?;
-            let (p, v) = (ned(&e.pos), ned(&e.vel));
-            MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                time_boot_ms: s.boot_ms,
-                x: p.x as f32,
-                y: p.y as f32,
-                z: p.z as f32,
-                vx: v.x as f32,
-                vy: v.y as f32,
-                vz: v.z as f32,
-            })
-        }
-        POSITION_TARGET_LOCAL_NED_DATA::ID => {
-            let t = ned(&s.target?);
-            MavMessage::POSITION_TARGET_LOCAL_NED(POSITION_TARGET_LOCAL_NED_DATA {
-                time_boot_ms: s.boot_ms,
-                x: t.x as f32,
-                y: t.y as f32,
-                z: t.z as f32,
-                vx: 0.0,
-                vy: 0.0,
-                vz: 0.0,
-                afx: 0.0,
-                afy: 0.0,
-                afz: 0.0,
-                yaw: 0.0,
-                yaw_rate: 0.0,
-                type_mask: PositionTargetTypemask::from_bits_truncate(POSITION_ONLY_MASK),
-                coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-            })
-        }
-        EXTENDED_SYS_STATE_DATA::ID => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
-            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-            landed_state: if s.landed {
-                MavLandedState::MAV_LANDED_STATE_ON_GROUND
-            } else if s.landing {
-                MavLandedState::MAV_LANDED_STATE_LANDING
-            } else {
-                MavLandedState::MAV_LANDED_STATE_IN_AIR
-            },
-        }),
-        GLOBAL_POSITION_INT_DATA::ID => {
-            let e = est?;
-            let (lat, lon) = local_to_global(&e.pos);
-            let v = ned(&e.vel);
-            let yaw = frames::yaw_enu_to_ned(e.rpy().z)
-                .to_degrees()
-                .rem_euclid(360.0);
-            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
-                time_boot_ms: s.boot_ms,
-                lat: (lat * 1e7).round() as i32,
-                lon: (lon * 1e7).round() as i32,
-                alt: ((HOME_ALT_M + e.pos.z) * 1000.0).round() as i32,
-                relative_alt: (e.pos.z * 1000.0).round() as i32,
-                vx: (v.x * 100.0).round() as i16,
-                vy: (v.y * 100.0).round() as i16,
-                vz: (v.z * 100.0).round() as i16,
-                hdg: ((yaw * 100.0).round() as u16) % 36_000,
-            })
-        }
-        HOME_POSITION_DATA::ID => MavMessage::HOME_POSITION(HOME_POSITION_DATA {
-            latitude: (HOME_LAT_DEG * 1e7).round() as i32,
-            longitude: (HOME_LON_DEG * 1e7).round() as i32,
-            altitude: (HOME_ALT_M * 1000.0) as i32,
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-            q: [1.0, 0.0, 0.0, 0.0],
-            approach_x: 0.0,
-            approach_y: 0.0,
-            approach_z: 0.0,
-        }),
-        AUTOPILOT_VERSION_DATA::ID => MavMessage::AUTOPILOT_VERSION(autopilot_version()),
-        MISSION_CURRENT_DATA::ID => {
-            MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA { seq: s.mission_seq })
-        }
-        _ => return None,
-    })
+    match id {
+        HEARTBEAT_DATA::ID => Some(heartbeat(s)),
+        SYS_STATUS_DATA::ID => sys_status(s),
+        ATTITUDE_DATA::ID => attitude(s),
+        LOCAL_POSITION_NED_DATA::ID => local_position_ned(s),
+        POSITION_TARGET_LOCAL_NED_DATA::ID => position_target_local_ned(s),
+        EXTENDED_SYS_STATE_DATA::ID => extended_sys_state(s),
+        GLOBAL_POSITION_INT_DATA::ID => global_position_int(s),
+        HOME_POSITION_DATA::ID => home_position(),
+        AUTOPILOT_VERSION_DATA::ID => Some(MavMessage::AUTOPILOT_VERSION(autopilot_version())),
+        MISSION_CURRENT_DATA::ID => Some(MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+            seq: s.mission_seq,
+        })),
+        _ => None,
+    }
+}
+
+fn sys_status(s: &Snapshot) -> Option<MavMessage> {
+    let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_EXTERNAL_GROUND_TRUTH
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+    let health = if s.sim_ok {
+        sensors
+    } else {
+        MavSysStatusSensor::empty()
+    };
+    let total = s.gcs.accepted + s.gcs.dropped();
+    Some(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        onboard_control_sensors_present: sensors,
+        onboard_control_sensors_enabled: sensors,
+        onboard_control_sensors_health: health,
+        load: 0,
+        voltage_battery: u16::MAX,
+        current_battery: -1,
+        drop_rate_comm: u16_sat((s.gcs.dropped() * 10_000).checked_div(total).unwrap_or(0)),
+        // errors_comm: GCS datagrams dropped; count1: HIL datagrams dropped;
+        // count2: MAVLink 1 dropped; count3: unsigned/badly signed; count4: bad CRC.
+        errors_comm: u16_sat(s.gcs.dropped()),
+        errors_count1: u16_sat(s.hil.dropped()),
+        errors_count2: u16_sat(s.gcs.mavlink1),
+        errors_count3: u16_sat(s.gcs.unsigned),
+        errors_count4: u16_sat(s.gcs.bad_crc),
+        battery_remaining: -1,
+    }))
+}
+
+fn attitude(s: &Snapshot) -> Option<MavMessage> {
+    let e = s.est?;
+    let q = frames::att_enu_to_ned(&e.att);
+    let (r, p, y) = q.euler_angles();
+    let w = frames::flu_to_frd(&e.body_rates);
+    Some(MavMessage::ATTITUDE(ATTITUDE_DATA {
+        time_boot_ms: s.boot_ms,
+        roll: r as f32,
+        pitch: p as f32,
+        yaw: y as f32,
+        rollspeed: w.x as f32,
+        pitchspeed: w.y as f32,
+        yawspeed: w.z as f32,
+    }))
+}
+
+fn local_position_ned(s: &Snapshot) -> Option<MavMessage> {
+    let e = s.est?;
+    let (p, v) = (frames::enu_to_ned(&e.pos), frames::enu_to_ned(&e.vel));
+    Some(MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+        time_boot_ms: s.boot_ms,
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        vx: v.x as f32,
+        vy: v.y as f32,
+        vz: v.z as f32,
+    }))
+}
+
+fn position_target_local_ned(s: &Snapshot) -> Option<MavMessage> {
+    let t = frames::enu_to_ned(&s.target?);
+    Some(MavMessage::POSITION_TARGET_LOCAL_NED(
+        POSITION_TARGET_LOCAL_NED_DATA {
+            time_boot_ms: s.boot_ms,
+            x: t.x as f32,
+            y: t.y as f32,
+            z: t.z as f32,
+            vx: 0.0,
+            vy: 0.0,
+            vz: 0.0,
+            afx: 0.0,
+            afy: 0.0,
+            afz: 0.0,
+            yaw: 0.0,
+            yaw_rate: 0.0,
+            type_mask: PositionTargetTypemask::from_bits_truncate(POSITION_ONLY_MASK),
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        },
+    ))
+}
+
+fn extended_sys_state(s: &Snapshot) -> Option<MavMessage> {
+    Some(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+        vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+        landed_state: if s.landed {
+            MavLandedState::MAV_LANDED_STATE_ON_GROUND
+        } else if s.landing {
+            MavLandedState::MAV_LANDED_STATE_LANDING
+        } else {
+            MavLandedState::MAV_LANDED_STATE_IN_AIR
+        },
+    }))
+}
+
+fn global_position_int(s: &Snapshot) -> Option<MavMessage> {
+    let e = s.est?;
+    let (lat, lon) = local_to_global(&e.pos);
+    let v = frames::enu_to_ned(&e.vel);
+    let yaw = frames::yaw_enu_to_ned(e.rpy().z)
+        .to_degrees()
+        .rem_euclid(360.0);
+    Some(MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: s.boot_ms,
+        lat: (lat * 1e7).round() as i32,
+        lon: (lon * 1e7).round() as i32,
+        alt: ((HOME_ALT_M + e.pos.z) * 1000.0).round() as i32,
+        relative_alt: (e.pos.z * 1000.0).round() as i32,
+        vx: (v.x * 100.0).round() as i16,
+        vy: (v.y * 100.0).round() as i16,
+        vz: (v.z * 100.0).round() as i16,
+        hdg: ((yaw * 100.0).round() as u16) % 36_000,
+    }))
+}
+
+fn home_position() -> Option<MavMessage> {
+    Some(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+        latitude: (HOME_LAT_DEG * 1e7).round() as i32,
+        longitude: (HOME_LON_DEG * 1e7).round() as i32,
+        altitude: (HOME_ALT_M * 1000.0) as i32,
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+        q: [1.0, 0.0, 0.0, 0.0],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+    }))
 }
 
 /// A streamed message as it goes on the wire: MISSION_CURRENT carries its MAVLink 2 extensions
