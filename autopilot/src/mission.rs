@@ -111,71 +111,10 @@ impl Step {
             return Ok(Step::Home);
         }
         let [p1, p2, _, _] = w.params;
-        let position = |need_alt: bool| -> Result<Vector3<f64>, Refusal> {
-            let kind = alt_kind(w.frame).ok_or_else(|| {
-                refuse(
-                    MAV_MISSION_UNSUPPORTED_FRAME,
-                    seq,
-                    format!("frame {:?}: use GLOBAL_RELATIVE_ALT_INT", w.frame),
-                )
-            })?;
-            if need_alt && !w.z.is_finite() {
-                return Err(refuse(
-                    MAV_MISSION_INVALID_PARAM7,
-                    seq,
-                    "altitude is not a number",
-                ));
-            }
-            let p = home::to_local(w.x as f64 * 1e-7, w.y as f64 * 1e-7, w.z as f64, kind);
-            if !in_fence(&p, params) {
-                return Err(refuse(MAV_MISSION_DENIED, seq, fence_words(params)));
-            }
-            Ok(p)
-        };
+        let position = |need_alt: bool| position(seq, w, params, need_alt);
         match w.command {
-            MavCmd::MAV_CMD_NAV_TAKEOFF => {
-                let kind = alt_kind(w.frame).unwrap_or(Alt::Relative);
-                let alt = match kind {
-                    Alt::Relative => w.z as f64,
-                    Alt::Amsl => w.z as f64 - home::HOME_ALT_M,
-                };
-                let ceiling = params.get(params::FENCE_ALT);
-                if !alt.is_finite() || alt < 0.1 || alt > ceiling {
-                    return Err(refuse(
-                        MAV_MISSION_INVALID_PARAM7,
-                        seq,
-                        format!("takeoff altitude must be in [0.1, {ceiling}] m"),
-                    ));
-                }
-                Ok(Step::Takeoff { alt })
-            }
-            MavCmd::MAV_CMD_NAV_WAYPOINT => {
-                let pos = position(true)?;
-                let hold_s = if p1.is_nan() { 0.0 } else { p1 as f64 };
-                if !(0.0..=600.0).contains(&hold_s) {
-                    return Err(refuse(
-                        MAV_MISSION_INVALID_PARAM1,
-                        seq,
-                        "hold must be 0..600 s",
-                    ));
-                }
-                let radius = match p2 {
-                    r if r.is_nan() || r == 0.0 => None,
-                    r if r > 0.0 && r <= 10.0 => Some(r as f64),
-                    _ => {
-                        return Err(refuse(
-                            MAV_MISSION_INVALID_PARAM2,
-                            seq,
-                            "acceptance radius must be 0..10 m",
-                        ))
-                    }
-                };
-                Ok(Step::Waypoint {
-                    pos,
-                    hold_s,
-                    radius,
-                })
-            }
+            MavCmd::MAV_CMD_NAV_TAKEOFF => takeoff(seq, w, params),
+            MavCmd::MAV_CMD_NAV_WAYPOINT => waypoint(seq, w, position(true)?),
             MavCmd::MAV_CMD_NAV_LAND => {
                 if w.x == 0 && w.y == 0 {
                     return Ok(Step::Land { xy: None });
@@ -218,6 +157,84 @@ impl Step {
             )),
         }
     }
+}
+
+/// Where a NAV item goes, checked: a frame we read, an altitude when one is needed, inside the fence.
+fn position(
+    seq: u16,
+    w: &WireItem,
+    params: &Params,
+    need_alt: bool,
+) -> Result<Vector3<f64>, Refusal> {
+    use MavMissionResult::*;
+    let kind = alt_kind(w.frame).ok_or_else(|| {
+        refuse(
+            MAV_MISSION_UNSUPPORTED_FRAME,
+            seq,
+            format!("frame {:?}: use GLOBAL_RELATIVE_ALT_INT", w.frame),
+        )
+    })?;
+    if need_alt && !w.z.is_finite() {
+        return Err(refuse(
+            MAV_MISSION_INVALID_PARAM7,
+            seq,
+            "altitude is not a number",
+        ));
+    }
+    let p = home::to_local(w.x as f64 * 1e-7, w.y as f64 * 1e-7, w.z as f64, kind);
+    if !in_fence(&p, params) {
+        return Err(refuse(MAV_MISSION_DENIED, seq, fence_words(params)));
+    }
+    Ok(p)
+}
+
+/// NAV_TAKEOFF: an altitude above home between 10 cm and the fence's ceiling.
+fn takeoff(seq: u16, w: &WireItem, params: &Params) -> Result<Step, Refusal> {
+    let kind = alt_kind(w.frame).unwrap_or(Alt::Relative);
+    let alt = match kind {
+        Alt::Relative => w.z as f64,
+        Alt::Amsl => w.z as f64 - home::HOME_ALT_M,
+    };
+    let ceiling = params.get(params::FENCE_ALT);
+    if !alt.is_finite() || alt < 0.1 || alt > ceiling {
+        return Err(refuse(
+            MavMissionResult::MAV_MISSION_INVALID_PARAM7,
+            seq,
+            format!("takeoff altitude must be in [0.1, {ceiling}] m"),
+        ));
+    }
+    Ok(Step::Takeoff { alt })
+}
+
+/// NAV_WAYPOINT at `pos`: a hold of 0–600 s (param 1) and an acceptance radius of up to 10 m
+/// (param 2; 0 or NaN: the vehicle's own).
+fn waypoint(seq: u16, w: &WireItem, pos: Vector3<f64>) -> Result<Step, Refusal> {
+    use MavMissionResult::*;
+    let [p1, p2, _, _] = w.params;
+    let hold_s = if p1.is_nan() { 0.0 } else { p1 as f64 };
+    if !(0.0..=600.0).contains(&hold_s) {
+        return Err(refuse(
+            MAV_MISSION_INVALID_PARAM1,
+            seq,
+            "hold must be 0..600 s",
+        ));
+    }
+    let radius = match p2 {
+        r if r.is_nan() || r == 0.0 => None,
+        r if r > 0.0 && r <= 10.0 => Some(r as f64),
+        _ => {
+            return Err(refuse(
+                MAV_MISSION_INVALID_PARAM2,
+                seq,
+                "acceptance radius must be 0..10 m",
+            ))
+        }
+    };
+    Ok(Step::Waypoint {
+        pos,
+        hold_s,
+        radius,
+    })
 }
 
 /// One accepted item.
