@@ -227,6 +227,26 @@ enum Arrival {
     },
 }
 
+impl Arrival {
+    /// What the summary says of it.
+    fn sentence(&self) -> String {
+        match *self {
+            Arrival::Held { at_s, held_m } => format!(
+                "arrived: within 5 cm after {at_s:.1} s of flight and held there (error at most {:.1} cm over the last {HOLD_S} s before landing)",
+                held_m * 100.0
+            ),
+            Arrival::NotHeld { error_m } => format!(
+                "within 5 cm at times but never for {HOLD_S} s on end (final error {:.1} cm)",
+                error_m * 100.0
+            ),
+            Arrival::Never { final_m } => format!(
+                "did not arrive within 5 cm; final error {:.1} cm",
+                final_m * 100.0
+            ),
+        }
+    }
+}
+
 /// The arrival on `(t, position)` samples of the flight from `t_start` until `t_end` (the land
 /// command), as `policy arrival` judges it: the first moment from which the vehicle stays within
 /// 5 cm for `HOLD_S`; and the largest error over the last `HOLD_S` before `t_end`.
@@ -264,6 +284,32 @@ fn arrival(traj: &[(f64, Vector3<f64>)], t_start: f64, t_end: f64) -> Arrival {
     }
 }
 
+/// The tlog a run wrote and how many records it holds.
+fn tlog_in(run: &Path) -> Result<(Option<std::path::PathBuf>, usize), String> {
+    let tlog = std::fs::read_dir(run)
+        .map_err(|e| e.to_string())?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .find(|p| p.extension().is_some_and(|x| x == "tlog"));
+    let records = tlog
+        .as_ref()
+        .and_then(|p| std::fs::read(p).ok())
+        .and_then(|b| autopilot::tlog::read_records(&b).ok())
+        .map_or(0, |r| r.len());
+    Ok((tlog, records))
+}
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+fn max(v: &[f64]) -> f64 {
+    v.iter().cloned().fold(f64::NAN, f64::max)
+}
+
 fn summary(
     run: &Path,
     wall_s: f64,
@@ -298,39 +344,10 @@ fn summary(
         .filter(|r| r[26] == ser_w_after)
         .map(|r| err(r))
         .collect();
-    let mean = |v: &[f64]| {
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
-        }
-    };
-    let max = |v: &[f64]| v.iter().cloned().fold(f64::NAN, f64::max);
-    let tlog = std::fs::read_dir(run)
-        .map_err(|e| e.to_string())?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .find(|p| p.extension().is_some_and(|x| x == "tlog"));
-    let records = tlog
-        .as_ref()
-        .and_then(|p| std::fs::read(p).ok())
-        .and_then(|b| autopilot::tlog::read_records(&b).ok())
-        .map_or(0, |r| r.len());
+    let (tlog, records) = tlog_in(run)?;
     println!("sil demo summary ({})", run.display());
     let handover = (end(last_step) - GOAL).norm();
-    match outcome {
-        Arrival::Held { at_s, held_m } => println!(
-            "  arrived: within 5 cm after {at_s:.1} s of flight and held there (error at most {:.1} cm over the last {HOLD_S} s before landing)",
-            held_m * 100.0
-        ),
-        Arrival::NotHeld { error_m } => println!(
-            "  within 5 cm at times but never for {HOLD_S} s on end (final error {:.1} cm)",
-            error_m * 100.0
-        ),
-        Arrival::Never { final_m } => println!(
-            "  did not arrive within 5 cm; final error {:.1} cm",
-            final_m * 100.0
-        ),
-    }
+    println!("  {}", outcome.sentence());
     println!(
         "  the planner flew {} RL steps, to {:.1} cm from the goal at {:.1} s; the PID hold did the rest",
         flight.len(),
