@@ -155,6 +155,9 @@ pub fn fly(
     let mut window: std::collections::VecDeque<(f64, f64)> = Default::default();
     let mut action_err = 0.0;
     let (d0, mut planner_closed) = ((goal - start).norm(), 0.0);
+    // Hold time since the vehicle last came within ARR_TOL: it counts toward the arrival only if
+    // the vehicle leaves again (the 10 s that make the arrival are not part of arriving).
+    let mut hold_in_window = 0.0;
     loop {
         let before = plant.estimate();
         if before.time >= limit || arrived_at.is_some_and(|t| before.time >= t + HOLD_S) {
@@ -176,7 +179,7 @@ pub fn fly(
             Tick::Held => {
                 if arrived_at.is_none() && (phase_before == Phase::Hold || g.phase() == Phase::Hold)
                 {
-                    f.hold_time_s += est.time - before.time;
+                    hold_in_window += est.time - before.time;
                 }
                 vec![est.pos]
             }
@@ -199,6 +202,9 @@ pub fn fly(
         if arrived_at.is_some() {
             held_max = held_max.max(err);
         } else if err <= ARR_TOL_M {
+            if within_since.is_none() {
+                f.hold_time_s += std::mem::take(&mut hold_in_window);
+            }
             let since = *within_since.get_or_insert(before.time.max(0.0));
             if est.time - since >= HOLD_S {
                 f.arrived = true;
@@ -207,7 +213,11 @@ pub fn fly(
             }
         } else {
             within_since = None;
+            f.hold_time_s += std::mem::take(&mut hold_in_window);
         }
+    }
+    if !f.arrived {
+        f.hold_time_s += hold_in_window;
     }
     let end = plant.estimate().pos;
     f.final_error_m = (goal - end).norm();
@@ -802,7 +812,10 @@ mod tests {
         );
         assert!(f.time_to_arrive_s.unwrap() > 0.0 && f.rl_steps > 0);
         assert_eq!(f.breach_periods, 0);
-        assert!(f.hold_time_s > 0.0, "the hold took over near the goal");
+        assert!(
+            f.hold_time_s < HOLD_S,
+            "the hold's time before the arrival window, not the window: {f:?}"
+        );
         // A wind the motors cannot beat: 0.6 N sideways needs more than the CF2X's thrust.
         let storm = Case {
             wind: [0.6, 0.0, 0.0],
