@@ -136,6 +136,10 @@ enum Command {
         /// Random cases besides the 15 evaluation winds.
         #[arg(long, default_value_t = 200)]
         random: usize,
+        /// Gusty cases, flown as a set of their own: random starts and goals, winds that step
+        /// and gust mid-flight (the flight task's training winds).
+        #[arg(long, default_value_t = policy::experiments::arrival::GUSTY_CASES)]
+        gusty: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// The preference weight SER_W the conditioned planners fly at.
@@ -278,6 +282,7 @@ fn main() -> ExitCode {
         Command::Arrival {
             policies,
             random,
+            gusty,
             seed,
             w,
             hold_radius,
@@ -286,6 +291,7 @@ fn main() -> ExitCode {
         } => report_result(arrival(
             policies,
             random,
+            gusty,
             seed,
             w,
             hold_radius,
@@ -490,9 +496,11 @@ fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String> {
 
 /// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
 /// or failed run never leaves a half-written model where the autopilot would load it.
+#[allow(clippy::too_many_arguments)]
 fn arrival(
     policies: Vec<policy::experiments::arrival::Planner>,
     random: usize,
+    gusty: usize,
     seed: u64,
     w: f64,
     hold_radius: f64,
@@ -515,7 +523,8 @@ fn arrival(
     };
     let mut cases = arrival::grid_cases();
     cases.extend(arrival::random_cases(random, seed));
-    let report = arrival::report(&policies, &cases, w, hold_radius, random, seed)?;
+    let gusty = arrival::gusty_cases(gusty, seed);
+    let report = arrival::report(&policies, &cases, &gusty, w, hold_radius, random, seed)?;
     if let Some(path) = out {
         policy::output::write_json(path, &report)?;
     }

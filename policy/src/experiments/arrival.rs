@@ -10,6 +10,7 @@
 //! and how the arrival splits between the planner and the hold (time and distance under each).
 
 use crate::experiments::eval::Direction;
+use crate::flight_task::FlightTask;
 use crate::sim_plant::SimPlant;
 use autopilot::fence::Fence;
 use autopilot::guided::{Guided, Tick};
@@ -38,8 +39,12 @@ pub struct Case {
     pub name: String,
     pub start: [f64; 3],
     pub goal: [f64; 3],
-    /// Constant world-frame wind [N].
+    /// Constant world-frame wind [N] (with `gusts`, the first segment's).
     pub wind: [f64; 3],
+    /// A wind schedule instead of the constant: piecewise-constant world-frame segments (start
+    /// time [s], force [N]), steps and gusts as the flight task draws them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gusts: Option<Vec<(f64, [f64; 3])>>,
 }
 
 /// The paper's 15 evaluation winds, (2, 0, 0) on the floor → (0, 0, 1).
@@ -52,6 +57,7 @@ pub fn grid_cases() -> Vec<Case> {
                 start: [2.0, 0.0, 0.0],
                 goal: [0.0, 0.0, 1.0],
                 wind: d.force(m).into(),
+                gusts: None,
             })
         })
         .collect()
@@ -84,6 +90,40 @@ pub fn random_cases(n: usize, seed: u64) -> Vec<Case> {
                 start: [sx, sy, sz],
                 goal: [gx, gy, gz],
                 wind,
+                gusts: None,
+            }
+        })
+        .collect()
+}
+
+/// Gusts are drawn over the first this many seconds of a flight (a 2–6 m flight takes 15–40 s).
+const GUST_HORIZON_S: f64 = 30.0;
+
+/// `n` seeded gusty cases: starts and goals as [`random_cases`] draws them, and winds as the
+/// flight task draws them for training (steady up to `max_wind_n` per axis, in world axes) with
+/// every case stepping to a second steady vector mid-flight and carrying one to three gusts of up
+/// to `max_gust_n` per axis on top, in the first 30 s.
+pub fn gusty_cases(n: usize, seed: u64) -> Vec<Case> {
+    let task = FlightTask {
+        step_share: 1.0,
+        gust_share: 1.0,
+        ..FlightTask::default()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(0x6775_7374));
+    random_cases(n, seed)
+        .into_iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let Wind::Piecewise { segments } = task.wind(&mut rng, GUST_HORIZON_S) else {
+                unreachable!("the flight task's winds are piecewise")
+            };
+            let segments: Vec<(f64, [f64; 3])> =
+                segments.iter().map(|(t, f)| (*t, (*f).into())).collect();
+            Case {
+                name: format!("gusty {i}"),
+                wind: segments[0].1,
+                gusts: Some(segments),
+                ..c
             }
         })
         .collect()
@@ -133,7 +173,16 @@ pub fn fly(
     let goal = Vector3::from(case.goal);
     let mut params = Params::cf2x();
     params.physics_hz = choice.profile.physics_hz();
-    let world = World::new(params, start, Wind::Constant(Vector3::from(case.wind)));
+    let wind = match &case.gusts {
+        Some(segments) => Wind::Piecewise {
+            segments: segments
+                .iter()
+                .map(|(t, f)| (*t, Vector3::from(*f)))
+                .collect(),
+        },
+        None => Wind::Constant(Vector3::from(case.wind)),
+    };
+    let world = World::new(params, start, wind);
     let mut plant = SimPlant::new(world, cfg.executor.control_hz);
     let mut stepper = choice.stepper(goal);
     stepper.carrot_m = Some(DEFAULT_CARROT_M);
@@ -324,7 +373,7 @@ pub fn run(
         .map(|c| fly(&planner.policy, planner.profile, c, w, hold_radius_m))
         .collect::<Result<_, _>>()?;
     let arrived: Vec<&Flight> = flights.iter().filter(|f| f.arrived).collect();
-    let is_grid = |f: &Flight| !f.case.starts_with("random");
+    let is_grid = |f: &Flight| !f.case.starts_with("random") && !f.case.starts_with("gusty");
     let t: Vec<f64> = arrived.iter().filter_map(|f| f.time_to_arrive_s).collect();
     let finals: Vec<f64> = flights.iter().map(|f| f.final_error_m).collect();
     Ok(Summary {
@@ -335,7 +384,10 @@ pub fn run(
         arrived: arrived.len(),
         arrival_rate: arrived.len() as f64 / flights.len().max(1) as f64,
         grid_arrived: arrived.iter().filter(|f| is_grid(f)).count(),
-        random_arrived: arrived.iter().filter(|f| !is_grid(f)).count(),
+        random_arrived: arrived
+            .iter()
+            .filter(|f| f.case.starts_with("random"))
+            .count(),
         median_time_to_arrive_s: median(t.clone()),
         mean_time_to_arrive_s: mean(&t),
         mean_final_error_m: mean(&finals).unwrap_or(0.0),
@@ -390,12 +442,18 @@ pub struct Report {
     pub hold_s: f64,
     pub planners: Vec<Summary>,
     pub preference: Vec<PreferenceEffect>,
+    /// The same planners over the gusty cases (winds that step and gust during the flight).
+    #[serde(default)]
+    pub gusty_cases: usize,
+    #[serde(default)]
+    pub gusty: Vec<Summary>,
 }
 
 /// Fly every planner over `cases` at `w`, and the preference-conditioned ones at w = 0 and 1 too.
 pub fn report(
     planners: &[Planner],
     cases: &[Case],
+    gusty: &[Case],
     w: f64,
     hold_radius_m: f64,
     random: usize,
@@ -410,9 +468,14 @@ pub fn report(
         hold_s: HOLD_S,
         planners: Vec::new(),
         preference: Vec::new(),
+        gusty_cases: gusty.len(),
+        gusty: Vec::new(),
     };
     for p in planners {
         out.planners.push(run(p, cases, w, hold_radius_m)?);
+        if !gusty.is_empty() {
+            out.gusty.push(run(p, gusty, w, hold_radius_m)?);
+        }
         let conditioned = planner::choose(&p.policy, p.profile, None)?
             .brain
             .layout()
@@ -441,7 +504,7 @@ impl Report {
     /// The report without the per-flight records (for printing).
     pub fn without_flights(&self) -> Report {
         let mut r = self.clone();
-        for s in &mut r.planners {
+        for s in r.planners.iter_mut().chain(&mut r.gusty) {
             s.flights.clear();
         }
         r
@@ -490,6 +553,17 @@ impl Report {
             );
         }
         t += "* median over the flights of each flight's mean ‖p_t+1 − (p_t + Δ)‖\n";
+        for g in &self.gusty {
+            t += &format!(
+                "gusty ({} cases) {:<14} {:>8.1}% arrived, median t {}, {} breaches\n",
+                self.gusty_cases,
+                g.planner,
+                100.0 * g.arrival_rate,
+                g.median_time_to_arrive_s
+                    .map_or("-".to_string(), |v| format!("{v:.1} s")),
+                g.breaches
+            );
+        }
         for p in &self.preference {
             t += &format!(
                 "{}: SER_W 0 → 1 mean action error {:.1} → {:.1} mm ({:+.0} %), arrival {:.1} % → {:.1} %\n",
@@ -503,6 +577,54 @@ impl Report {
         }
         t
     }
+}
+
+/// The gusty set's table: each family over winds that step and gust mid-flight.
+fn gusty_table(r: &Report, spread: &dyn Fn(Vec<f64>, f64, usize) -> String) -> String {
+    let mut families: Vec<(String, Vec<&Summary>)> = Vec::new();
+    for s in &r.gusty {
+        let f = family(&s.planner);
+        match families.iter_mut().find(|(n, _)| *n == f) {
+            Some((_, v)) => v.push(s),
+            None => families.push((f, vec![s])),
+        }
+    }
+    let mut md = format!(
+        "\nGusts and wind steps: {} more cases (seed {}), starts and goals drawn as the random ones, the wind \
+         drawn as the flight task draws it for training (steady up to {} N per axis), and in every case a step \
+         to a second steady vector mid-flight and one to three gusts of up to {} N per axis on top, in the \
+         first {} s.\n\n| planner | seeds | arrived [%] | median time to arrive [s] | median path / straight line | \
+         median action error [mm] | flights that left the fence |\n|---|---|---|---|---|---|---|\n",
+        r.gusty_cases,
+        r.seed,
+        FlightTask::default().max_wind_n,
+        FlightTask::default().max_gust_n,
+        GUST_HORIZON_S
+    );
+    for (name, seeds) in &families {
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} |\n",
+            name,
+            seeds.len(),
+            spread(seeds.iter().map(|s| s.arrival_rate).collect(), 100.0, 1),
+            spread(
+                seeds
+                    .iter()
+                    .filter_map(|s| s.median_time_to_arrive_s)
+                    .collect(),
+                1.0,
+                1
+            ),
+            spread(seeds.iter().map(|s| s.median_path_ratio).collect(), 1.0, 2),
+            spread(
+                seeds.iter().map(|s| s.median_action_error_m).collect(),
+                1000.0,
+                1
+            ),
+            seeds.iter().map(|s| s.breaches).sum::<usize>(),
+        );
+    }
+    md
 }
 
 /// The arrival test of the shipped planners for the report: the flight planner's seeds (the
@@ -530,12 +652,16 @@ pub fn shipped(models: &std::path::Path) -> Result<Report, String> {
     report(
         &planners,
         &cases,
+        &gusty_cases(GUSTY_CASES, 0),
         0.5,
         crate::experiments::arrival::DEFAULT_HOLD_M,
         200,
         0,
     )
 }
+
+/// Gusty cases the report flies (`policy arrival --gusty`'s default).
+pub const GUSTY_CASES: usize = 100;
 
 /// PLN_HOLD_RAD's default, the hold radius the report flies with [m].
 pub const DEFAULT_HOLD_M: f64 = autopilot::params::DEFAULT_HOLD_RAD_M;
@@ -645,6 +771,9 @@ pub fn section(r: &Report) -> String {
             ),
         );
     }
+    if !r.gusty.is_empty() {
+        md += &gusty_table(r, &spread);
+    }
     if !r.preference.is_empty() {
         md += "\nSER_W moves the conditioned planners: the mean action error ‖p_{t+1} − (p_t + Δ)‖ over the same cases at \
                w = 0 and w = 1 (the target is a change of at least 30 %).\n\n| planner | w = 0 [mm] | w = 1 [mm] | change | arrived w = 0 / w = 1 [%] |\n|---|---|---|---|---|\n";
@@ -740,15 +869,29 @@ mod tests {
                 s("p-controller", 1.0),
             ],
             preference: vec![],
+            gusty_cases: 0,
+            gusty: vec![],
         };
         let md = section(&r);
         assert!(md.contains("| flight | 2 | 95.0 ± 7.1 |"), "{md}");
         assert!(md.contains("| p-controller | 1 | 100.0 |"), "{md}");
+        assert!(
+            !md.contains("Gusts and wind steps"),
+            "no gusty table without gusty cases"
+        );
         assert_eq!(
             md.matches("| flight |").count(),
             2,
             "one row per family in each table"
         );
+        let r = Report {
+            gusty_cases: 10,
+            gusty: vec![s("models/flight", 0.8), s("p-controller", 0.6)],
+            ..r
+        };
+        let md = section(&r);
+        assert!(md.contains("Gusts and wind steps: 10 more cases"), "{md}");
+        assert!(md.contains("| flight | 1 | 80.0 |"), "{md}");
     }
 
     #[test]
@@ -802,6 +945,7 @@ mod tests {
             start: [0.5, 0.0, 0.0],
             goal: [0.0, 0.0, 1.0],
             wind: [0.0; 3],
+            gusts: None,
         };
         let f = fly("p-controller", None, &case, 0.5, 0.1).unwrap();
         assert!(f.arrived, "{f:?}");
@@ -823,5 +967,34 @@ mod tests {
         };
         let f = fly("p-controller", None, &storm, 0.5, 0.1).unwrap();
         assert!(!f.arrived && f.final_error_m > ARR_TOL_M);
+    }
+
+    /// Every gusty case steps and gusts within the first 30 s, the same for the same seed, and a
+    /// gust the motors cannot beat blows the vehicle off course where the calm case arrives.
+    #[test]
+    fn gusty_cases_step_and_gust_and_the_schedule_is_flown() {
+        let cases = gusty_cases(20, 3);
+        assert_eq!(cases, gusty_cases(20, 3));
+        for c in &cases {
+            let g = c.gusts.as_ref().unwrap();
+            // Steady, the step, a gust's start and end: at least four segments.
+            assert!(g.len() >= 4, "{c:?}");
+            assert_eq!(g[0].0, 0.0);
+            assert!(g.iter().all(|(t, _)| *t < GUST_HORIZON_S + 2.0));
+            assert!(g.windows(2).all(|w| w[0].0 < w[1].0));
+        }
+        let calm = Case {
+            name: "calm".into(),
+            start: [0.5, 0.0, 0.0],
+            goal: [0.0, 0.0, 1.0],
+            wind: [0.0; 3],
+            gusts: Some(vec![(0.0, [0.0; 3])]),
+        };
+        assert!(fly("p-controller", None, &calm, 0.5, 0.1).unwrap().arrived);
+        let storm = Case {
+            gusts: Some(vec![(0.0, [0.0; 3]), (1.0, [0.6, 0.0, 0.0])]),
+            ..calm
+        };
+        assert!(!fly("p-controller", None, &storm, 0.5, 0.1).unwrap().arrived);
     }
 }
