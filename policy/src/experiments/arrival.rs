@@ -579,16 +579,22 @@ impl Report {
     }
 }
 
-/// The gusty set's table: each family over winds that step and gust mid-flight.
-fn gusty_table(r: &Report, spread: &dyn Fn(Vec<f64>, f64, usize) -> String) -> String {
+/// Summaries grouped by family (a model's seeds are one row), in first-seen order.
+fn families(summaries: &[Summary]) -> Vec<(String, Vec<&Summary>)> {
     let mut families: Vec<(String, Vec<&Summary>)> = Vec::new();
-    for s in &r.gusty {
+    for s in summaries {
         let f = family(&s.planner);
         match families.iter_mut().find(|(n, _)| *n == f) {
             Some((_, v)) => v.push(s),
             None => families.push((f, vec![s])),
         }
     }
+    families
+}
+
+/// The gusty set's table: each family over winds that step and gust mid-flight.
+fn gusty_table(r: &Report, spread: &dyn Fn(Vec<f64>, f64, usize) -> String) -> String {
+    let families = families(&r.gusty);
     let mut md = format!(
         "\nGusts and wind steps: {} more cases (seed {}), starts and goals drawn as the random ones, the wind \
          drawn as the flight task draws it for training (steady up to {} N per axis), and in every case a step \
@@ -680,14 +686,7 @@ fn family(planner: &str) -> String {
 
 /// The report's markdown section: one row per planner family with the spread over its seeds.
 pub fn section(r: &Report) -> String {
-    let mut families: Vec<(String, Vec<&Summary>)> = Vec::new();
-    for s in &r.planners {
-        let f = family(&s.planner);
-        match families.iter_mut().find(|(n, _)| *n == f) {
-            Some((_, v)) => v.push(s),
-            None => families.push((f, vec![s])),
-        }
-    }
+    let families = families(&r.planners);
     let spread = |xs: Vec<f64>, scale: f64, digits: usize| {
         let (m, sd) = crate::report::mean_sd(&xs);
         if xs.len() > 1 {
