@@ -7,15 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-3000000}
-bin=${MARQ_POLICY_BIN:-}
-if [ -z "$bin" ]; then
-  cargo build --release -p policy
-  # A frozen copy, so rebuilding the workspace meanwhile cannot change the trainer.
-  bin=$(mktemp -d)/policy
-  cp target/release/policy "$bin"
-  MARQ_GIT_COMMIT=$(git rev-parse --short=12 HEAD)$(git diff --quiet HEAD -- . ':!models' || echo "-dirty")
-  export MARQ_GIT_COMMIT
-fi
+. scripts/frozen-policy.sh
 (
   "$bin" train --agent ser --profile flight --steps "$steps" --seed 0 --quiet
   "$bin" train --agent ser --profile flight --steps "$steps" --seed 2 --quiet

@@ -8,15 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-1000000}
-bin=${MARQ_POLICY_BIN:-}
-if [ -z "$bin" ]; then
-  cargo build --release -p policy
-  # A frozen copy, so rebuilding the workspace meanwhile cannot change the trainer.
-  bin=$(mktemp -d)/policy
-  cp target/release/policy "$bin"
-  MARQ_GIT_COMMIT=$(git rev-parse --short=12 HEAD)$(git diff --quiet HEAD -- . ':!models' || echo "-dirty")
-  export MARQ_GIT_COMMIT
-fi
+. scripts/frozen-policy.sh
 array() { # array SEED WEIGHTS...: the fixed-weight members of one seed
   local seed=$1 dir=models/ser-array
   shift

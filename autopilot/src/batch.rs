@@ -113,6 +113,11 @@ pub struct PidBatch {
 impl PidBatch {
     /// `n` PIDs that run every `dt` seconds.
     pub fn new(vehicle: Vehicle, gains: PidGains, dt: f64, n: usize) -> PidBatch {
+        assert_eq!(
+            gains.rate_error,
+            crate::config::RateError::BodyRates,
+            "the batched PID differentiates body rates only (the paper-code profile flies the scalar Pid)"
+        );
         PidBatch {
             n,
             vehicle,
@@ -385,6 +390,10 @@ pub struct BatchExecutor {
 
 impl BatchExecutor {
     pub fn new(cfg: ExecutorConfig, mode: Mode, n: usize) -> BatchExecutor {
+        assert!(
+            !cfg.force_free_step,
+            "the batched executor has no force-free step (the paper-code profile flies the scalar Executor)"
+        );
         BatchExecutor {
             cfg,
             mode,

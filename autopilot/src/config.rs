@@ -63,6 +63,21 @@ pub struct PidGains {
     /// here at the floor too, so an updraft that idles the motors does not take the attitude
     /// control with it). `false`: clip each motor, as the DSL PID.
     pub desaturate: bool,
+    /// What the attitude loop's derivative acts on: the measured body rates (marq) or the finite
+    /// difference of the Euler angles between control steps (the reference's DSL code).
+    pub rate_error: RateError,
+}
+
+/// The rate signal of the attitude loop's D term.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RateError {
+    /// −ω_body, the gyro: smooth at yaw wrap-around and after a reset.
+    #[default]
+    BodyRates,
+    /// −(rpy − rpy_last)/dt, as `DSLPIDControl` computes it (PyBullet Euler angles; `rpy_last` starts
+    /// at zero and is cleared with the integrators).
+    EulerDifference,
 }
 
 impl Default for PidGains {
@@ -82,6 +97,7 @@ impl Default for PidGains {
             torque_clip: 3200.0,
             max_tilt_rad: None,
             desaturate: false,
+            rate_error: RateError::BodyRates,
         }
     }
 }
@@ -111,6 +127,10 @@ pub struct ExecutorConfig {
     pub open_loop_hold: u32,
     /// How the target speed spreads over the axes (eq. v_target).
     pub speed_law: SpeedLaw,
+    /// After the closed loop, one more control period with no applied force at all — motors off
+    /// and no wind (`Plant::coast`). The paper's code stepped PyBullet once more after its 100 PID
+    /// steps, and PyBullet had already cleared the applied forces: a 20 ms free fall per action.
+    pub force_free_step: bool,
 }
 
 /// The per-axis target velocity of an action with scalar speed s and step Δ.
@@ -139,8 +159,31 @@ impl Default for ExecutorConfig {
             arrival_tolerance_m: None,
             open_loop_hold: 1,
             speed_law: SpeedLaw::Sign,
+            force_free_step: false,
         }
     }
+}
+
+/// How the observer keeps the action-error state (eq. err_states) across episode boundaries.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObserverConfig {
+    pub error_state: ErrorState,
+}
+
+/// The action-error state's bookkeeping.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ErrorState {
+    /// Zero at every episode start; e_raw = clip(p_{t+1}) − (clip(p_t) + Δ).
+    #[default]
+    Zeroed,
+    /// As the paper's code kept it (reference/rl.md §3.5): e_raw = clip(p_{t+1}) − (p_t + Δ) with
+    /// the unclipped start, and the state is updated again by every reset's observation against
+    /// the remembered last start and Δ, which are zeroed (with e) only when an episode ends — so the
+    /// first observation of an episode carries e = clip(p₀) (2 m on x from the evaluation start),
+    /// and a second reset without a step carries 1.5·clip(p₀).
+    PaperCode,
 }
 
 /// Everything the flight stack is configured with.
@@ -150,6 +193,7 @@ pub struct Config {
     pub vehicle: Vehicle,
     pub pid: PidGains,
     pub executor: ExecutorConfig,
+    pub observer: ObserverConfig,
 }
 
 impl Config {
@@ -186,6 +230,31 @@ impl Config {
                 speed_law: SpeedLaw::Proportional,
                 ..ExecutorConfig::default()
             },
+            observer: ObserverConfig::default(),
+        }
+    }
+
+    /// The paper-code profile's autopilot (`Profile::PaperCode`): the DSL PID exactly as the paper's
+    /// code ran it — every physics step at 50 Hz, so 100 PID steps per 2 s action, the published
+    /// position-integral clips (±2 on x and y, ±0.15 on z), the D term on the difference of Euler
+    /// angles — then the force-free physics step after each action, and the error state kept as
+    /// its code kept it.
+    pub fn paper_code() -> Config {
+        Config {
+            pid: PidGains {
+                i_pos_clip: [2.0, 2.0, 0.15],
+                rate_error: RateError::EulerDifference,
+                ..PidGains::default()
+            },
+            executor: ExecutorConfig {
+                control_hz: 50.0,
+                force_free_step: true,
+                ..ExecutorConfig::default()
+            },
+            observer: ObserverConfig {
+                error_state: ErrorState::PaperCode,
+            },
+            ..Config::default()
         }
     }
 
@@ -207,5 +276,22 @@ mod tests {
         assert_eq!(c.pid, PidGains::default());
         let e = Config::from_json(r#"{"executor": {"v_maxx": 1}}"#).unwrap_err();
         assert!(e.contains("v_maxx"), "{e}");
+    }
+
+    #[test]
+    fn the_paper_code_autopilot_runs_100_pid_steps_per_action_with_the_published_clips() {
+        let c = Config::paper_code();
+        let e = &c.executor;
+        assert_eq!((e.max_duration_s * e.control_hz).round(), 100.0);
+        assert!(e.force_free_step);
+        assert_eq!(c.pid.i_pos_clip, [2.0, 2.0, 0.15]);
+        assert_eq!(c.pid.rate_error, RateError::EulerDifference);
+        assert_eq!(c.observer.error_state, ErrorState::PaperCode);
+        // Everything else is the DSL configuration; a card written before these fields reads as it.
+        assert_eq!(c.pid.p_for, PidGains::default().p_for);
+        let old = Config::from_json(r#"{"executor": {"control_hz": 48.0}}"#).unwrap();
+        assert_eq!(old, Config::default());
+        let back = Config::from_json(&serde_json::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
     }
 }

@@ -5,7 +5,9 @@
 //!
 //! Two ways to execute it, picked by name (`closed-loop`, `open-loop`):
 //! - closed loop (the paper's proposal): the PID runs at the control rate toward p_t + Δ until the
-//!   vehicle is within the arrival tolerance, or for the full duration (2 s, the paper's code);
+//!   vehicle is within the arrival tolerance, or for the full duration (2 s, the paper's code),
+//!   followed, when `force_free_step` is set, by one control period in which no force acts (the
+//!   paper's code's extra PyBullet step);
 //! - open loop (gym-pybullet-drones' PID action): one PID evaluation, its RPMs held for a fixed number
 //!   of control periods.
 
@@ -66,7 +68,7 @@ pub struct Outcome {
     pub end: Vector3<f64>,
     /// Simulated time taken [s].
     pub duration_s: f64,
-    /// Control steps run.
+    /// Control steps run (the force-free period not counted).
     pub control_steps: u32,
     /// Positions at the physics rate during the action (as far as the plant reports them).
     pub trajectory: Vec<Vector3<f64>>,
@@ -164,6 +166,9 @@ impl Executor {
                 }
             }
         }
+        if self.cfg.force_free_step {
+            plant.coast(&mut self.trajectory)?;
+        }
         let end_est = plant.estimate();
         Ok(Outcome {
             start,
@@ -223,6 +228,75 @@ mod tests {
             &ExecutorConfig { v_max: 0.3, ..cfg },
         );
         assert_eq!(fast.vel, Vector3::new(0.3, 0.3, -0.3), "clipped to v_max");
+    }
+
+    /// A point mass that moves by the commanded RPM's first entry [mm] per period, and records
+    /// what it was asked to do.
+    struct Log {
+        x: f64,
+        t: f64,
+        calls: Vec<&'static str>,
+    }
+
+    impl Plant for Log {
+        fn estimate(&self) -> crate::plant::Estimate {
+            crate::plant::Estimate {
+                pos: Vector3::new(self.x, 0.0, 1.0),
+                att: Default::default(),
+                vel: Vector3::zeros(),
+                body_rates: Vector3::zeros(),
+                time: self.t,
+            }
+        }
+        fn actuate(
+            &mut self,
+            _rpm: &[f64; 4],
+            trace: &mut Vec<Vector3<f64>>,
+        ) -> Result<(), PlantError> {
+            self.calls.push("actuate");
+            self.x += 0.001;
+            self.t += 0.02;
+            trace.push(self.estimate().pos);
+            Ok(())
+        }
+        fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+            self.calls.push("coast");
+            self.t += 0.02;
+            trace.push(self.estimate().pos);
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_force_free_step_follows_the_closed_loop_once() {
+        let cfg = crate::config::Config::paper_code();
+        let mut pid = Pid::new(cfg.vehicle.clone(), cfg.pid.clone(), 0.02);
+        let mut plant = Log {
+            x: 0.0,
+            t: 0.0,
+            calls: vec![],
+        };
+        let mut ex = Executor::new(cfg.executor.clone(), Mode::ClosedLoop);
+        let a = Action::from_raw(&[1.0, 0.0, 0.0, -1.0], &cfg.executor);
+        let o = ex.execute(&mut plant, &mut pid, &a).unwrap();
+        assert_eq!(o.control_steps, 100);
+        assert_eq!(plant.calls.len(), 101);
+        assert_eq!(plant.calls.last(), Some(&"coast"));
+        assert_eq!(plant.calls.iter().filter(|c| **c == "coast").count(), 1);
+        assert!((o.duration_s - 2.02).abs() < 1e-9, "{}", o.duration_s);
+        assert_eq!(
+            o.trajectory.len(),
+            102,
+            "start, 100 PID periods, the free one"
+        );
+        let mut plain = Log {
+            x: 0.0,
+            t: 0.0,
+            calls: vec![],
+        };
+        let mut ex = Executor::new(ExecutorConfig::default(), Mode::ClosedLoop);
+        ex.execute(&mut plain, &mut pid, &a).unwrap();
+        assert!(!plain.calls.contains(&"coast"), "off by default");
     }
 
     #[test]

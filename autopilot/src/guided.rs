@@ -44,8 +44,10 @@ impl Guided {
         self.phase
     }
 
-    /// A flight starts from the ground: everything fresh, as a training episode starts.
+    /// A flight starts from the ground: everything fresh, as a training episode starts (after the
+    /// previous one ended).
     pub fn start_flight(&mut self) {
+        self.stepper.observer.end_episode();
         self.stepper.reset(false);
         self.brain.reset();
         self.phase = Phase::Plan;
@@ -54,6 +56,7 @@ impl Guided {
     /// A new goal is a new episode for the planner; the PID keeps flying.
     pub fn new_goal(&mut self, goal: Vector3<f64>) {
         self.stepper.set_goal(goal);
+        self.stepper.observer.end_episode();
         self.stepper.reset(true);
         self.brain.reset();
         self.phase = Phase::Plan;
@@ -103,6 +106,9 @@ mod tests {
             self.0.time += 1.0 / 240.0;
             trace.push(self.0.pos);
             Ok(())
+        }
+        fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+            self.actuate(&[0.0; 4], trace)
         }
     }
 

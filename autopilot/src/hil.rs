@@ -236,6 +236,18 @@ impl HilLink {
     /// Hold `rpm` for one control period: answer the current sample, wait for the next one.
     pub fn step(&mut self, rpm: &[f64; 4], timeout: Duration) -> Result<(), HilError> {
         let cmd = hilmsg::actuator_message(self.time_usec, rpm, self.full_scale, self.armed);
+        self.exchange(cmd, timeout)
+    }
+
+    /// One control period with no applied force (motors off, no wind): the paper-code profile's
+    /// force-free step.
+    pub fn step_force_free(&mut self, timeout: Duration) -> Result<(), HilError> {
+        let cmd = hilmsg::force_free_message(self.time_usec, self.armed);
+        self.exchange(cmd, timeout)
+    }
+
+    /// Send `cmd` answering the current sample and wait for the next one.
+    fn exchange(&mut self, cmd: MavMessage, timeout: Duration) -> Result<(), HilError> {
         self.send(&cmd);
         self.heartbeat(false);
         let start = Instant::now();

@@ -14,6 +14,7 @@
 //! world angular velocity, the action errors, w, the height above the floor, and the PID's integral
 //! force ×10 [N] — what the inner loop has learnt of the wind, carried from action to action.
 
+use crate::config::ErrorState;
 use crate::plant::Estimate;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -75,7 +76,14 @@ pub struct Observer {
     pub preference: f64,
     /// The PID's integral force [N] (only read by the flight layout; the RL step sets it).
     pub pid_force: Vector3<f64>,
+    /// How the error state is kept across episode boundaries (`ErrorState`).
+    pub error_state: ErrorState,
     error: Vector3<f64>,
+    /// `ErrorState::PaperCode`: the last action's (unclipped) start and Δ in the policy's frame, as
+    /// the paper's code remembered them, and whether a reset's update is still to be applied.
+    last_start: Vector3<f64>,
+    last_delta: Vector3<f64>,
+    start_pending: bool,
 }
 
 impl Observer {
@@ -86,14 +94,41 @@ impl Observer {
             goal,
             preference: 0.5,
             pid_force: Vector3::zeros(),
+            error_state: ErrorState::Zeroed,
             error: Vector3::zeros(),
+            last_start: Vector3::zeros(),
+            last_delta: Vector3::zeros(),
+            start_pending: false,
         }
     }
 
-    /// Start of an episode: the error state is zero. (The paper's code recomputed it at reset against
-    /// zeroed memories, so its first observation carried e = p₀; that artefact is not reproduced.)
+    /// Start of an episode. `ErrorState::Zeroed`: the error state is zero. `ErrorState::PaperCode`:
+    /// the next observation's position updates it against the remembered last action, as the
+    /// paper's code did in `reset()` ([`Observer::begin_at`]).
     pub fn reset(&mut self) {
-        self.error = Vector3::zeros();
+        match self.error_state {
+            ErrorState::Zeroed => self.error = Vector3::zeros(),
+            ErrorState::PaperCode => self.start_pending = true,
+        }
+    }
+
+    /// An episode ended (`ErrorState::PaperCode`: the error and the remembered action are zeroed,
+    /// as the paper's code did when it reported `done`; nothing otherwise).
+    pub fn end_episode(&mut self) {
+        if self.error_state == ErrorState::PaperCode {
+            self.error = Vector3::zeros();
+            self.last_start = Vector3::zeros();
+            self.last_delta = Vector3::zeros();
+        }
+    }
+
+    /// Apply a pending reset's update at the episode's first position `pos`:
+    /// e ← clip(p₀) − (last start + last Δ) + α·e (after an ended episode: e = clip(p₀)).
+    pub fn begin_at(&mut self, pos: &Vector3<f64>) {
+        if std::mem::take(&mut self.start_pending) {
+            let raw = self.policy_position(pos) - (self.last_start + self.last_delta);
+            self.error = raw + self.alpha * self.error;
+        }
     }
 
     /// The leaky cumulative action error (x_e, y_e, z_e).
@@ -111,15 +146,34 @@ impl Observer {
         }
     }
 
+    /// The position in the policy's frame before the clip (the paper's code measured the error
+    /// from the unclipped start of the action).
+    fn unclipped_position(&self, pos: &Vector3<f64>) -> Vector3<f64> {
+        if self.layout == Layout::Flight {
+            pos - self.goal
+        } else {
+            pos - self.goal + TRAINED_GOAL
+        }
+    }
+
     /// After an action moved the vehicle from `start` to `end` while aiming at `start + delta`:
-    /// e ← (p_{t+1} − (p_t + Δ)) + α·e, on the clipped positions the policy sees.
+    /// e ← (p_{t+1} − (p_t + Δ)) + α·e, on the clipped positions the policy sees (the start
+    /// unclipped with `ErrorState::PaperCode`).
     pub fn record_action(
         &mut self,
         start: &Vector3<f64>,
         delta: &Vector3<f64>,
         end: &Vector3<f64>,
     ) {
-        let raw = self.policy_position(end) - (self.policy_position(start) + delta);
+        let from = match self.error_state {
+            ErrorState::Zeroed => self.policy_position(start),
+            ErrorState::PaperCode => {
+                self.last_start = self.unclipped_position(start);
+                self.last_delta = *delta;
+                self.last_start
+            }
+        };
+        let raw = self.policy_position(end) - (from + delta);
         self.error = raw + self.alpha * self.error;
     }
 
@@ -262,5 +316,52 @@ mod tests {
         assert!((o.error() - Vector3::new(-0.005, 0.0, -0.01)).norm() < 1e-12);
         o.reset();
         assert_eq!(o.error(), Vector3::zeros());
+    }
+
+    #[test]
+    fn the_paper_codes_error_state_carries_the_start_into_the_first_observation() {
+        let mut o = Observer::new(Layout::Extended, TRAINED_GOAL);
+        o.error_state = ErrorState::PaperCode;
+        let p0 = Vector3::new(2.0, 0.0, 0.0);
+        o.reset();
+        assert_eq!(
+            o.error(),
+            Vector3::zeros(),
+            "applied at the first observation"
+        );
+        o.begin_at(&p0);
+        assert_eq!(o.error(), p0, "e = clip(p₀) against zeroed memories");
+        o.begin_at(&p0);
+        assert_eq!(o.error(), p0, "only once per reset");
+        // A step: measured from the unclipped start (z = 2.5 is above the 2 m clip).
+        let start = Vector3::new(0.0, 0.0, 2.5);
+        let d = Vector3::new(0.0, 0.0, -0.05);
+        let end = Vector3::new(0.0, 0.0, 2.4);
+        o.record_action(&start, &d, &end);
+        let raw = Vector3::new(0.0, 0.0, 2.0) - (start + d);
+        assert!((o.error() - (raw + 0.5 * p0)).norm() < 1e-12);
+        // The episode ends: zeroed. Two resets without a step: e = p₀, then 1.5·p₀.
+        o.end_episode();
+        assert_eq!(o.error(), Vector3::zeros());
+        o.reset();
+        o.begin_at(&p0);
+        o.reset();
+        o.begin_at(&p0);
+        assert!((o.error() - 1.5 * p0).norm() < 1e-12);
+        // Without an ended episode the reset measures against the remembered last action.
+        o.record_action(&start, &d, &end);
+        let before = o.error();
+        o.reset();
+        o.begin_at(&p0);
+        let expected = p0 - (start + d) + 0.5 * before;
+        assert!((o.error() - expected).norm() < 1e-12);
+        // The zeroed bookkeeping ignores end_episode and zeroes at reset.
+        let mut z = Observer::new(Layout::Extended, TRAINED_GOAL);
+        z.record_action(&start, &d, &end);
+        z.end_episode();
+        assert_ne!(z.error(), Vector3::zeros());
+        z.reset();
+        z.begin_at(&p0);
+        assert_eq!(z.error(), Vector3::zeros());
     }
 }

@@ -1,15 +1,17 @@
 //! The DSL cascaded PID of gym-pybullet-drones (`DSLPIDControl`, reference/physics.md §3): position
 //! loop → desired thrust and attitude → attitude loop → torques in PWM units → CF2X mixer → RPM.
 //!
-//! One deliberate change from the reference: the attitude loop's derivative uses the measured body
-//! rates instead of finite differences of Euler angles, which spike at yaw wrap-around and on the first
-//! call after a reset. Everything else (gains, clips, PWM limits, the un-halved rotation error) is kept.
+//! One deliberate change from the reference by default: the attitude loop's derivative uses the
+//! measured body rates instead of finite differences of Euler angles, which spike at yaw wrap-around
+//! and on the first call after a reset (`RateError::EulerDifference` restores the reference's, for
+//! the paper-code profile). Everything else (gains, clips, PWM limits, the un-halved rotation error)
+//! is kept.
 //!
 //! Two switches, off in the DSL configuration and on in the flight profile's (`PidGains`): a tilt
 //! limit on the position loop's force, and a desaturating mixer that keeps the torques when a
 //! motor would leave its PWM range.
 
-use crate::config::{PidGains, Vehicle};
+use crate::config::{PidGains, RateError, Vehicle};
 use crate::plant::Estimate;
 use nalgebra::{Matrix3, Vector3};
 
@@ -49,6 +51,8 @@ pub struct Pid {
     dt: f64,
     i_pos: Vector3<f64>,
     i_att: Vector3<f64>,
+    /// Euler angles at the previous control step (`RateError::EulerDifference` only).
+    last_rpy: Vector3<f64>,
 }
 
 impl Pid {
@@ -60,13 +64,16 @@ impl Pid {
             dt,
             i_pos: Vector3::zeros(),
             i_att: Vector3::zeros(),
+            last_rpy: Vector3::zeros(),
         }
     }
 
-    /// Clear the integrators (start of an episode or a flight).
+    /// Clear the integrators (start of an episode or a flight), and the remembered Euler angles
+    /// of the reference's rate difference.
     pub fn reset(&mut self) {
         self.i_pos = Vector3::zeros();
         self.i_att = Vector3::zeros();
+        self.last_rpy = Vector3::zeros();
     }
 
     /// The integrators (position, attitude), for tests and telemetry.
@@ -127,7 +134,15 @@ impl Pid {
         // Attitude loop → torques [PWM units].
         let m = r_d.transpose() * r - r.transpose() * r_d;
         let e_rot = Vector3::new(m[(2, 1)], m[(0, 2)], m[(1, 0)]);
-        let e_rate = -est.body_rates;
+        let e_rate = match g.rate_error {
+            RateError::BodyRates => -est.body_rates,
+            RateError::EulerDifference => {
+                let rpy = est.rpy();
+                let d = -(rpy - self.last_rpy) / self.dt;
+                self.last_rpy = rpy;
+                d
+            }
+        };
         self.i_att -= e_rot * self.dt;
         for k in 0..3 {
             self.i_att[k] = self.i_att[k].clamp(-g.i_att_clip[k], g.i_att_clip[k]);
@@ -217,5 +232,47 @@ mod tests {
     fn the_dsl_configuration_has_both_switches_off() {
         let g = PidGains::default();
         assert!(g.max_tilt_rad.is_none() && !g.desaturate);
+        assert_eq!(g.rate_error, RateError::BodyRates);
+    }
+
+    #[test]
+    fn the_reference_rate_error_differences_the_euler_angles() {
+        use nalgebra::UnitQuaternion;
+        let gains = PidGains {
+            rate_error: RateError::EulerDifference,
+            ..PidGains::default()
+        };
+        let est = |roll: f64, rate: f64| Estimate {
+            pos: Vector3::new(0.0, 0.0, 1.0),
+            att: UnitQuaternion::from_euler_angles(roll, 0.0, 0.0),
+            vel: Vector3::zeros(),
+            body_rates: Vector3::new(rate, 0.0, 0.0),
+            time: 0.0,
+        };
+        let target = Target::hold(Vector3::new(0.0, 0.0, 1.0));
+        let dt = 0.02;
+        // Rolled 0.01 rad since the last step and rolling at 0.5 rad/s: the reference sees 0.5 rad/s
+        // from the angles, the gyro says 0.5 too; with the gyro at 0 only the difference counts.
+        let mut reference = Pid::new(Vehicle::default(), gains.clone(), dt);
+        let mut gyro_still = Pid::new(Vehicle::default(), gains, dt);
+        let mut gyro = Pid::new(Vehicle::default(), PidGains::default(), dt);
+        for p in [&mut reference, &mut gyro_still, &mut gyro] {
+            p.control(&est(0.0, 0.0), &target);
+        }
+        let a = reference.control(&est(0.01, 0.5), &target);
+        let b = gyro_still.control(&est(0.01, 0.0), &target);
+        let c = gyro.control(&est(0.01, 0.5), &target);
+        assert_eq!(a, b, "the Euler difference ignores the gyro");
+        assert!(
+            a.iter().zip(&c).all(|(x, y)| (x - y).abs() < 1e-6),
+            "{a:?} vs {c:?}"
+        );
+        // After a reset the remembered angles are zero again.
+        reference.reset();
+        gyro_still.reset();
+        assert_eq!(
+            reference.control(&est(0.01, 0.0), &target),
+            gyro_still.control(&est(0.01, 0.0), &target)
+        );
     }
 }

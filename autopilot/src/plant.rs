@@ -51,4 +51,9 @@ pub trait Plant {
     /// Hold `rpm` for one control period and return once the plant has advanced. Positions seen during
     /// the period (at the physics rate where the plant knows them) are appended to `trace`.
     fn actuate(&mut self, rpm: &[f64; 4], trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError>;
+    /// One control period with no applied force at all — motors off and no wind — and return once
+    /// the plant has advanced (the executor's `force_free_step`: the extra PyBullet step of the
+    /// paper's code, in which no force acted because PyBullet had cleared them). Positions seen
+    /// are appended to `trace`.
+    fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError>;
 }

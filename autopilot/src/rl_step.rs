@@ -70,6 +70,8 @@ pub struct Stepper {
 
 impl Stepper {
     pub fn new(cfg: &Config, layout: Layout, mode: Mode, goal: Vector3<f64>) -> Self {
+        let mut observer = Observer::new(layout, goal);
+        observer.error_state = cfg.observer.error_state;
         Stepper {
             pid: Pid::new(
                 cfg.vehicle.clone(),
@@ -77,7 +79,7 @@ impl Stepper {
                 1.0 / cfg.executor.control_hz,
             ),
             executor: Executor::new(cfg.executor.clone(), mode),
-            observer: Observer::new(layout, goal),
+            observer,
             ideal: None,
             carrot_m: None,
             fence: None,
@@ -120,9 +122,11 @@ impl Stepper {
         obs
     }
 
-    /// Like `observe`, into a reused buffer.
+    /// Like `observe`, into a reused buffer. The first observation after a reset also applies the
+    /// reset's update of the error state where the profile keeps it so (`Observer::begin_at`).
     pub fn observe_into(&mut self, est: &Estimate, obs: &mut Vec<f32>) {
         self.observer.goal = self.shown_goal(&est.pos);
+        self.observer.begin_at(&est.pos);
         self.observer.pid_force = self.pid.integral_force();
         self.observer.observe_into(est, obs);
     }
@@ -196,6 +200,11 @@ mod tests {
             trace: &mut Vec<Vector3<f64>>,
         ) -> Result<(), PlantError> {
             self.last_rpm = *rpm;
+            self.est.time += 1.0 / 240.0;
+            trace.push(self.est.pos);
+            Ok(())
+        }
+        fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
             self.est.time += 1.0 / 240.0;
             trace.push(self.est.pos);
             Ok(())

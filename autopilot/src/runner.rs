@@ -270,6 +270,11 @@ struct FlightPlant<'a> {
 impl FlightPlant<'_> {
     /// Send `rpm` for one control period (shared by the executor path and the PID-only modes).
     fn period(&mut self, rpm: &[f64; 4]) -> Result<(), PlantError> {
+        self.period_with(rpm, false)
+    }
+
+    /// One control period with `rpm`, or with no applied force at all when `force_free`.
+    fn period_with(&mut self, rpm: &[f64; 4], force_free: bool) -> Result<(), PlantError> {
         self.io.service(self.hil, None);
         if self.io.fsm.epoch != self.epoch || !self.io.fsm.sim_ok {
             return Err(PlantError("interrupted by a mode change".into()));
@@ -277,12 +282,19 @@ impl FlightPlant<'_> {
         self.hil.armed = self.io.fsm.armed;
         self.hil.custom_mode = self.io.fsm.mode.custom_mode();
         let timeout = Duration::from_secs_f64(self.io.params.get(params::FS_SIM_TMO));
-        if let Err(e) = self.hil.step(rpm, timeout) {
+        let stepped = if force_free {
+            self.hil.step_force_free(timeout)
+        } else {
+            self.hil.step(rpm, timeout)
+        };
+        if let Err(e) = stepped {
             self.fail = Some(e);
             return Err(PlantError(format!("HIL link: {e:?}")));
         }
         if let Some(e) = self.hil.estimate() {
-            self.io.fsm.motors_at_floor = rpm.iter().all(|r| *r <= self.min_rpm + 1.0);
+            if !force_free {
+                self.io.fsm.motors_at_floor = rpm.iter().all(|r| *r <= self.min_rpm + 1.0);
+            }
             self.io.fsm.update(&e.pos, &e.vel, self.dt);
             self.io.fsm.check_fence(e.time, &e.pos, &self.io.params);
             self.io.fsm.auto_step(&e.pos, e.time, &mut self.io.params);
@@ -330,6 +342,12 @@ impl Plant for FlightPlant<'_> {
 
     fn actuate(&mut self, rpm: &[f64; 4], trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
         self.period(rpm)?;
+        trace.push(self.estimate().pos);
+        Ok(())
+    }
+
+    fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        self.period_with(&[0.0; 4], true)?;
         trace.push(self.estimate().pos);
         Ok(())
     }

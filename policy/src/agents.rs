@@ -19,16 +19,36 @@ pub const FLIGHT_TARGET_KL: f32 = 0.02;
 /// LSTM (sb3-contrib's 128 steps per env).
 pub const N_ENVS: usize = 8;
 
-/// Environments per learner in `profile` when a run sets none.
-pub fn n_envs(_profile: Profile) -> usize {
-    N_ENVS
+/// Environments per learner in `profile` when a run sets none: the paper-code profile runs the
+/// paper's one env (1 × 2048 steps per rollout, 1 × 128 for the LSTM, as SB3 and sb3-contrib with
+/// one env), so its PID integrators and disturbance index carry over from episode to episode as
+/// in the paper's.
+pub fn n_envs(profile: Profile) -> usize {
+    match profile {
+        Profile::PaperCode => 1,
+        _ => N_ENVS,
+    }
 }
+
+/// The five agents of the paper's single-objective section.
+pub const PAPER_AGENTS: [Agent; 5] = [
+    Agent::Baseline,
+    Agent::Dist,
+    Agent::DistErr,
+    Agent::DistErrU,
+    Agent::Lstm,
+];
 
 /// Whether `agent` can be trained in `profile`: the flight profile trains the product's planner,
 /// the preference-conditioned `ser`, only.
 pub fn check_profile(agent: Agent, profile: Profile) -> Result<(), String> {
     match profile {
         Profile::Physical => Ok(()),
+        Profile::PaperCode if PAPER_AGENTS.contains(&agent) => Ok(()),
+        Profile::PaperCode => Err(format!(
+            "the paper-code profile trains the paper's five agents: baseline, dist, dist-err, dist-err-u or lstm (not {})",
+            agent.name()
+        )),
         Profile::Flight if agent == Agent::Ser => Ok(()),
         Profile::Flight => Err(format!(
             "the flight profile trains the preference-conditioned planner only: use --agent ser (not {})",
@@ -78,6 +98,7 @@ impl Run {
     pub fn env(&self) -> EnvConfig {
         let mut cfg = match self.profile {
             Profile::Physical => EnvConfig::training(self.agent),
+            Profile::PaperCode => EnvConfig::paper_code(self.agent),
             Profile::Flight => EnvConfig::flight(),
         };
         if let (Some(t), Some(task)) = (&self.task, &mut cfg.task) {
@@ -100,6 +121,7 @@ pub fn model_name(agent: Agent, profile: Profile, seed: u64) -> String {
     let base = match profile {
         Profile::Flight => "flight".to_string(),
         Profile::Physical => agent.name().to_string(),
+        Profile::PaperCode => format!("paper-code/{}", agent.name()),
     };
     if seed == 0 {
         base
@@ -133,7 +155,7 @@ pub fn objectives(
     }
 }
 
-/// The training run of `run` (its env's defaults, [`N_ENVS`] envs).
+/// The training run of `run` (its env's defaults, the profile's [`n_envs`]).
 pub fn train_config(
     run: &Run,
     steps: u64,
@@ -142,7 +164,7 @@ pub fn train_config(
     resume: bool,
     progress: bool,
 ) -> TrainConfig {
-    let mut c = train_config_on(run, &run.env(), steps, seed, N_ENVS, out);
+    let mut c = train_config_on(run, &run.env(), steps, seed, n_envs(run.profile), out);
     c.resume = resume;
     c.progress = progress;
     c
@@ -165,8 +187,13 @@ pub fn train_config_on(
         seed,
         n_envs,
         objectives,
+        bootstrap_timeouts: profile.bootstraps_timeouts(),
         ..PpoConfig::default()
     };
+    if profile == Profile::PaperCode {
+        // SB3's default 2048 steps per env per rollout, which the paper's one env ran.
+        ppo.n_steps = 2048;
+    }
     if profile == Profile::Flight {
         // Millions of steps at SB3's constant rate collapse the action noise and then take steps
         // of KL 0.1–0.3 per rollout (the flight planner got worse from 1M to 3M steps); a KL
@@ -178,6 +205,7 @@ pub fn train_config_on(
         let mut c = RecurrentConfig::default();
         c.ppo.seed = seed;
         c.ppo.n_envs = n_envs;
+        c.ppo.bootstrap_timeouts = profile.bootstraps_timeouts();
         Algo::Lstm(c)
     } else {
         Algo::Mlp(ppo)
@@ -240,7 +268,8 @@ pub fn ideal_from(dir: &Path) -> Result<Arc<dyn IdealModel>, String> {
 
 /// The learner's environments: the profile's training setting, each env's wind schedule started at
 /// a different phase (seeded) so the batch sees every disturbance at once, and in the flight
-/// profile each env drawing its own episodes. `N_ENVS` of them, no learned ideal model (a run
+/// profile each env drawing its own episodes. The profile's [`n_envs`] of them, no learned ideal
+/// model (a run
 /// that needs one, or other settings: `run_config::Settings::envs`).
 pub fn envs(run: &Run, seed: u64) -> Result<Vec<QuadEnv>, String> {
     run.validate()?;
@@ -250,7 +279,13 @@ pub fn envs(run: &Run, seed: u64) -> Result<Vec<QuadEnv>, String> {
             run.agent.name()
         ));
     }
-    Ok(envs_from(run.agent, &run.env(), None, seed, N_ENVS))
+    Ok(envs_from(
+        run.agent,
+        &run.env(),
+        None,
+        seed,
+        n_envs(run.profile),
+    ))
 }
 
 /// `n` envs of `cfg` for `agent`, env `i` seeded as the trainer seeds it ([`seed_env`]).
@@ -283,9 +318,14 @@ pub fn make_env(agent: Agent, mut cfg: EnvConfig, ideal: Option<Arc<dyn IdealMod
 
 /// Seeds env `i` of a run seeded `seed`: the phase of its wind schedule, the stream its flight
 /// task draws episodes from and, when it samples them (`ser` in training), the stream of its
-/// preferences.
+/// preferences. The paper-code profile's env `i` starts its disturbance list at entry `i` (the
+/// paper's one env at its first), as its clock indexes the list directly.
 pub fn seed_env(env: &mut QuadEnv, seed: u64, i: usize, sample_preferences: bool) {
-    env.set_wind_phase(env_seed(seed, i) % 140);
+    if env.cfg.profile == Profile::PaperCode {
+        env.set_wind_phase(i as u64);
+    } else {
+        env.set_wind_phase(env_seed(seed, i) % 140);
+    }
     env.seed_task(env_seed(seed ^ TASK_STREAM, i));
     if sample_preferences {
         // Its own stream per env (not the wind phase's value), fixed by the run's seed.

@@ -33,12 +33,13 @@ use crate::sim_plant::SimPlant;
 use autopilot::config::Config;
 use autopilot::fence::Fence;
 use autopilot::handover::{Handover, Phase};
+use autopilot::observe::TRAINED_GOAL;
 pub use autopilot::rl_step::IdealModel;
 use autopilot::{reward, Action, Layout, Mode, Outcome, Plant, Profile, Stepper};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
-use sim::{Params, Wind, World};
+use sim::{Frame, Params, Wind, World};
 use std::str::FromStr;
 use std::sync::Arc;
 
@@ -249,6 +250,25 @@ pub struct EnvConfig {
     pub fence: Option<Fence>,
     /// The policy's outputs are corrections to the p-controller's step (`autopilot::rl_step`).
     pub residual: bool,
+    /// The PID's integrators carry over from one episode to the next (the paper's code).
+    pub keep_integrators: bool,
+    /// The frame the wind force is given in.
+    pub wind_frame: Frame,
+    /// How the step-indexed wind schedule advances.
+    pub wind_clock: WindClock,
+}
+
+/// How the step-indexed wind schedule (`World::rl_step`) advances; it is never reset between
+/// episodes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WindClock {
+    /// One tick per RL step (`Wind::paper_training` then moves on every 20 steps, across episodes).
+    RlSteps,
+    /// As the paper's code indexed its disturbance list: one tick after every in-episode step
+    /// whose counter is a non-zero multiple of `every` (its `step_counter % flip_freq == 0`, read
+    /// before the advance), i.e. five per 102-step episode, the first segment of an episode
+    /// continuing the last one's. Pair with a `Wind::Cycle` of `every: 1`.
+    PaperCode { every: u32 },
 }
 
 impl EnvConfig {
@@ -271,6 +291,60 @@ impl EnvConfig {
             carrot_m: None,
             fence: None,
             residual: false,
+            keep_integrators: false,
+            wind_frame: Frame::World,
+            wind_clock: WindClock::RlSteps,
+        }
+    }
+
+    /// The paper-code profile's training setting for `agent` (reference/rl.md §3.1, §3.5): the
+    /// paper's episode (start (0,0,0), goal (0,0,1), 102 RL steps) on PyBullet's rigid body at 50 Hz
+    /// (`Params::cf2x_pybullet`), the paper-code autopilot (`Config::paper_code`), the training
+    /// disturbances as a body-frame force indexed as the paper's code did, and the integrators
+    /// kept across episodes.
+    pub fn paper_code(agent: Agent) -> Self {
+        let profile = Profile::PaperCode;
+        let wind = match agent.training_wind() {
+            Wind::Cycle { vectors, .. } => Wind::Cycle { vectors, every: 1 },
+            other => other,
+        };
+        EnvConfig {
+            wind,
+            autopilot: profile.autopilot(),
+            physics: Params::cf2x_pybullet(profile.physics_hz()),
+            profile,
+            keep_integrators: profile.keeps_integrators(),
+            wind_frame: Frame::Body,
+            wind_clock: WindClock::PaperCode { every: 20 },
+            ..Self::training(agent)
+        }
+    }
+
+    /// The training setting of `agent` in `profile` (the flight profile has one task for all).
+    pub fn training_in(profile: Profile, agent: Agent) -> Self {
+        match profile {
+            Profile::Physical => Self::training(agent),
+            Profile::PaperCode => Self::paper_code(agent),
+            Profile::Flight => Self::flight(),
+        }
+    }
+
+    /// The paper's evaluation episode in `profile`: from `start` under the constant `wind`, R_nav as
+    /// the reward (the flight profile flies its own autopilot to the paper's goal).
+    pub fn evaluation_in(
+        profile: Profile,
+        agent: Agent,
+        wind: Vector3<f64>,
+        start: Vector3<f64>,
+    ) -> Self {
+        match profile {
+            Profile::Flight => Self::flight_fixed(start, TRAINED_GOAL, Wind::Constant(wind)),
+            _ => EnvConfig {
+                wind: Wind::Constant(wind),
+                start,
+                weights: RewardWeights::NAV,
+                ..Self::training_in(profile, agent)
+            },
         }
     }
 
@@ -308,6 +382,9 @@ impl EnvConfig {
                 alt_m: 3.0,
             }),
             residual: true,
+            keep_integrators: false,
+            wind_frame: Frame::World,
+            wind_clock: WindClock::RlSteps,
         }
     }
 
@@ -360,7 +437,8 @@ pub struct QuadEnv {
 impl QuadEnv {
     pub fn new(cfg: EnvConfig) -> Self {
         let ap = &cfg.autopilot;
-        let world = World::new(cfg.physics.clone(), cfg.start, cfg.wind.clone());
+        let mut world = World::new(cfg.physics.clone(), cfg.start, cfg.wind.clone());
+        world.wind_frame = cfg.wind_frame;
         let plant = SimPlant::new(world, ap.executor.control_hz);
         let mut stepper = Stepper::new(ap, cfg.layout, cfg.mode, cfg.goal);
         stepper.ideal = cfg.ideal.clone();
@@ -421,7 +499,14 @@ impl QuadEnv {
             .stepper
             .step(&mut self.plant, a)
             .expect("the in-process plant cannot fail");
-        self.plant.world.rl_step += 1;
+        match self.cfg.wind_clock {
+            WindClock::RlSteps => self.plant.world.rl_step += 1,
+            WindClock::PaperCode { every } => {
+                if self.t != 0 && self.t.is_multiple_of(every.max(1)) {
+                    self.plant.world.rl_step += 1;
+                }
+            }
+        }
         self.t += 1;
 
         let est = self.plant.estimate();
@@ -470,6 +555,9 @@ impl QuadEnv {
             terminated: arrived || crashed,
             truncated: !arrived && !crashed && self.t >= self.cfg.episode_steps,
         };
+        if step.terminated || step.truncated {
+            self.stepper.observer.end_episode();
+        }
         let info = StepInfo {
             action: rec.action,
             outcome: rec.outcome,
@@ -500,7 +588,7 @@ impl Env for QuadEnv {
         }
         self.plant.world.reset(self.cfg.start);
         self.stepper.set_goal(self.cfg.goal);
-        self.stepper.reset(false);
+        self.stepper.reset(self.cfg.keep_integrators);
         self.phase = Phase::Plan;
         if let Some(rng) = &mut self.preference_rng {
             self.stepper.observer.preference = sample_preference(rng);
@@ -549,6 +637,79 @@ mod tests {
         let obs = env.reset();
         assert_eq!(&obs[0..3], &[0.0, 0.0, 0.0]);
         assert_eq!(env.world().rl_step, 102);
+    }
+
+    #[test]
+    fn the_paper_code_episode_runs_the_papers_step_and_keeps_what_its_code_kept() {
+        let mut env = QuadEnv::new(EnvConfig::paper_code(Agent::DistErr));
+        assert_eq!(env.world().params.physics_hz, 50.0);
+        assert_eq!(env.world().wind_frame, Frame::Body);
+        let obs = env.reset();
+        assert_eq!(
+            &obs[12..15],
+            &[0.0, 0.0, 0.0],
+            "e = p₀ = 0 from the training start"
+        );
+        let mut winds = Vec::new();
+        let mut pos: Vector3<f64> = Vector3::zeros();
+        for t in 0..102 {
+            winds.push(env.world().wind.force(0.0, env.world().rl_step));
+            let a = (Vector3::new(0.0, 0.0, 1.0) - pos)
+                .map(|d: f64| (d / 0.05).clamp(-1.0, 1.0) as f32);
+            let (s, info) = env.step_full(&[a.x, a.y, a.z, -1.0]);
+            pos = info.outcome.end;
+            // 100 PID steps at 50 Hz, then the force-free step: 2.02 s.
+            assert_eq!(info.outcome.control_steps, 100);
+            assert!((info.outcome.duration_s - 2.02).abs() < 1e-9);
+            assert_eq!(s.truncated, t == 101);
+        }
+        assert!((pos - Vector3::new(0.0, 0.0, 1.0)).norm() < 0.1, "{pos:?}");
+        // The disturbance index as the paper's code moved it: steps 0–20 on the first vector,
+        // then a new one after steps 20, 40, 60, 80 and 100 (five per episode, never reset).
+        let changes: Vec<usize> = (1..102).filter(|&k| winds[k] != winds[k - 1]).collect();
+        assert_eq!(changes, vec![21, 41, 61, 81, 101]);
+        assert_eq!(env.world().rl_step, 5);
+        // The integrators carry over into the next episode; the wind index too.
+        let before = env.stepper().pid.integrals();
+        let obs = env.reset();
+        assert_eq!(env.stepper().pid.integrals(), before);
+        assert_ne!(before.0, Vector3::zeros());
+        assert_eq!(env.world().rl_step, 5);
+        assert_eq!(&obs[12..15], &[0.0, 0.0, 0.0], "zeroed at done, p₀ = 0");
+        // The physical profile resets them.
+        let mut phys = QuadEnv::new(EnvConfig::training(Agent::DistErr));
+        phys.reset();
+        phys.step(&[0.0, 0.0, 1.0, 0.0]);
+        phys.reset();
+        assert_eq!(phys.stepper().pid.integrals().0, Vector3::zeros());
+    }
+
+    #[test]
+    fn the_paper_code_evaluation_shows_the_start_as_the_first_error() {
+        let start = Vector3::new(2.0, 0.0, 0.0);
+        let cfg =
+            EnvConfig::evaluation_in(Profile::PaperCode, Agent::DistErr, Vector3::zeros(), start);
+        let mut env = QuadEnv::new(cfg);
+        let obs = env.reset();
+        assert_eq!(&obs[12..15], &[2.0, 0.0, 0.0]);
+        let (s, _) = env.step_full(&[0.0, 0.0, 0.0, -1.0]);
+        // It decays by α = 0.5 per step (plus the step's own error).
+        assert!((s.obs[12] - 1.0).abs() < 0.05, "{}", s.obs[12]);
+        // A physical-profile evaluation starts at zero.
+        let mut phys = QuadEnv::new(EnvConfig::evaluation(Agent::DistErr, Vector3::zeros()));
+        assert_eq!(&phys.reset()[12..15], &[0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn a_body_frame_wind_follows_the_tilt_in_the_paper_code_profile() {
+        let w = Vector3::new(0.1, 0.0, 0.0);
+        let cfg = EnvConfig::evaluation_in(Profile::PaperCode, Agent::Dist, w, Vector3::zeros());
+        let mut env = QuadEnv::new(cfg);
+        env.reset();
+        env.step(&[1.0, 0.0, 1.0, 1.0]);
+        let f = env.world().wind_force();
+        assert!((f.norm() - 0.1).abs() < 1e-12);
+        assert!(f.z.abs() > 1e-4, "a tilted body turns the force: {f:?}");
     }
 
     #[test]

@@ -179,7 +179,7 @@ struct TrainArgs {
     steps: Option<u64>,
     #[arg(long)]
     seed: Option<u64>,
-    /// Environments stepped per rollout (default 8).
+    /// Environments stepped per rollout (default 8; 1 in the paper-code profile).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
     envs: Option<u64>,
     /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
@@ -191,8 +191,9 @@ struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-    /// physical (the paper's experiment at 240 Hz, the default) or flight (the product's
-    /// planner: `--agent ser`, written to models/flight).
+    /// physical (the paper's experiment at 240 Hz, the default), paper-code (the paper's
+    /// experiment as its code ran it: 50 Hz, one env, the five paper agents) or flight (the
+    /// product's planner: `--agent ser`, written to models/flight).
     #[arg(long)]
     profile: Option<Profile>,
     /// λ of the SER utility u_w = R_nav + λ·w·R_err (ser, ser-wW); default: 10 in the physical

@@ -48,6 +48,14 @@ impl Plant for SimPlant {
         }
         Ok(())
     }
+
+    fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        for _ in 0..self.steps_per_control {
+            self.world.step_force_free();
+            trace.push(self.world.state.pos);
+        }
+        Ok(())
+    }
 }
 
 #[cfg(test)]

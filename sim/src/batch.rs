@@ -151,6 +151,10 @@ pub fn step(
         trig,
     };
     assert!(active.len() >= b.n, "one active flag per drone");
+    assert!(
+        p.bullet_damping.is_none(),
+        "the batched physics does not model Bullet's damping (Params::cf2x_pybullet): step those drones with physics::step"
+    );
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {

@@ -85,6 +85,14 @@ impl Rng {
     }
 }
 
+/// What the autopilot asked for, held until its next answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Command {
+    rpm: [f64; 4],
+    /// No applied force at all this period, the wind included (`hilmsg::is_force_free`).
+    force_free: bool,
+}
+
 /// The HIL server around one world.
 pub struct HilServer {
     cfg: HilConfig,
@@ -95,11 +103,11 @@ pub struct HilServer {
     decoder: Decoder,
     encoder: Encoder,
     peer: Option<SocketAddr>,
-    rpm: [f64; 4],
+    command: Command,
     prev_vel: Vector3<f64>,
     rng: Rng,
     out_queue: VecDeque<(Instant, Vec<u8>)>,
-    in_queue: VecDeque<(Instant, [f64; 4])>,
+    in_queue: VecDeque<(Instant, Command)>,
     pub stats: HilStats,
     last_report: Instant,
     reported_drops: u64,
@@ -133,7 +141,7 @@ impl HilServer {
             decoder: Decoder::new(false, None),
             encoder: Encoder::new(hilmsg::AUTOPILOT_SYSID, hilmsg::SIM_COMPID, None),
             peer: None,
-            rpm: [0.0; 4],
+            command: Command::default(),
             prev_vel: world.state.vel,
             rng,
             out_queue: VecDeque::new(),
@@ -183,11 +191,15 @@ impl HilServer {
         out
     }
 
-    /// One control period with the motors at `self.rpm`.
+    /// One control period with the motors at the commanded speeds (or no force at all).
     fn advance(&mut self) {
         self.prev_vel = self.world.state.vel;
         for _ in 0..self.steps_per_control {
-            self.world.step(&self.rpm);
+            if self.command.force_free {
+                self.world.step_force_free();
+            } else {
+                self.world.step(&self.command.rpm);
+            }
         }
         self.stats.control_periods += 1;
         // The sim cannot see RL steps; step-indexed schedules advance with simulated time.
@@ -232,7 +244,7 @@ impl HilServer {
 
     /// Wait up to `timeout` for one datagram and return the motor command it carries, if it is a
     /// valid one from the peer. Heartbeats latch the peer.
-    fn receive(&mut self, timeout: Duration, buf: &mut [u8]) -> Option<(u64, [f64; 4])> {
+    fn receive(&mut self, timeout: Duration, buf: &mut [u8]) -> Option<(u64, Command)> {
         self.serve_gcs();
         self.set_timeout(timeout);
         let (n, src) = match self.socket.recv_from(buf) {
@@ -272,7 +284,10 @@ impl HilServer {
                 Some(MavMessage::HIL_ACTUATOR_CONTROLS(a)) if self.peer == Some(src) => {
                     command = Some((
                         a.time_usec,
-                        hilmsg::rpm_from_controls(&a.controls, self.full_scale),
+                        Command {
+                            rpm: hilmsg::rpm_from_controls(&a.controls, self.full_scale),
+                            force_free: hilmsg::is_force_free(&a.controls),
+                        },
                     ));
                 }
                 _ => {}
@@ -319,8 +334,8 @@ impl HilServer {
         while !stop.load(Ordering::Relaxed) {
             let wait = self.cfg.resend.saturating_sub(last_sent.elapsed());
             match self.receive(wait, buf) {
-                Some((t, rpm)) if t == self.time_usec() => {
-                    self.rpm = rpm;
+                Some((t, command)) if t == self.time_usec() => {
+                    self.command = command;
                     self.advance();
                     let data = self.sample();
                     self.send_now(&data);
@@ -352,8 +367,8 @@ impl HilServer {
                 }
             }
             while self.in_queue.front().is_some_and(|(t, _)| *t <= now) {
-                if let Some((_, rpm)) = self.in_queue.pop_front() {
-                    self.rpm = rpm;
+                if let Some((_, command)) = self.in_queue.pop_front() {
+                    self.command = command;
                 }
             }
             if now >= next {
@@ -376,12 +391,12 @@ impl HilServer {
             {
                 wake = wake.min(t);
             }
-            if let Some((_, rpm)) = self.receive(wake.saturating_duration_since(now), buf) {
+            if let Some((_, command)) = self.receive(wake.saturating_duration_since(now), buf) {
                 if self.cfg.latency.is_zero() {
-                    self.rpm = rpm;
+                    self.command = command;
                 } else {
                     self.in_queue
-                        .push_back((Instant::now() + self.cfg.latency, rpm));
+                        .push_back((Instant::now() + self.cfg.latency, command));
                 }
             }
             self.stats.counters = self.decoder.counters;

@@ -34,6 +34,11 @@ pub struct Params {
     pub ground_effect: bool,
     /// First-order motor time constant [s]; `None` = commanded RPM acts at once (gym-pybullet-drones).
     pub motor_tau: Option<f64>,
+    /// Bullet's default body damping k (PyBullet's multibody, which gym-pybullet-drones' PYB mode
+    /// leaves on): a force −m·v·(k + k‖v‖) and a body torque −I·ω·(k + k‖ω‖) (reference/physics.md
+    /// §2.2). `None`: not modelled (the DYN model has none).
+    #[serde(default)]
+    pub bullet_damping: Option<f64>,
 }
 
 impl Default for Params {
@@ -60,6 +65,20 @@ impl Params {
             drag: true,
             ground_effect: true,
             motor_tau: None,
+            bullet_damping: None,
+        }
+    }
+
+    /// The CF2X as the paper's code flew it: PyBullet's PYB mode stepped at `physics_hz` (50 Hz in
+    /// the paper's scripts), i.e. the rigid body with Bullet's default damping of 0.04 and no drag
+    /// or ground effect (those exist only in the PYB_* aero modes).
+    pub fn cf2x_pybullet(physics_hz: f64) -> Self {
+        Params {
+            physics_hz,
+            drag: false,
+            ground_effect: false,
+            bullet_damping: Some(0.04),
+            ..Self::cf2x()
         }
     }
 

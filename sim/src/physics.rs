@@ -96,6 +96,12 @@ pub fn wrench(p: &Params, s: &State, rpm: &[f64; 4], f_ext: &Vector3<f64>) -> Wr
         let omega_sum: f64 = rpm.iter().sum::<f64>() * (2.0 * std::f64::consts::PI / 60.0);
         force -= omega_sum * Vector3::from(p.drag_coeff).component_mul(&s.vel);
     }
+    if let Some(k) = p.bullet_damping {
+        // btMultiBody's base damping: linear in the rate plus a quadratic part, both with k.
+        force -= p.mass * s.vel * (k + k * s.vel.norm());
+        let w = s.body_rates;
+        torque -= Vector3::from(p.inertia).component_mul(&w) * (k + k * w.norm());
+    }
     Wrench { force, torque }
 }
 

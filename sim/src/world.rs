@@ -60,6 +60,22 @@ impl World {
         self.steps += 1;
     }
 
+    /// One physics step with no applied force at all, neither the rotors' nor the wind's: gravity,
+    /// the floor and the body's damping only. The paper's code ran one such PyBullet step after every
+    /// action (PyBullet clears the applied forces after each `stepSimulation`, and its generic step
+    /// called it once more after the closed loop).
+    pub fn step_force_free(&mut self) {
+        let dt = self.params.dt();
+        physics::step(
+            &self.params,
+            &mut self.state,
+            &[0.0; 4],
+            &Vector3::zeros(),
+            dt,
+        );
+        self.steps += 1;
+    }
+
     /// Back to rest at `start` with the clock at zero (the wind schedule and RL-step index are kept, as
     /// the paper's code kept cycling its wind across episodes).
     pub fn reset(&mut self, start: Vector3<f64>) {
@@ -89,6 +105,54 @@ mod tests {
             (w.state.vel.x - 1.0).abs() < 1e-9,
             "a = F/m = 1 m/s² for 1 s"
         );
+    }
+
+    #[test]
+    fn a_force_free_step_has_neither_thrust_nor_wind() {
+        let p = Params::cf2x_pybullet(50.0);
+        let h = p.hover_rpm();
+        let mut w = World::new(
+            p.clone(),
+            Vector3::new(0.0, 0.0, 1.0),
+            Wind::Constant(Vector3::x() * 0.05),
+        );
+        w.step_force_free();
+        assert_eq!(w.steps(), 1);
+        assert!((w.time() - 0.02).abs() < 1e-15);
+        // From rest: gravity alone (the damping acts on the velocity it starts with, zero).
+        assert_eq!(w.state.vel.x, 0.0, "no wind");
+        assert!((w.state.vel.z + p.g * 0.02).abs() < 1e-12, "no thrust");
+        // With the motors at hover the same step would have held the height and felt the wind.
+        let mut held = World::new(
+            p,
+            Vector3::new(0.0, 0.0, 1.0),
+            Wind::Constant(Vector3::x() * 0.05),
+        );
+        held.step(&[h; 4]);
+        assert!(held.state.vel.z.abs() < 1e-12 && held.state.vel.x > 0.0);
+    }
+
+    #[test]
+    fn bullet_damping_slows_a_coasting_body_by_its_law() {
+        let p = Params::cf2x_pybullet(50.0);
+        let h = p.hover_rpm();
+        let mut w = World::new(p.clone(), Vector3::new(0.0, 0.0, 5.0), Wind::Calm);
+        w.state.vel = Vector3::new(1.0, 0.0, 0.0);
+        w.step(&[h; 4]);
+        // dv = −(k + k·|v|)·v·dt with k = 0.04 (PyBullet's default) at |v| = 1.
+        assert!(
+            (w.state.vel.x - (1.0 - 0.08 * 0.02)).abs() < 1e-12,
+            "{}",
+            w.state.vel.x
+        );
+        let mut undamped = World::new(
+            Params::cf2x_ideal(),
+            Vector3::new(0.0, 0.0, 5.0),
+            Wind::Calm,
+        );
+        undamped.state.vel = Vector3::new(1.0, 0.0, 0.0);
+        undamped.step(&[h; 4]);
+        assert_eq!(undamped.state.vel.x, 1.0);
     }
 
     #[test]

@@ -177,6 +177,10 @@ impl Plant for WirePlant {
         let wire = hilmsg::rpm_from_controls(&c, self.full_scale);
         self.inner.actuate(&wire, trace)
     }
+
+    fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        self.inner.coast(trace)
+    }
 }
 
 /// The in-process flight through the wire codec, with any brain.

@@ -8,6 +8,9 @@
 //! - autopilot → sim: HIL_ACTUATOR_CONTROLS with `time_usec` echoing the sample it answers (so the
 //!   lockstep sim can tell a fresh answer from a stale duplicate) and `controls[0..4]` = motor speed
 //!   / full-scale RPM (the airframe's MAX_RPM), in the Crazyflie motor order M1..M4; HEARTBEAT.
+//!   `controls[FORCE_FREE_CHANNEL]` = 1 (motors 0) asks for a period with no applied force at all,
+//!   the wind included: the paper-code profile's force-free step after each action, which the sim
+//!   cannot tell from the motor commands alone (a stopped motor still feels the wind).
 //!
 //! Floats on the wire are f32: the only difference between a flight over UDP and the in-process env.
 
@@ -150,6 +153,14 @@ pub fn truth_from_odometry(o: &ODOMETRY_DATA) -> Option<Truth> {
     })
 }
 
+/// The actuator channel (unused by a quadrotor) that marks a force-free period.
+pub const FORCE_FREE_CHANNEL: usize = 15;
+
+/// Whether the controls ask for a force-free period (motors off and no wind).
+pub fn is_force_free(c: &[f32; 16]) -> bool {
+    c[FORCE_FREE_CHANNEL] == 1.0
+}
+
 /// The motor command answering sample `time_usec`.
 pub fn actuator_message(
     time_usec: u64,
@@ -168,6 +179,16 @@ pub fn actuator_message(
         controls: controls_from_rpm(rpm, full_scale),
         mode,
     })
+}
+
+/// The force-free period answering sample `time_usec`: motors off, and the marker that asks the
+/// sim to leave the wind out too.
+pub fn force_free_message(time_usec: u64, armed: bool) -> MavMessage {
+    let mut m = actuator_message(time_usec, &[0.0; 4], 1.0, armed);
+    if let MavMessage::HIL_ACTUATOR_CONTROLS(a) = &mut m {
+        a.controls[FORCE_FREE_CHANNEL] = 1.0;
+    }
+    m
 }
 
 #[cfg(test)]
@@ -202,6 +223,22 @@ mod tests {
         let mut bad = o;
         bad.x = f32::NAN;
         assert!(truth_from_odometry(&bad).is_none());
+    }
+
+    #[test]
+    fn a_force_free_period_is_marked_and_stops_the_motors() {
+        let MavMessage::HIL_ACTUATOR_CONTROLS(a) = force_free_message(7, true) else {
+            unreachable!()
+        };
+        assert!(is_force_free(&a.controls));
+        assert_eq!(rpm_from_controls(&a.controls, 21_000.0), [0.0; 4]);
+        assert_eq!(a.time_usec, 7);
+        let MavMessage::HIL_ACTUATOR_CONTROLS(b) =
+            actuator_message(7, &[9000.0; 4], 21_000.0, true)
+        else {
+            unreachable!()
+        };
+        assert!(!is_force_free(&b.controls), "an ordinary command is not");
     }
 
     #[test]
