@@ -6,6 +6,7 @@ pub mod agents;
 pub mod batch_plant;
 pub mod bench;
 pub mod dynamics;
+pub mod effect;
 pub mod env;
 pub mod experiments;
 pub mod figures;

@@ -163,3 +163,45 @@ pub const ERR_DIST_ERR_MEAN: [f64; 3] = [-0.02000, 0.03506, 0.010255];
 pub const PAPER_STEPS_PER_S_MLP: f64 = 70.0;
 pub const PAPER_HOURS_PER_MILLION_MLP: f64 = 3.8;
 pub const PAPER_HOURS_PER_MILLION_LSTM: f64 = 5.7;
+
+/// The agents of the saved-model runs of the paper's public code (reference/rl.md §3.3):
+/// `results-nav-v-21` (baseline), `-b_dist-v-31` (dist), `-b_dist-err-rew-w_i-v-51` (dist-err),
+/// `-b_dist-lstm-v-61` (lstm).
+pub const SAVED_AGENTS: [&str; 4] = ["baseline", "dist", "dist-err", "lstm"];
+
+/// Their deterministic test-episode returns (Σ R_nav over 102 steps, `evaluate_policy`), from
+/// `results_models/navigation/<run>/plt/it/ext_dists_res_df.csv` of `arshad171/rl-crazyflie`:
+/// (direction, magnitude [N], return per agent in `SAVED_AGENTS` order). The test script of these
+/// runs started at (1, 0, 0) (`INIT_XYZS` in `test_nav.py` and `test_nav_err.py` at that commit;
+/// the logged trajectories begin at x = 1), not at the paper's (2, 0, 0).
+pub const SAVED_RETURNS: [(&str, f64, [f64; 4]); 13] = [
+    ("x", 0.0, [-4.616291, -7.956807, -10.742628, -12.957141]),
+    ("x", 0.05, [-14.977837, -19.334479, -20.383692, -24.157692]),
+    ("x", 0.1, [-59.034339, -34.856461, -37.031131, -47.415901]),
+    ("x", -0.05, [-4.822214, -4.694495, -6.036605, -11.979557]),
+    ("x", -0.1, [-5.968757, -3.394467, -3.883680, -10.011405]),
+    ("z", 0.05, [-12.493354, -8.982348, -9.676555, -11.752759]),
+    (
+        "z",
+        0.1,
+        [-312.039863, -186.011613, -160.776730, -695.565349],
+    ),
+    ("z", -0.05, [-9.025217, -8.652806, -11.014349, -21.445366]),
+    (
+        "z",
+        -0.1,
+        [-19.183571, -18.769083, -201.498479, -193.865072],
+    ),
+    (
+        "xyz",
+        0.025,
+        [-13.228247, -12.453480, -12.438161, -16.813048],
+    ),
+    (
+        "xyz",
+        0.05,
+        [-54.419793, -16.422885, -16.354941, -21.411243],
+    ),
+    ("xyz", -0.025, [-5.518913, -6.008039, -7.918236, -16.464438]),
+    ("xyz", -0.05, [-10.610386, -4.374614, -5.531522, -16.570850]),
+];

@@ -1,15 +1,30 @@
 //! Gathers the paper's evidence from the shipped models: finds each agent's trained seeds in
-//! `models/`, flies the evaluation grid, measures the error statistics, runs the random walk, and
-//! writes data, figures and `docs/results.md`. The I/O shell around `experiments` and `report`.
+//! `models/` (the physical profile) and `models/paper-code/` (the paper-code profile), flies the
+//! evaluation grid (the deterministic episode and the paper's sampled rollout), the saved models'
+//! grid from (1, 0, 0), measures the error statistics, runs the random walk, and writes data,
+//! figures and `docs/results.md`. The I/O shell around `experiments` and `report`.
 
 use crate::env::Agent;
-use crate::experiments::eval::{self, Direction};
+use crate::experiments::eval::{self, Direction, Evaluation, Noise};
 use crate::experiments::random_walk;
 use crate::output::{write_csv, write_json};
-use crate::report::{self, AgentResults, Inputs, Training};
+use crate::report::{self, AgentResults, Inputs, SavedCase, Training};
 use autopilot::net::Policy;
+use autopilot::Profile;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
+
+/// Where a profile's paper agents live under `models`: `models/` itself for the physical profile,
+/// `models/paper-code/` for the paper-code profile.
+pub fn profile_root(models: &Path, profile: Profile) -> PathBuf {
+    match profile {
+        Profile::PaperCode => models.join("paper-code"),
+        _ => models.to_path_buf(),
+    }
+}
+
+/// The profiles whose paper agents the report evaluates, in the order it shows them.
+pub const REPORTED: [Profile; 2] = [Profile::PaperCode, Profile::Physical];
 
 /// The trained seeds of `agent` under `models`: `models/AGENT` (seed 0) and `models/AGENT-seedN`.
 pub fn model_dirs(models: &Path, agent: Agent) -> Vec<PathBuf> {
@@ -27,14 +42,43 @@ pub fn model_dirs(models: &Path, agent: Agent) -> Vec<PathBuf> {
     dirs
 }
 
-/// One trained seed's training facts, evaluation grid and error statistics.
-type SeedResult = (Training, Vec<eval::Episode>, eval::ErrorStats);
+/// One trained seed's training facts, evaluation grid, error statistics and the saved models' grid.
+type SeedResult = (
+    Training,
+    Vec<eval::Episode>,
+    eval::ErrorStats,
+    Vec<SavedCase>,
+);
 
-/// Evaluate every trained agent found in `models` (all seeds in parallel).
+/// The grid of the paper's saved-model runs (reference/rl.md §3.3): zero wind and ±half, ±full of
+/// 0.1 N on x and z and of 0.05 N on xyz, from (1, 0, 0), one deterministic episode each.
+pub fn saved_model_cases() -> Vec<(Direction, f64)> {
+    let mut c = vec![(Direction::X, 0.0)];
+    for d in Direction::ALL {
+        let max = if d == Direction::Xyz { 0.05 } else { 0.1 };
+        for m in [0.5 * max, max, -0.5 * max, -max] {
+            c.push((d, m));
+        }
+    }
+    c
+}
+
+/// Evaluate every trained agent of every reported profile found in `models` (all seeds in
+/// parallel): the physical profile's in `models/`, the paper-code profile's in `models/paper-code/`.
 pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
     let mut out = Vec::new();
+    for profile in REPORTED {
+        out.extend(evaluate_profile(models, profile)?);
+    }
+    Ok(out)
+}
+
+/// Evaluate the paper agents of one profile.
+pub fn evaluate_profile(models: &Path, profile: Profile) -> Result<Vec<AgentResults>, String> {
+    let root = profile_root(models, profile);
+    let mut out = Vec::new();
     for agent in Agent::ALL {
-        let dirs = model_dirs(models, agent);
+        let dirs = model_dirs(&root, agent);
         if dirs.is_empty() {
             continue;
         }
@@ -54,29 +98,58 @@ pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
                         agent.name()
                     ));
                 }
-                let grid = eval::grid_with(agent, &mut p, ideal.clone());
-                let ep = eval::episode_with(agent, &mut p, Direction::Xyz, 0.075, ideal.clone());
+                if card.profile != profile {
+                    return Err(format!(
+                        "{}: trained in the {} profile, found among the {} profile's models",
+                        d.display(),
+                        card.profile.name(),
+                        profile.name()
+                    ));
+                }
+                let ev = Evaluation {
+                    ideal: ideal.clone(),
+                    ..Evaluation::paper(profile)
+                };
+                let noise = Noise::of_model(d, card.seed)?;
+                let grid = ev.grid(agent, &mut p, Some(&noise));
+                let ep = ev.episode(agent, &mut p, Direction::Xyz, 0.075, None);
                 let stats = eval::error_stats(agent.name(), &ep);
+                let saved_ev = Evaluation {
+                    start: eval::SAVED_MODELS_START,
+                    ..ev.clone()
+                };
+                let saved = saved_model_cases()
+                    .into_iter()
+                    .map(|(dir, m)| SavedCase {
+                        direction: dir,
+                        magnitude: m,
+                        reward: saved_ev.episode(agent, &mut p, dir, m, None).reward,
+                    })
+                    .collect();
                 let t = Training {
                     seed: card.seed,
                     steps: card.steps,
+                    n_envs: card.n_envs,
                     wall_s: card.train_wall_s,
                     final_mean_return: card.final_mean_return.unwrap_or(f64::NAN),
                 };
-                Ok((t, grid, stats))
+                Ok((t, grid, stats, saved))
             })
             .collect();
         let mut r = AgentResults {
             agent: agent.name().to_string(),
+            profile,
             training: vec![],
             runs: vec![],
             err_stats: vec![],
+            saved_start: vec![],
         };
         for s in per_seed {
-            let (t, g, e) = s?;
+            let (t, g, e, v) = s?;
             r.training.push(t);
             r.runs.push(g);
             r.err_stats.push(e);
+            r.saved_start.push(v);
         }
         out.push(r);
     }
@@ -86,8 +159,8 @@ pub fn evaluate(models: &Path) -> Result<Vec<AgentResults>, String> {
 /// Write the evaluation data: `data/eval-<agent>.json`, `data/metrics.csv`,
 /// `data/err-stats/<agent>.json` (seed 0, the reachability input) and all seeds beside it.
 pub fn write_eval(agents: &[AgentResults], docs: &Path) -> Result<(), String> {
-    let data = docs.join("data");
     for a in agents {
+        let data = profile_data(docs, a.profile);
         write_json(&data.join(format!("eval-{}.json", a.agent)), a)?;
         if let Some(s) = a.err_stats.first() {
             write_json(&data.join("err-stats").join(format!("{}.json", a.agent)), s)?;
@@ -100,10 +173,19 @@ pub fn write_eval(agents: &[AgentResults], docs: &Path) -> Result<(), String> {
         )?;
     }
     write_csv(
-        &data.join("metrics.csv"),
+        &docs.join("data").join("metrics.csv"),
         &report::METRICS_HEADER,
         report::metrics_rows(agents),
     )
+}
+
+/// Where a profile's evaluation data goes: `data/` (physical, which the reachability section
+/// reads) or `data/paper-code/`.
+pub fn profile_data(docs: &Path, profile: Profile) -> PathBuf {
+    match profile {
+        Profile::PaperCode => docs.join("data").join("paper-code"),
+        _ => docs.join("data"),
+    }
 }
 
 /// `policy report`: everything, from the shipped models, into `docs`.

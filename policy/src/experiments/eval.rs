@@ -3,11 +3,20 @@
 //! per-episode metrics: cumulative R_nav, distance travelled, smoothness, average ascent step,
 //! converged, and the action-error curves (figs rew_*, t_*, ae_*). Also the action-error statistics
 //! under the 0.075 N xyz wind (tables err1_base, err2_dist_err) that the reachability analysis reads.
+//!
+//! The paper's table came from a second rollout its test script flew on the same env after the
+//! deterministic `evaluate_policy` episode (reference/rl.md §3.2, `test_nav_*.py`): two resets
+//! (the vectorised env's automatic one and the script's), then 100 RL steps with *sampled* actions
+//! (`model.predict` without `deterministic`; the LSTM's state not passed, so zero at every step),
+//! logging the observed positions; its notebook computed the metrics from those 100 positions
+//! ([`CodeMetrics`]). [`Evaluation::episode`] flies that rollout too when given the policy's noise.
 
 use crate::env::{Agent, Env, EnvConfig, IdealModel, QuadEnv};
 use crate::experiments::metrics;
 use crate::experiments::stats::Gaussian3;
+use autopilot::Profile;
 use nalgebra::Vector3;
+use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -75,6 +84,117 @@ pub struct Episode {
     pub positions: Vec<[f64; 3]>,
     /// Mean simulated seconds per RL step.
     pub step_seconds: f64,
+    /// The paper's code's metrics from its sampled rollout (`None` when flown without noise).
+    #[serde(default)]
+    pub code: Option<CodeMetrics>,
+}
+
+/// The metrics as the paper's code computed them: its notebook (`viz_log_traj.ipynb`) on the 100
+/// observed positions p₀ … p₉₉ its test script logged during the sampled rollout.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CodeMetrics {
+    /// Σ ‖p_{i+1} − p_i‖ over the 99 segments [m].
+    pub distance_travelled: f64,
+    /// Mean ‖p_i − 2p_{i+1} + p_{i+2}‖² [m²].
+    pub smoothness: f64,
+    /// Mean ‖p_i − p_{i+1}‖ over the first 5 steps [m] (the executed step, not the action).
+    pub ascent_step: f64,
+    /// ‖p₉₉ − goal‖ < 0.20 m.
+    pub converged: bool,
+    pub final_distance: f64,
+    /// Σ R_nav over the rollout (sampled actions).
+    pub reward: f64,
+    /// The logged positions, in the policy's frame (clipped as observed).
+    pub positions: Vec<[f64; 3]>,
+}
+
+/// The policy's action noise for the paper's sampled rollout: a ~ clip(μ + σ·ε, −1, 1), ε ~ N(0, I)
+/// from a stream seeded by `seed`, with the recurrent state cleared before every action when
+/// `stateless` (the paper's script never passed the LSTM state back in).
+#[derive(Clone, Debug)]
+pub struct Noise {
+    pub std: Vec<f64>,
+    pub seed: u64,
+    pub stateless: bool,
+}
+
+impl Noise {
+    /// The noise of a trained model: σ = exp(log_std) from its weights file; stateless for an LSTM.
+    pub fn of_model(dir: &std::path::Path, seed: u64) -> Result<Noise, String> {
+        let t = autopilot::net::Tensors::load(&dir.join(autopilot::net::WEIGHTS_FILE))
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
+        let card = autopilot::net::Policy::load(dir)
+            .map_err(|e| format!("{}: {e}", dir.display()))?
+            .card()
+            .clone();
+        let (_, log_std) = t
+            .get(autopilot::net::LOG_STD)
+            .ok_or_else(|| format!("{}: no log_std in the weights", dir.display()))?;
+        Ok(Noise {
+            std: log_std.iter().map(|&l| (l as f64).exp()).collect(),
+            seed,
+            stateless: card.arch == autopilot::net::Arch::Lstm,
+        })
+    }
+}
+
+/// Where and how the evaluation episodes are flown.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    pub profile: Profile,
+    /// The start (the paper: (2, 0, 0); the runs of its saved models: (1, 0, 0)).
+    pub start: Vector3<f64>,
+    /// The learned ideal dynamics the error state is measured against (dist-err-learned).
+    pub ideal: Option<Arc<dyn IdealModel>>,
+}
+
+/// The paper's evaluation start.
+pub const PAPER_START: Vector3<f64> = Vector3::new(2.0, 0.0, 0.0);
+
+/// Where the test script of the paper's saved models started (`INIT_XYZS = (1, 0, 0)` in
+/// `test_nav.py` and `test_nav_err.py` when they were committed; their trajectory files begin at
+/// x = 1): the start of the returns in reference/rl.md §3.3.
+pub const SAVED_MODELS_START: Vector3<f64> = Vector3::new(1.0, 0.0, 0.0);
+
+impl Evaluation {
+    /// The paper's evaluation in `profile`.
+    pub fn paper(profile: Profile) -> Self {
+        Evaluation {
+            profile,
+            start: PAPER_START,
+            ideal: None,
+        }
+    }
+
+    /// One case: the deterministic episode, and with `noise` the paper's sampled rollout after it.
+    pub fn episode(
+        &self,
+        agent: Agent,
+        actor: &mut dyn Actor,
+        direction: Direction,
+        magnitude: f64,
+        noise: Option<&Noise>,
+    ) -> Episode {
+        let mut cfg =
+            EnvConfig::evaluation_in(self.profile, agent, direction.force(magnitude), self.start);
+        cfg.ideal = self.ideal.clone();
+        let mut env = QuadEnv::new(cfg);
+        let mut ep = fly(&mut env, actor, direction, magnitude);
+        ep.code = noise.map(|n| {
+            let salt = (direction as u64) << 32 ^ (magnitude * 1e4).round() as i64 as u64;
+            code_rollout(&mut env, actor, n, salt)
+        });
+        ep
+    }
+
+    /// The whole grid: 3 directions × 5 magnitudes.
+    pub fn grid(&self, agent: Agent, actor: &mut dyn Actor, noise: Option<&Noise>) -> Vec<Episode> {
+        Direction::ALL
+            .iter()
+            .flat_map(|&d| d.magnitudes().map(|m| (d, m)))
+            .map(|(d, m)| self.episode(agent, actor, d, m, noise))
+            .collect()
+    }
 }
 
 /// Fly one evaluation episode.
@@ -97,10 +217,14 @@ pub fn episode_with(
 ) -> Episode {
     let mut cfg = EnvConfig::evaluation(agent, direction.force(magnitude));
     cfg.ideal = ideal;
-    let goal = cfg.goal;
-    let dt = cfg.physics.dt();
-    let steps = cfg.episode_steps as usize;
-    let mut env = QuadEnv::new(cfg);
+    fly(&mut QuadEnv::new(cfg), actor, direction, magnitude)
+}
+
+/// The deterministic episode on a fresh env (`evaluate_policy`'s one episode).
+fn fly(env: &mut QuadEnv, actor: &mut dyn Actor, direction: Direction, magnitude: f64) -> Episode {
+    let goal = env.cfg.goal;
+    let dt = env.cfg.physics.dt();
+    let steps = env.cfg.episode_steps as usize;
     let mut obs = env.reset();
     actor.reset();
     let mut traj = vec![env.world().state.pos];
@@ -144,6 +268,50 @@ pub fn episode_with(
         action_errors: errors,
         positions,
         step_seconds,
+        code: None,
+    }
+}
+
+/// The paper's test script after its `evaluate_policy` episode, on the same env: the vectorised
+/// env's automatic reset and the script's own, then [`metrics::CODE_ROLLOUT_STEPS`] sampled
+/// actions, logging the observed position before each.
+fn code_rollout(env: &mut QuadEnv, actor: &mut dyn Actor, noise: &Noise, salt: u64) -> CodeMetrics {
+    let goal_in_policy_frame = autopilot::observe::TRAINED_GOAL;
+    let mut rng =
+        rand_chacha::ChaCha8Rng::seed_from_u64(noise.seed ^ salt.wrapping_mul(0x9E37_79B9));
+    env.reset();
+    let mut obs = env.reset();
+    actor.reset();
+    let mut positions = Vec::with_capacity(metrics::CODE_ROLLOUT_STEPS);
+    let mut reward = 0.0;
+    for _ in 0..metrics::CODE_ROLLOUT_STEPS {
+        positions.push([obs[0] as f64, obs[1] as f64, obs[2] as f64]);
+        if noise.stateless {
+            actor.reset();
+        }
+        let mean = actor.act(&obs);
+        let a: [f32; 4] = std::array::from_fn(|i| {
+            let e = crate::init::normal(&mut rng) as f64;
+            let s = noise.std.get(i).copied().unwrap_or(0.0);
+            (mean[i] as f64 + s * e).clamp(-1.0, 1.0) as f32
+        });
+        let step = env.step(&a);
+        reward += step.objectives[0] as f64;
+        obs = step.obs;
+        if step.terminated || step.truncated {
+            obs = env.reset();
+        }
+    }
+    let p: Vec<Vector3<f64>> = positions.iter().map(|q| Vector3::from(*q)).collect();
+    let last = *p.last().expect("100 positions");
+    CodeMetrics {
+        distance_travelled: metrics::distance_travelled(&p),
+        smoothness: metrics::code_smoothness(&p),
+        ascent_step: metrics::code_ascent_step(&p, metrics::CODE_ASCENT_STEPS),
+        converged: metrics::code_converged(&last, &goal_in_policy_frame),
+        final_distance: (last - goal_in_policy_frame).norm(),
+        reward,
+        positions,
     }
 }
 

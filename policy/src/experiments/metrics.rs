@@ -45,6 +45,48 @@ pub fn converged(end: &Vector3<f64>, goal: &Vector3<f64>) -> bool {
     (end - goal).norm() <= CONVERGED_M
 }
 
+/// RL steps of the rollout the paper's test script logged: `range(0, int(2 s · 50 Hz))`.
+pub const CODE_ROLLOUT_STEPS: usize = 100;
+
+/// Steps the paper's notebook averaged the ascent over ("consider 5 steps").
+pub const CODE_ASCENT_STEPS: usize = 5;
+
+/// The paper's notebook's convergence radius (its text says 10 cm; its code tested < 0.20 m).
+pub const CODE_CONVERGED_M: f64 = 0.20;
+
+/// The paper's notebook's smoothness: the mean squared norm of the second difference of the
+/// RL-step positions, mean ‖p_i − 2p_{i+1} + p_{i+2}‖² [m²] (per step, not per second).
+pub fn code_smoothness(positions: &[Vector3<f64>]) -> f64 {
+    if positions.len() < 3 {
+        return 0.0;
+    }
+    positions
+        .windows(3)
+        .map(|w| (w[0] - 2.0 * w[1] + w[2]).norm_squared())
+        .sum::<f64>()
+        / (positions.len() - 2) as f64
+}
+
+/// The paper's notebook's ascent step: the mean executed step ‖p_i − p_{i+1}‖ over the first
+/// `steps` RL steps [m] (its column header says "L2 norm of action"; its code measured the motion).
+pub fn code_ascent_step(positions: &[Vector3<f64>], steps: usize) -> f64 {
+    let n = positions.len().saturating_sub(1).min(steps);
+    if n == 0 {
+        return 0.0;
+    }
+    positions
+        .windows(2)
+        .take(n)
+        .map(|w| (w[1] - w[0]).norm())
+        .sum::<f64>()
+        / n as f64
+}
+
+/// The paper's notebook's convergence: the last logged position within 0.20 m of the goal.
+pub fn code_converged(last: &Vector3<f64>, goal: &Vector3<f64>) -> bool {
+    (last - goal).norm() < CODE_CONVERGED_M
+}
+
 /// The paper's action-error curve: intended minus executed distance, ‖Δ_t‖ − ‖p_{t+1} − p_t‖ [m].
 pub fn intended_minus_executed(
     delta: &Vector3<f64>,
@@ -91,6 +133,25 @@ mod tests {
             .collect();
         assert!((distance_travelled(&traj) - 10.0 * 0.01 * 2f64.sqrt()).abs() < 1e-12);
         assert!((smoothness(&traj, dt) - 0.02 / (dt * dt)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_paper_codes_metrics_on_rl_step_positions() {
+        // A zig-zag of ±1 cm in y on 1 cm steps in x: each second difference is 2 cm, squared.
+        let p: Vec<_> = (0..11)
+            .map(|k| Vector3::new(0.01 * k as f64, if k % 2 == 0 { 0.0 } else { 0.01 }, 0.0))
+            .collect();
+        assert!((code_smoothness(&p) - 4e-4).abs() < 1e-15);
+        assert!((code_ascent_step(&p, 5) - 0.01 * 2f64.sqrt()).abs() < 1e-15);
+        let line: Vec<_> = (0..10)
+            .map(|k| Vector3::new(0.0, 0.0, 0.1 * k as f64))
+            .collect();
+        assert!(code_smoothness(&line) < 1e-20);
+        assert!((code_ascent_step(&line, 5) - 0.1).abs() < 1e-12);
+        assert_eq!(code_ascent_step(&line[..1], 5), 0.0);
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        assert!(code_converged(&Vector3::new(0.0, 0.19, 1.0), &goal));
+        assert!(!code_converged(&Vector3::new(0.0, 0.2, 1.0), &goal));
     }
 
     #[test]
