@@ -1,6 +1,9 @@
-//! Multi-objective evaluation: the SER-conditioned policy (`models/ser`) swept over w and
-//! the paper's fixed-weight array (`models/ser-array/wW`) flown on the evaluation grid, their fronts
-//! (E[R_nav], E[R_err]) with hypervolume, the physical metrics per w, the Spearman check that action
+//! Multi-objective evaluation: the SER-conditioned policy (`models/ser`) swept over w and the
+//! paper's fixed-weight array (`models/ser-array/wW`) flown on the evaluation grid, their fronts
+//! (E[R_nav], E[R_err]) judged by two indicators — the hypervolume against a reference point that
+//! discriminates (the nadir of every front compared, moved out by a tenth of the range) and the
+//! expected utility over w (EUM; with the inverted generational distance to the union's
+//! non-dominated set beside it) — the physical metrics per w, the Spearman check that action
 //! error falls as w rises, and the in-process flight across a mid-flight SER_W change. Pure cores
 //! (hypervolume, ranks, the error objective, the section text) first; loading, flying and writing
 //! at the end.
@@ -17,10 +20,60 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The hypervolume's reference point (E[R_nav], E[R_err]), per evaluation episode (maximisation). Worse
-/// than every trained agent on both axes with margin (R_nav sums ≈ −60 … −200, R_err sums ≈ −0.05 …
-/// −2 on this grid), fixed so hypervolumes compare across runs.
-pub const REFERENCE: (f64, f64) = (-300.0, -3.0);
+/// The first reference point (E[R_nav], E[R_err]), fixed far below every trained agent: it does
+/// not discriminate (the best single point of a front alone held 98.7 % of its hypervolume), so
+/// it is kept only as a column for comparison with earlier reports. Fronts are judged against
+/// [`nadir_reference`].
+pub const FIXED_REFERENCE: (f64, f64) = (-300.0, -3.0);
+
+/// How far below the nadir the judging reference sits, as a share of each objective's range.
+pub const REFERENCE_MARGIN: f64 = 0.1;
+
+/// The reference point that discriminates between fronts: the nadir (the worst value of each
+/// objective over `points`, every front compared pooled) moved out by [`REFERENCE_MARGIN`] of the
+/// objective's range, so every point adds to its front's hypervolume and the spread of the points,
+/// not the distance to an arbitrary corner, decides.
+pub fn nadir_reference(points: &[(f64, f64)]) -> (f64, f64) {
+    let axis = |f: fn(&(f64, f64)) -> f64| {
+        let lo = points.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = points.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        let range = hi - lo;
+        let margin = if range > 0.0 {
+            REFERENCE_MARGIN * range
+        } else {
+            REFERENCE_MARGIN * lo.abs().max(1e-9)
+        };
+        lo - margin
+    };
+    (axis(|p| p.0), axis(|p| p.1))
+}
+
+/// Expected utility (EUM, Zintgraf et al. 2015): the mean over the preferences `ws` of the best
+/// utility u_w = nav + λ·w·err any point of the front offers — what a user who picks the best
+/// member for their w gets, on average over w.
+pub fn expected_utility(points: &[(f64, f64)], lambda: f64, ws: &[f64]) -> f64 {
+    let best = |w: f64| {
+        points
+            .iter()
+            .map(|p| p.0 + lambda * w * p.1)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    ws.iter().map(|&w| best(w)).sum::<f64>() / ws.len().max(1) as f64
+}
+
+/// Inverted generational distance: the mean over the points of `target` (the non-dominated set of
+/// every front pooled) of the distance to the nearest point of `points`, each objective divided by
+/// `scale` (its range over the pool). 0: the front covers the target.
+pub fn igd(points: &[(f64, f64)], target: &[(f64, f64)], scale: (f64, f64)) -> f64 {
+    let d = |a: &(f64, f64), b: &(f64, f64)| {
+        (((a.0 - b.0) / scale.0).powi(2) + ((a.1 - b.1) / scale.1).powi(2)).sqrt()
+    };
+    target
+        .iter()
+        .map(|t| points.iter().map(|p| d(t, p)).fold(f64::INFINITY, f64::min))
+        .sum::<f64>()
+        / target.len().max(1) as f64
+}
 
 /// The conditioned policy's sweep: w = 0, 0.1, …, 1.
 pub fn sweep() -> Vec<f64> {
@@ -206,7 +259,20 @@ pub fn points(runs: &[Run], keep: &[bool]) -> Vec<Point> {
 pub struct Front {
     pub name: String,
     pub points: Vec<Point>,
+    /// Against the measurement's judging reference (`Pareto::reference`).
     pub hypervolume: f64,
+    /// Against [`FIXED_REFERENCE`], the earlier reports' bar.
+    #[serde(default)]
+    pub hypervolume_fixed: f64,
+    /// The largest share of `hypervolume` one point alone covers (1: one point is the whole front).
+    #[serde(default)]
+    pub best_point_share: f64,
+    /// EUM over [`sweep`]'s w with the measurement's λ.
+    #[serde(default)]
+    pub expected_utility: f64,
+    /// IGD to the non-dominated set of every front of the measurement.
+    #[serde(default)]
+    pub igd: f64,
     /// Indices into `points` of the non-dominated ones.
     pub non_dominated: Vec<usize>,
     /// Training wall time [s], summed over the policies, from the model cards.
@@ -223,7 +289,11 @@ impl Front {
         let xy: Vec<(f64, f64)> = points.iter().map(|p| (p.nav, p.err)).collect();
         Front {
             name: name.into(),
-            hypervolume: hypervolume(&xy, REFERENCE),
+            hypervolume: hypervolume(&xy, FIXED_REFERENCE),
+            hypervolume_fixed: hypervolume(&xy, FIXED_REFERENCE),
+            best_point_share: 1.0,
+            expected_utility: expected_utility(&xy, SER_LAMBDA, &sweep()),
+            igd: 0.0,
             non_dominated: non_dominated(&xy),
             points,
             train_wall_s: train.iter().map(|t| t.0).sum(),
@@ -231,6 +301,24 @@ impl Front {
             policies: train.len(),
             eval_wall_s,
         }
+    }
+
+    /// The front's (E[R_nav], E[R_err]) coordinates.
+    pub fn xy(&self) -> Vec<(f64, f64)> {
+        self.points.iter().map(|p| (p.nav, p.err)).collect()
+    }
+
+    /// Judge against `reference`, λ and the pooled non-dominated `target` (scaled by `scale`).
+    pub fn judge(&mut self, reference: (f64, f64), lambda: f64, target: &[(f64, f64)], scale: (f64, f64)) {
+        let xy = self.xy();
+        self.hypervolume = hypervolume(&xy, reference);
+        self.best_point_share = xy
+            .iter()
+            .map(|p| hypervolume(&[*p], reference))
+            .fold(0.0, f64::max)
+            / self.hypervolume.max(1e-300);
+        self.expected_utility = expected_utility(&xy, lambda, &sweep());
+        self.igd = igd(&xy, target, scale);
     }
 
     /// Spearman ρ of w against mean action error (negative: more conservative with w).
@@ -283,6 +371,7 @@ pub const HALFWAY_X: f64 = 1.0;
 pub struct Pareto {
     /// The evaluation cases the fronts are measured on (no policy of either front flew off).
     pub front_cases: Vec<String>,
+    /// The judging reference ([`nadir_reference`] of every front's points).
     pub reference: (f64, f64),
     pub lambda: f64,
     /// models/ser (seed 0, the shipped default) and the array.
@@ -296,6 +385,9 @@ pub struct Pareto {
     pub array_seeds: Vec<Front>,
     /// Conditioned HV / array HV (`None` when the array's is 0).
     pub hv_ratio: Option<f64>,
+    /// Conditioned EUM − array EUM (positive: the conditioned front serves the average user better).
+    #[serde(default)]
+    pub eum_difference: Option<f64>,
     /// `None` when a side is constant (JSON has no NaN).
     pub spearman_conditioned: Option<f64>,
     pub spearman_array: Option<f64>,
@@ -312,7 +404,12 @@ pub fn render_section(p: &Pareto) -> String {
         "Utility u_w = R_nav + λ·w·R_err with λ = {}; w = SER_W weighs the action error (w = 0: navigation alone). \
          Each point: mean of the episode sums over the evaluation cases on which no policy of either front flew off \
          (final distance ≥ {} m; {} of 15 cases kept, left out: {}); the full-grid means are in the grid columns. \
-         Hypervolume reference point (E[R_nav], E[R_err]) = ({}, {}).\n\n",
+         The fronts are judged together: hypervolume against the nadir of all their points moved out by a tenth of each range, \
+         reference (E[R_nav], E[R_err]) = ({:.2}, {:.4}); EUM, the mean over w = 0, 0.1, …, 1 of the best u_w a member offers \
+         (higher is better); IGD, the mean distance in range-scaled objectives from the pooled non-dominated points to the nearest \
+         point of the front (0: it covers them). \"best point\": the share of the front's hypervolume its best single point covers \
+         alone (1: one point is the whole front). The earlier fixed reference (−300, −3) is kept as a column: there a single point \
+         held nearly all of a front's hypervolume, so it could not tell fronts apart.\n\n",
         p.lambda,
         DIVERGED_M,
         p.front_cases.len(),
@@ -323,7 +420,7 @@ pub fn render_section(p: &Pareto) -> String {
         p.reference.0,
         p.reference.1
     ));
-    s.push_str("| front | policies | train steps | train wall [s] | eval wall [s] | hypervolume | Spearman ρ(w, action error) |\n|---|---|---|---|---|---|---|\n");
+    s.push_str("| front | policies | train steps | train wall [s] | eval wall [s] | hypervolume | best point | EUM | IGD | hypervolume at (−300, −3) | Spearman ρ(w, action error) |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     let seed_rows: Vec<(&Front, Option<f64>)> = p
         .seeds
         .iter()
@@ -338,19 +435,24 @@ pub fn render_section(p: &Pareto) -> String {
     .chain(seed_rows)
     {
         s.push_str(&format!(
-            "| {} | {} | {} | {:.0} | {:.1} | {:.2} | {} |\n",
+            "| {} | {} | {} | {:.0} | {:.1} | {:.3} | {:.2} | {:.2} | {:.3} | {:.2} | {} |\n",
             f.name,
             f.policies,
             f.train_steps,
             f.train_wall_s,
             f.eval_wall_s,
             f.hypervolume,
+            f.best_point_share,
+            f.expected_utility,
+            f.igd,
+            f.hypervolume_fixed,
             opt(rho, 2)
         ));
     }
     s.push_str(&format!(
-        "\nConditioned / array hypervolume: {} (models/ser, the shipped default; bar ≥ 0.9)",
-        opt(p.hv_ratio, 3)
+        "\nConditioned / array hypervolume: {} (models/ser; bar ≥ 0.9); conditioned − array EUM: {}",
+        opt(p.hv_ratio, 3),
+        opt(p.eum_difference, 2)
     ));
     for f in &p.seeds {
         s.push_str(&format!(
@@ -729,7 +831,16 @@ pub fn run(models: &Path) -> Result<Pareto, String> {
         .iter()
         .map(|p| (p.card().train_wall_s, p.card().steps))
         .collect();
-    let array_front = Front::new("array (models/ser-array)", apoints, &atrain, awall);
+    let mut array_front = Front::new("array (models/ser-array)", apoints, &atrain, awall);
+    let (mut conditioned, mut seeds, mut array_seeds) = (conditioned, seeds, array_seeds);
+    let reference = judge_all(
+        std::iter::once(&mut conditioned)
+            .chain(std::iter::once(&mut array_front))
+            .chain(seeds.iter_mut())
+            .chain(array_seeds.iter_mut())
+            .collect(),
+        SER_LAMBDA,
+    );
     let single = Policy::load(&models.join(Agent::DistErr.name()))
         .ok()
         .map(|p| p.card().train_wall_s);
@@ -740,9 +851,10 @@ pub fn run(models: &Path) -> Result<Pareto, String> {
             .filter(|(_, &k)| k)
             .map(|(i, _)| case_name(i))
             .collect(),
-        reference: REFERENCE,
+        reference,
         lambda: SER_LAMBDA,
         hv_ratio: finite(conditioned.hypervolume / array_front.hypervolume),
+        eum_difference: finite(conditioned.expected_utility - array_front.expected_utility),
         spearman_conditioned: finite(conditioned.spearman_action_error()),
         spearman_array: finite(array_front.spearman_action_error()),
         conditioned,
@@ -752,6 +864,38 @@ pub fn run(models: &Path) -> Result<Pareto, String> {
         single_objective_wall_s: single,
         flight: Some(flight(&mut ser, Vector3::repeat(0.075), 0.5, 0.9)),
     })
+}
+
+impl Pareto {
+    /// Judge the fronts of this measurement again (for measurements filed before the judging
+    /// reference and EUM existed, whose points are all that is needed).
+    pub fn rejudge(&mut self) {
+        let mut fronts = vec![&mut self.conditioned, &mut self.array];
+        fronts.extend(self.seeds.iter_mut());
+        fronts.extend(self.array_seeds.iter_mut());
+        self.reference = judge_all(fronts, self.lambda);
+        self.hv_ratio = finite(self.conditioned.hypervolume / self.array.hypervolume);
+        self.eum_difference =
+            finite(self.conditioned.expected_utility - self.array.expected_utility);
+    }
+}
+
+/// Judge every front of one measurement together: the reference is the nadir of all their
+/// points, the IGD target their pooled non-dominated set. Returns the reference.
+pub fn judge_all(mut fronts: Vec<&mut Front>, lambda: f64) -> (f64, f64) {
+    let pool: Vec<(f64, f64)> = fronts.iter().flat_map(|f| f.xy()).collect();
+    let reference = nadir_reference(&pool);
+    let target: Vec<(f64, f64)> = non_dominated(&pool).into_iter().map(|i| pool[i]).collect();
+    let range = |f: fn(&(f64, f64)) -> f64| {
+        let lo = pool.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = pool.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        (hi - lo).max(1e-12)
+    };
+    let scale = (range(|p| p.0), range(|p| p.1));
+    for f in fronts.iter_mut() {
+        f.judge(reference, lambda, &target, scale);
+    }
+    reference
 }
 
 /// Writes `data/pareto.json`, `figures/pareto.png` and `figures/ser_w_flight.png` under `out`.
@@ -914,8 +1058,9 @@ pub fn render_sweep(runs: &[Pareto]) -> String {
         "**The scale λ** (each row: `policy pareto` on models trained with that `SER_LAMBDA`, filed in \
          `data/ser-lambda/`; the shipped models are the row of the current λ). Ends of each front, w = 0 → w = 1: \
          E[R_nav], mean action error, converged cases.\n\n\
-         | λ | conditioned steps | HV conditioned | HV array | ratio | ρ conditioned | ρ array | conditioned E[R_nav] | conditioned action error [mm] | conditioned converged | array E[R_nav] | array action error [mm] | array converged |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+         Each row's fronts are judged together as above (its own reference).\n\n\
+         | λ | conditioned steps | HV conditioned | HV array | ratio | EUM conditioned | EUM array | ρ conditioned | ρ array | conditioned E[R_nav] | conditioned action error [mm] | conditioned converged | array E[R_nav] | array action error [mm] | array converged |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let ends = |f: &Front, g: &dyn Fn(&Point) -> String| match (f.points.first(), f.points.last()) {
         (Some(a), Some(b)) => format!("{} → {}", g(a), g(b)),
@@ -924,12 +1069,14 @@ pub fn render_sweep(runs: &[Pareto]) -> String {
     for p in runs {
         let (c, a) = (&p.conditioned, &p.array);
         s.push_str(&format!(
-            "| {} | {} | {:.1} | {:.1} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {:.3} | {:.3} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             p.lambda,
             c.train_steps,
             c.hypervolume,
             a.hypervolume,
             opt(p.hv_ratio, 2),
+            c.expected_utility,
+            a.expected_utility,
             opt(p.spearman_conditioned, 2),
             opt(p.spearman_array, 2),
             ends(c, &|x| format!("{:.1}", x.nav)),
@@ -949,7 +1096,9 @@ pub fn section(data: &Path) -> Result<String, String> {
     let path = data.join("pareto.json");
     let text = std::fs::read_to_string(&path)
         .map_err(|e| format!("{}: {e}; run `policy pareto` first", path.display()))?;
-    let p: Pareto = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut p: Pareto =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    p.rejudge();
     let mut s = render_section(&p);
     let dir = data.join(SWEEP_DIR);
     let mut sweep = Vec::new();
@@ -961,10 +1110,10 @@ pub fn section(data: &Path) -> Result<String, String> {
         files.sort();
         for f in files {
             let text = std::fs::read_to_string(&f).map_err(|e| format!("{}: {e}", f.display()))?;
-            sweep.push(
-                serde_json::from_str::<Pareto>(&text)
-                    .map_err(|e| format!("{}: {e}", f.display()))?,
-            );
+            let mut p = serde_json::from_str::<Pareto>(&text)
+                .map_err(|e| format!("{}: {e}", f.display()))?;
+            p.rejudge();
+            sweep.push(p);
         }
     }
     if !sweep.is_empty() {
@@ -1036,9 +1185,10 @@ mod tests {
         );
         Pareto {
             front_cases: vec![],
-            reference: REFERENCE,
+            reference: FIXED_REFERENCE,
             lambda,
             hv_ratio: Some(c.hypervolume / a.hypervolume),
+            eum_difference: None,
             spearman_conditioned: finite(c.spearman_action_error()),
             spearman_array: finite(a.spearman_action_error()),
             conditioned: c,
@@ -1137,6 +1287,57 @@ mod tests {
     }
 
     #[test]
+    fn the_judging_reference_sits_below_the_nadir_and_eum_and_igd_rank_fronts() {
+        let a = [(-10.0, -1.0), (-12.0, -0.5)];
+        let b = [(-11.0, -0.9)];
+        let pool: Vec<(f64, f64)> = a.iter().chain(&b).copied().collect();
+        let r = nadir_reference(&pool);
+        assert!((r.0 - (-12.0 - 0.2)).abs() < 1e-12 && (r.1 - (-1.0 - 0.05)).abs() < 1e-12);
+        // Every point adds to its front's hypervolume against it.
+        assert!(hypervolume(&a, r) > hypervolume(&a[..1], r));
+        // EUM at λ = 2 over w ∈ {0, 1}: a offers max(−10, −12) = −10 at w = 0 and max(−12, −13) = −12
+        // at w = 1; b offers −11 and −12.8.
+        assert!((expected_utility(&a, 2.0, &[0.0, 1.0]) - (-11.0)).abs() < 1e-12);
+        assert!((expected_utility(&b, 2.0, &[0.0, 1.0]) - (-11.9)).abs() < 1e-12);
+        // IGD: a is the pooled non-dominated set itself (b is dominated by neither but adds no
+        // ground): a covers its own points, b is away from both.
+        let target: Vec<(f64, f64)> = non_dominated(&pool).into_iter().map(|i| pool[i]).collect();
+        assert_eq!(igd(&a, &a, (1.0, 1.0)), 0.0);
+        assert!(igd(&b, &target, (2.0, 0.5)) > 0.0);
+        // Judging two fronts together sets the same reference on both.
+        let front = |xy: &[(f64, f64)]| {
+            Front::new(
+                "f",
+                xy.iter()
+                    .map(|&(nav, err)| Point {
+                        w: 0.0,
+                        nav,
+                        err,
+                        utility: nav,
+                        distance_travelled: 0.0,
+                        smoothness: 0.0,
+                        action_error_mm: 0.0,
+                        grid_nav: nav,
+                        grid_err: err,
+                        converged: 0,
+                        diverged: 0,
+                        cases: 1,
+                        case_nav: vec![],
+                        case_final_distance: vec![],
+                    })
+                    .collect(),
+                &[],
+                0.0,
+            )
+        };
+        let (mut fa, mut fb) = (front(&a), front(&b));
+        let rr = judge_all(vec![&mut fa, &mut fb], 2.0);
+        assert_eq!(rr, r);
+        assert!((fa.hypervolume - hypervolume(&a, r)).abs() < 1e-12);
+        assert!(fb.best_point_share == 1.0 && fa.best_point_share < 1.0);
+    }
+
+    #[test]
     fn non_dominated_and_spearman() {
         let pts = [(1.0, 3.0), (3.0, 1.0), (2.0, 2.0), (1.5, 1.5), (1.0, 3.0)];
         assert_eq!(non_dominated(&pts), vec![0, 1, 2, 4]);
@@ -1227,7 +1428,9 @@ mod tests {
 
     #[test]
     fn the_shipped_conditioned_front_is_within_10_percent_of_the_arrays() {
-        let (c, array) = fronts();
+        // Judged together, against the nadir of both fronts (the report's reference).
+        let (mut c, mut array) = fronts().clone();
+        judge_all(vec![&mut c, &mut array], SER_LAMBDA);
         assert!(array.hypervolume > 0.0);
         assert!(
             c.hypervolume >= 0.9 * array.hypervolume,
