@@ -9,15 +9,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-1000000}
 # Train with a frozen copy of the binary, so rebuilding the workspace meanwhile cannot change the trainer.
-. scripts/frozen-policy.sh
+. scripts/train-common.sh
 # The learned ideal dynamics that dist-err-learned measures its action error against.
 "$bin" fit-model --steps 20000 --seed 0 --out models/dynamics
-for agent in dist-err baseline dist dist-err-u lstm dist-err-learned; do
-  "$bin" train --agent "$agent" --steps "$steps" --seed 0 --quiet
-done
-for seed in 1 2; do
-  for agent in dist-err baseline dist dist-err-u dist-err-learned lstm; do
-    "$bin" train --agent "$agent" --steps "$steps" --seed "$seed" --quiet
+for seed in 0 1 2; do
+  for agent in dist-err baseline dist dist-err-u lstm dist-err-learned; do
+    "$bin" train --agent "$agent" --steps "$steps" --seed "$seed" --out "models/$(seeded "$agent" "$seed")" --quiet
   done
 done
 # The paper's experiment as its code ran it, with the same frozen binary.

@@ -7,12 +7,15 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-3000000}
-. scripts/frozen-policy.sh
+. scripts/train-common.sh
+flight() { # flight SEED
+  "$bin" train --agent ser --profile flight --steps "$steps" --seed "$1" --out "models/$(seeded flight "$1")" --quiet
+}
 (
-  "$bin" train --agent ser --profile flight --steps "$steps" --seed 0 --quiet
-  "$bin" train --agent ser --profile flight --steps "$steps" --seed 2 --quiet
+  flight 0
+  flight 2
 ) &
 lane=$!
-"$bin" train --agent ser --profile flight --steps "$steps" --seed 1 --quiet
+flight 1
 wait "$lane"
 "$bin" arrival --policy models/flight --policy models/flight-seed1 --policy models/flight-seed2 --policy p-controller

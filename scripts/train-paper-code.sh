@@ -8,9 +8,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-1000000}
-. scripts/frozen-policy.sh
+. scripts/train-common.sh
 one() { # one AGENT SEED
-  "$bin" train --agent "$1" --profile paper-code --steps "$steps" --seed "$2" --quiet
+  "$bin" train --agent "$1" --profile paper-code --steps "$steps" --seed "$2" \
+    --out "models/paper-code/$(seeded "$1" "$2")" --quiet
 }
 (
   for seed in 0 1 2; do one lstm "$seed"; done

@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 steps=${1:-1000000}
-. scripts/frozen-policy.sh
+. scripts/train-common.sh
 array() { # array SEED WEIGHTS...: the fixed-weight members of one seed
   local seed=$1 dir=models/ser-array
   shift
@@ -17,13 +17,16 @@ array() { # array SEED WEIGHTS...: the fixed-weight members of one seed
     "$bin" train --agent "ser-w$w" --steps "$steps" --seed "$seed" --out "$dir/w$w" --quiet
   done
 }
+ser() { # ser SEED: the preference-conditioned policy
+  "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed "$1" --out "models/$(seeded ser "$1")" --quiet
+}
 (
-  "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 0 --quiet
-  "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 2 --quiet
+  ser 0
+  ser 2
   array 1 0.00 0.50 1.00
 ) &
 lane=$!
-"$bin" train --agent ser --steps "$((5 * steps / 2))" --seed 1 --quiet
+ser 1
 array 0 0.00 0.25 0.50 0.75 1.00
 array 1 0.25 0.75
 wait "$lane"

@@ -9,8 +9,9 @@ use crate::adam::Adam;
 use crate::experiments::random_walk;
 pub use autopilot::net::dynamics::{DynamicsCard, FitReport, LearnedDynamics, IN_DIM, OUT_DIM};
 use autopilot::net::{Mlp, MlpWork};
+use nalgebra::Vector3;
 use rand::seq::SliceRandom;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sim::Wind;
@@ -37,28 +38,67 @@ impl Dataset {
     }
 }
 
+/// Where the dataset's walks fly: the box the agents fly in (from the training start (0, 0, 0)
+/// and the evaluation start (2, 0, 0) on the floor to the goal (0, 0, 1)), with a margin.
+pub const REGION: [Vector3<f64>; 2] = [Vector3::new(-0.3, -0.5, 0.0), Vector3::new(2.3, 0.5, 1.5)];
+
+/// Actions per walk: each walk starts at rest on the floor, so take-offs are in the data.
+pub const WALK_STEPS: usize = 250;
+
 /// Fly `steps` uniformly random actions (all four components, speed included) with no wind and
-/// record (s_t, a_t, p_{t+1} − p_t).
+/// record (s_t, a_t, p_{t+1} − p_t): walks of [`WALK_STEPS`] actions, each from rest on the floor
+/// at a seeded x ∈ [0, 2], y ∈ [−0.2, 0.2], kept in [`REGION`] — the states the agents fly through,
+/// take-off included.
 pub fn collect(steps: usize, seed: u64) -> Dataset {
-    let walk = random_walk::run(&random_walk::Config {
-        steps,
-        seed,
-        speed_raw: None,
-        wind: Some(Wind::Calm),
-        mc_samples: 1,
-        ..random_walk::Config::default()
-    });
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xd1a_5e7);
     let mut d = Dataset::default();
-    for s in &walk.samples {
-        let input: Vec<f32> = s.obs.iter().chain(s.action.iter()).copied().collect();
-        let target = [
-            s.displacement.x as f32,
-            s.displacement.y as f32,
-            s.displacement.z as f32,
-        ];
-        d.push(&input, &target);
+    let mut left = steps;
+    let mut walk = 0u64;
+    while left > 0 {
+        let n = left.min(WALK_STEPS);
+        let start = Vector3::new(
+            rng.random_range(0.0..=2.0),
+            rng.random_range(-0.2..=0.2),
+            0.0,
+        );
+        let w = random_walk::run(&random_walk::Config {
+            steps: n,
+            seed: seed.wrapping_mul(1_000_003).wrapping_add(walk),
+            speed_raw: None,
+            wind: Some(Wind::Calm),
+            start,
+            region: Some(REGION),
+            settle: false,
+            mc_samples: 1,
+            ..random_walk::Config::default()
+        });
+        for s in &w.samples {
+            let input: Vec<f32> = s.obs.iter().chain(s.action.iter()).copied().collect();
+            let target = [
+                s.displacement.x as f32,
+                s.displacement.y as f32,
+                s.displacement.z as f32,
+            ];
+            d.push(&input, &target);
+        }
+        left -= n;
+        walk += 1;
     }
     d
+}
+
+/// What [`collect`] flies, for the model card.
+pub const DATASET: &str = "random walks from rest on the floor (x in [0, 2], y in [-0.2, 0.2]), 250 actions each, kept in x [-0.3, 2.3], y [-0.5, 0.5], z [0, 1.5]; no wind, uniform actions (speed included)";
+
+/// RMSE [m] of `model`'s predicted Δp over every row of `data` (all three axes pooled).
+pub fn rmse(model: &LearnedDynamics, data: &Dataset) -> f64 {
+    let p = model.predict(&data.x);
+    let se: f64 = p
+        .iter()
+        .zip(&data.y)
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum();
+    (se / data.y.len().max(1) as f64).sqrt()
 }
 
 /// How f̂ is fitted.
@@ -271,10 +311,18 @@ mod tests {
     }
 
     #[test]
-    fn collects_windless_transitions() {
-        let d = collect(50, 3);
-        assert_eq!(d.len(), 50);
-        assert_eq!(d.x.len(), 50 * IN_DIM);
+    fn collects_windless_transitions_from_the_floor_across_the_flown_region() {
+        let d = collect(600, 3);
+        assert_eq!(d.len(), 600);
+        assert_eq!(d.x.len(), 600 * IN_DIM);
         assert!(d.y.iter().all(|v| v.abs() < 0.5));
+        let col = |c: usize| d.x.chunks(IN_DIM).map(move |r| r[c]);
+        // Three walks, each starting at rest on the floor: take-offs are in the data.
+        assert!(col(2).filter(|z| *z == 0.0).count() >= 3);
+        // x spans the flown region and z climbs well off the floor.
+        let (xmin, xmax) = col(0).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+        assert!(xmin < 0.7 && xmax > 1.3, "{xmin} … {xmax}");
+        assert!(col(2).fold(0.0f32, f32::max) > 0.5);
+        assert_eq!(collect(600, 3), d, "seeded");
     }
 }

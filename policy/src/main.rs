@@ -27,20 +27,27 @@ enum Command {
         steps: u64,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        #[arg(long, default_value = "models/dynamics")]
-        out: PathBuf,
+        /// Model directory (default: a new run directory, runs/fit-model-<UTC time>/; the shipped
+        /// one, models/dynamics, is written by scripts/train-all.sh with --out).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print the fit report as JSON.
         #[arg(long)]
         json: bool,
+        /// Also score the model in this directory (e.g. the shipped models/dynamics) and the new
+        /// fit on a fresh dataset of a fifth the size (the next seed's walks).
+        #[arg(long, value_name = "DIR")]
+        against: Option<PathBuf>,
     },
     /// The evaluation grid of table metrics for every trained agent in --models, and the error
     /// statistics under 0.075 N xyz (docs/data/err-stats/AGENT.json).
     Eval {
         #[arg(long, default_value = "models")]
         models: PathBuf,
-        /// Directory for data (data/).
-        #[arg(long, default_value = "docs")]
-        out: PathBuf,
+        /// Directory for data (data/); default: a new run directory, runs/eval-<UTC time>/
+        /// (`policy report` writes docs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print the per-case metrics as JSON.
         #[arg(long)]
         json: bool,
@@ -67,9 +74,10 @@ enum Command {
         steps: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Directory for data (data/) and figures (figures/).
-        #[arg(long, default_value = "docs")]
-        out: PathBuf,
+        /// Directory for data (data/) and figures (figures/); default: a new run directory,
+        /// runs/random-walk-<UTC time>/ (`policy report` writes docs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
@@ -102,8 +110,10 @@ enum Command {
     Pareto {
         #[arg(long, default_value = "models")]
         models: PathBuf,
-        #[arg(long, default_value = "docs")]
-        out: PathBuf,
+        /// Directory for data/ and figures/; default: a new run directory, runs/pareto-<UTC time>/
+        /// (`policy report` writes docs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print everything measured as JSON.
         #[arg(long)]
         json: bool,
@@ -182,7 +192,9 @@ struct TrainArgs {
     /// Environments stepped per rollout (default 8; 1 in the paper-code profile).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
     envs: Option<u64>,
-    /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
+    /// Model directory. Default: a new run directory, runs/train-<UTC time>/AGENT (or
+    /// AGENT-seedN, paper-code/AGENT, flight); the shipped models/ are written by the training
+    /// scripts with an explicit --out (e.g. --out models/dist-err).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue from the checkpoint of an interrupted run of the same command.
@@ -239,8 +251,19 @@ fn main() -> ExitCode {
             seed,
             out,
             json,
-        } => report_result(fit_model(steps as usize, seed, &out, json)),
-        Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+            against,
+        } => report_result(fit_model(
+            steps as usize,
+            seed,
+            &out.unwrap_or_else(|| policy::output::run_dir("fit-model")),
+            json,
+            against.as_deref(),
+        )),
+        Command::Eval { models, out, json } => report_result(eval(
+            &models,
+            &out.unwrap_or_else(|| policy::output::run_dir("eval")),
+            json,
+        )),
         Command::InnerLoop { winds, seed, json } => {
             let v = policy::experiments::inner_loop::run(winds, seed);
             if json {
@@ -313,7 +336,12 @@ fn main() -> ExitCode {
             seed,
             out,
             json,
-        } => report_result(random_walk(steps, seed, &out, json)),
+        } => report_result(random_walk(
+            steps,
+            seed,
+            &out.unwrap_or_else(|| policy::output::run_dir("random-walk")),
+            json,
+        )),
         Command::Bench {
             json,
             actions,
@@ -393,7 +421,11 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Command::Pareto { models, out, json } => match pareto(&models, &out, json) {
+        Command::Pareto { models, out, json } => match pareto(
+            &models,
+            &out.unwrap_or_else(|| policy::output::run_dir("pareto")),
+            json,
+        ) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -592,8 +624,13 @@ fn train(a: TrainArgs) -> ExitCode {
         }
     };
     let agent = settings.agent();
+    let mut settings = settings;
+    if a.out.is_none() && agent.learned_ideal() && settings.ideal_model.is_none() {
+        // A run directory has no dynamics model beside it: the shipped one, as before.
+        settings.ideal_model = Some(PathBuf::from("models").join("dynamics"));
+    }
     let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from("models").join(policy::agents::model_name(
+        policy::output::run_dir("train").join(policy::agents::model_name(
             agent,
             settings.run.profile,
             settings.seed,
@@ -625,7 +662,7 @@ fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
     let agents = policy::reproduce::evaluate(models)?;
     if agents.is_empty() {
         return Err(format!(
-            "no trained agents in {}; train one with `policy train --agent dist-err`",
+            "no trained agents in {}; train one with `policy train --agent dist-err --out models/dist-err`",
             models.display()
         ));
     }
@@ -675,7 +712,13 @@ fn report(models: &Path, out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn fit_model(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), String> {
+fn fit_model(
+    steps: usize,
+    seed: u64,
+    out: &Path,
+    json: bool,
+    against: Option<&Path>,
+) -> Result<(), String> {
     use policy::dynamics::{self, DynamicsCard, FitConfig};
     let t0 = std::time::Instant::now();
     let data = dynamics::collect(steps, seed);
@@ -697,15 +740,38 @@ fn fit_model(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), Stri
         inputs,
         outputs: vec!["dx".into(), "dy".into(), "dz".into()],
         hidden: cfg.hidden.clone(),
-        dataset:
-            "random walk, no wind, uniform actions (speed included), start hovering at (0,0,1)"
-                .into(),
+        dataset: dynamics::DATASET.into(),
         dataset_steps: steps,
         seed,
         fit: fit.clone(),
         git_commit: policy::agents::git_commit(),
     };
     model.save(out, &card)?;
+    if let Some(dir) = against {
+        let other = dynamics::LearnedDynamics::load(dir)?;
+        let fresh = dynamics::collect((steps / 5).max(10), seed + 1);
+        let take_offs = fresh
+            .x
+            .chunks(dynamics::IN_DIM)
+            .zip(fresh.y.chunks(dynamics::OUT_DIM))
+            .filter(|(x, _)| x[2] < 0.1)
+            .fold(dynamics::Dataset::default(), |mut d, (x, y)| {
+                d.x.extend_from_slice(x);
+                d.y.extend_from_slice(y);
+                d
+            });
+        println!(
+            "on {} fresh transitions (seed {}): RMSE {:.4} m for the new fit, {:.4} m for {}; below 0.1 m ({} transitions): {:.4} m vs {:.4} m",
+            fresh.len(),
+            seed + 1,
+            dynamics::rmse(&model, &fresh),
+            dynamics::rmse(&other, &fresh),
+            dir.display(),
+            take_offs.len(),
+            dynamics::rmse(&model, &take_offs),
+            dynamics::rmse(&other, &take_offs)
+        );
+    }
     if json {
         println!(
             "{}",

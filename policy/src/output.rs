@@ -7,6 +7,14 @@ use std::fs;
 use std::io::Write;
 use std::path::Path;
 
+/// Where a command writes when not told (`--out`): `runs/<command>-<UTC time>/`, so looking at
+/// results never rewrites the shipped `docs/` and `models/` (only `policy report` and training with
+/// an explicit `--out` write there).
+pub fn run_dir(command: &str) -> std::path::PathBuf {
+    let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
+    Path::new("runs").join(format!("{command}-{stamp}"))
+}
+
 /// Write `bytes` to `path` atomically, creating the parent directory.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {

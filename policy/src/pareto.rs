@@ -309,7 +309,13 @@ impl Front {
     }
 
     /// Judge against `reference`, λ and the pooled non-dominated `target` (scaled by `scale`).
-    pub fn judge(&mut self, reference: (f64, f64), lambda: f64, target: &[(f64, f64)], scale: (f64, f64)) {
+    pub fn judge(
+        &mut self,
+        reference: (f64, f64),
+        lambda: f64,
+        target: &[(f64, f64)],
+        scale: (f64, f64),
+    ) {
         let xy = self.xy();
         self.hypervolume = hypervolume(&xy, reference);
         self.best_point_share = xy
@@ -702,9 +708,10 @@ pub fn array_dirs_at(models: &Path, name: &str) -> Vec<(f64, PathBuf)> {
 fn load(dir: &Path, agent: Agent) -> Result<Policy, String> {
     let p = Policy::load(dir).map_err(|e| {
         format!(
-            "{}: {e}; train it with `policy train --agent {}`",
+            "{}: {e}; train it with `policy train --agent {} --out {}`",
             dir.display(),
-            agent.name()
+            agent.name(),
+            dir.display()
         )
     })?;
     if p.card().obs_dim != agent.layout().dim() {
@@ -721,11 +728,12 @@ fn load(dir: &Path, agent: Agent) -> Result<Policy, String> {
     let err = agent.weights().err;
     if (p.card().reward.err as f64 - err).abs() > 1e-4 * err.max(1.0) {
         return Err(format!(
-            "{}: trained with err weight {} but {} at λ = {SER_LAMBDA} uses {err}; retrain it with `policy train --agent {}`",
+            "{}: trained with err weight {} but {} at λ = {SER_LAMBDA} uses {err}; retrain it with `policy train --agent {} --out {}`",
             dir.display(),
             p.card().reward.err,
             agent.name(),
-            agent.name()
+            agent.name(),
+            dir.display()
         ));
     }
     Ok(p)

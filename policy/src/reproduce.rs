@@ -90,12 +90,13 @@ pub fn evaluate_profile(models: &Path, profile: Profile) -> Result<Vec<AgentResu
                 let card = p.card().clone();
                 if card.obs_dim != agent.layout().dim() {
                     return Err(format!(
-                        "{}: card says obs_dim {} but {} takes {}; retrain with `policy train --agent {}`",
+                        "{}: card says obs_dim {} but {} takes {}; retrain with `policy train --agent {} --out {}`",
                         d.display(),
                         card.obs_dim,
                         agent.name(),
                         agent.layout().dim(),
-                        agent.name()
+                        agent.name(),
+                        d.display()
                     ));
                 }
                 if card.profile != profile {

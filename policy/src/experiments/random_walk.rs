@@ -29,6 +29,11 @@ pub struct Config {
     pub start: Vector3<f64>,
     /// The walk is pushed back toward `start` when it strays farther than this per axis [m].
     pub leash_m: f64,
+    /// Instead of the leash: the box [min, max] the walk is kept in (moves that would leave it
+    /// are mirrored).
+    pub region: Option<[Vector3<f64>; 2]>,
+    /// Hover in place for two actions before the walk (in the air; from the floor it is moot).
+    pub settle: bool,
     /// Monte Carlo draws for E[‖e‖].
     pub mc_samples: usize,
 }
@@ -42,6 +47,8 @@ impl Default for Config {
             wind: None,
             start: Vector3::new(0.0, 0.0, 1.0),
             leash_m: 0.8,
+            region: None,
+            settle: true,
             mc_samples: 1_000_000,
         }
     }
@@ -98,7 +105,7 @@ pub fn run(cfg: &Config) -> Report {
     let mut env = QuadEnv::new(env_cfg);
     let mut obs = crate::env::Env::reset(&mut env);
     // Settle into a hover before the walk so the first errors are not the take-off transient.
-    for _ in 0..2 {
+    for _ in 0..(2 * cfg.settle as usize) {
         obs = env.step_full(&[0.0, 0.0, 0.0, -1.0]).0.obs;
     }
     let mut samples = Vec::with_capacity(cfg.steps);
@@ -113,9 +120,15 @@ pub fn run(cfg: &Config) -> Report {
         let mut a = [0.0f32; 4];
         for (k, ak) in a.iter_mut().take(3).enumerate() {
             let mut u: f64 = rng.random_range(-1.0..=1.0);
-            // Keep the walk near its start: moves that would stray beyond the leash are mirrored.
-            let off = pos[k] - cfg.start[k];
-            if off.abs() > cfg.leash_m && u.signum() == off.signum() {
+            // Keep the walk near its start (or in its region): moves that would stray are mirrored.
+            let stray = match cfg.region {
+                Some([lo, hi]) => (pos[k] > hi[k] && u > 0.0) || (pos[k] < lo[k] && u < 0.0),
+                None => {
+                    let off = pos[k] - cfg.start[k];
+                    off.abs() > cfg.leash_m && u.signum() == off.signum()
+                }
+            };
+            if stray {
                 u = -u;
             }
             *ak = u as f32;

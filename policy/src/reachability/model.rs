@@ -18,7 +18,7 @@ impl Model {
         let card_path = dir.join(CARD_FILE);
         let text = std::fs::read_to_string(&card_path).map_err(|e| {
             format!(
-                "no model at {} ({e}); train one with `policy train --agent NAME`",
+                "no model at {} ({e}); train one with `policy train --agent NAME --out models/NAME`",
                 card_path.display()
             )
         })?;
