@@ -2,7 +2,7 @@
 
 use crate::children::pair;
 use crate::demo::GOAL;
-use crate::{control_hz, resolved_policy, Cli};
+use crate::{control_hz, physics_hz, resolved_policy, Cli};
 use mavlink::dialects::common::*;
 use std::time::{Duration, Instant};
 
@@ -76,7 +76,7 @@ pub(crate) fn bench(cli: &Cli, json: bool, seconds: f64) -> Result<(), String> {
                 "wall_s": (wall * 1000.0).round() / 1000.0,
                 "mode": "lockstep",
                 "control_hz": control_hz(cli)?,
-                "physics_hz": 240,
+                "physics_hz": physics_hz(cli)?,
                 "planner": resolved_policy(&cli.policy),
                 "wind": wind,
                 "telemetry_hz": rates,

@@ -2,7 +2,7 @@
 //! with `--die-with-parent` and their stderr captured (so an early exit is reported with its
 //! reason), stopping them gracefully, and the ground station that flies the pair and watches them.
 
-use crate::{control_hz, Cli};
+use crate::{sim_rate_args, Cli};
 use mavlink::dialects::common::*;
 use station::Station;
 use std::net::UdpSocket;
@@ -176,20 +176,16 @@ pub(crate) fn pair(
 ) -> Result<Flight, String> {
     let port = free_port()?;
     let sim_addr = format!("127.0.0.1:{port}");
-    let sim = spawn(
-        "sim",
-        &[
-            "--listen".into(),
-            sim_addr.clone(),
-            "--wind".into(),
-            wind.into(),
-            "--start".into(),
-            "2,0,0".into(),
-            "--control-hz".into(),
-            control_hz(cli)?.to_string(),
-        ],
-        quiet,
-    )?;
+    let mut sim_args = vec![
+        "--listen".into(),
+        sim_addr.clone(),
+        "--wind".into(),
+        wind.into(),
+        "--start".into(),
+        "2,0,0".into(),
+    ];
+    sim_args.extend(sim_rate_args(cli)?);
+    let sim = spawn("sim", &sim_args, quiet)?;
     let mut station = Station::bind_loopback(None).map_err(|e| e.to_string())?;
     station.echo = true;
     let mut args: Vec<String> = speed

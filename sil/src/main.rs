@@ -38,8 +38,9 @@ pub(crate) struct Cli {
     /// (models/default; the p-controller if it is missing).
     #[arg(long, default_value = "auto")]
     policy: String,
-    /// The profile to fly (physical, flight): the p-controller's autopilot; a model flies the
-    /// profile its card records. The sim runs at the chosen autopilot's control rate.
+    /// The profile to fly (physical, paper-code, flight): the p-controller's autopilot; a model
+    /// flies the profile its card records. The sim runs at the chosen autopilot's control rate,
+    /// with the profile's vehicle (`sim --physics`).
     #[arg(long, value_name = "NAME")]
     profile: Option<autopilot::Profile>,
     /// Where run directories go.
@@ -158,6 +159,29 @@ pub(crate) fn control_hz(cli: &Cli) -> Result<f64, String> {
         .map(|c| c.config.executor.control_hz)
 }
 
+/// The physics rate the chosen planner's profile simulates [Hz].
+pub(crate) fn physics_hz(cli: &Cli) -> Result<f64, String> {
+    autopilot::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)
+        .map(|c| c.profile.physics_hz())
+}
+
+/// The sim's rate and vehicle for the chosen planner: `--control-hz` and `--physics` (the
+/// paper-code profile flies PyBullet's rigid body at 50 Hz).
+pub(crate) fn sim_rate_args(cli: &Cli) -> Result<Vec<String>, String> {
+    let choice = autopilot::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)?;
+    let physics = if choice.profile.pybullet_body() {
+        "paper-code"
+    } else {
+        "marq"
+    };
+    Ok(vec![
+        "--control-hz".into(),
+        choice.config.executor.control_hz.to_string(),
+        "--physics".into(),
+        physics.into(),
+    ])
+}
+
 /// Bring the pair up for a ground station and wait.
 fn up(cli: &Cli) -> Result<(), String> {
     let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
@@ -178,7 +202,7 @@ fn up(cli: &Cli) -> Result<(), String> {
     if !lockstep {
         sim_args.push("--realtime".into());
     }
-    sim_args.extend(["--control-hz".into(), control_hz(cli)?.to_string()]);
+    sim_args.extend(sim_rate_args(cli)?);
     let sim = spawn("sim", &sim_args, false)?;
     let mut ap_args = vec![
         "--sim".to_string(),

@@ -48,9 +48,15 @@ struct Cli {
     latency: u64,
     /// Control rate of the autopilot flying it [Hz]: one HIL exchange is physics_hz / control_hz
     /// physics steps. 240 for the flight profile (the default planner), 48 for the physical
-    /// profile's DSL PID; `sil` picks it from the planner. The autopilot refuses a mismatch.
-    #[arg(long, default_value_t = 240.0, value_parser = parse_control_hz)]
+    /// profile's DSL PID, 50 for the paper-code profile's; `sil` picks it from the planner. The
+    /// autopilot refuses a mismatch.
+    #[arg(long, default_value_t = 240.0, value_parser = parse_positive_hz)]
     control_hz: f64,
+    /// The vehicle simulated: marq (the CF2X at 240 Hz with drag and ground effect, world-frame
+    /// wind) or paper-code (PyBullet's rigid body at 50 Hz as the paper's code stepped it, Bullet's
+    /// damping, body-frame wind); `sil` picks it from the planner's profile.
+    #[arg(long, default_value = "marq", value_parser = ["marq", "paper-code"])]
+    physics: String,
     /// Serve the wind as MAVLink parameters (SIM_WIND_X/Y/Z [N], ENU) on this UDP address, so a
     /// ground station can change it mid-flight.
     #[arg(long, value_name = "IP:PORT")]
@@ -86,13 +92,31 @@ fn wind_model(name: &str, seed: u64) -> Wind {
     }
 }
 
-fn parse_control_hz(s: &str) -> Result<f64, String> {
-    let physics = Params::cf2x().physics_hz;
+fn parse_positive_hz(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
-        Ok(hz) if hz > 0.0 && (physics / hz).fract() == 0.0 => Ok(hz),
-        _ => Err(format!(
-            "--control-hz {s}: the {physics} Hz physics must be a whole multiple of it (240, 120, 80, 60, 48, …)"
-        )),
+        Ok(hz) if hz.is_finite() && hz > 0.0 => Ok(hz),
+        _ => Err(format!("`{s}` is not a rate in Hz")),
+    }
+}
+
+/// The simulated vehicle `--physics` names, and the frame its wind acts in.
+fn physics(name: &str) -> (Params, sim::Frame) {
+    match name {
+        // The paper's scripts ran PyBullet at `freq = 50`, the wind applied in LINK_FRAME.
+        "paper-code" => (Params::cf2x_pybullet(50.0), sim::Frame::Body),
+        _ => (Params::cf2x(), sim::Frame::World),
+    }
+}
+
+/// `--control-hz` against the physics rate: one control period is a whole number of steps.
+fn check_control_hz(hz: f64, params: &Params) -> Result<(), String> {
+    let physics = params.physics_hz;
+    if (physics / hz).fract() == 0.0 {
+        Ok(())
+    } else {
+        Err(format!(
+            "--control-hz {hz}: the {physics} Hz physics must be a whole multiple of it (at 240 Hz: 240, 120, 80, 60, 48, …; at 50 Hz: 50, 25, …)"
+        ))
     }
 }
 
@@ -164,7 +188,11 @@ fn main() -> ExitCode {
 }
 
 fn serve(cli: Cli) -> ExitCode {
-    let params = Params::cf2x();
+    let (params, wind_frame) = physics(&cli.physics);
+    if let Err(e) = check_control_hz(cli.control_hz, &params) {
+        eprintln!("error: {e}");
+        return ExitCode::from(2);
+    }
     let start = match parse_start(&cli.start) {
         Ok(v) => v,
         Err(e) => {
@@ -191,7 +219,8 @@ fn serve(cli: Cli) -> ExitCode {
     cfg.seed = cli.seed;
     cfg.control_hz = cli.control_hz;
     cfg.periods_per_rl_step = (sim::hil::RL_STEP_S * cli.control_hz).round() as u64;
-    let world = World::new(params, start, wind);
+    let mut world = World::new(params, start, wind);
+    world.wind_frame = wind_frame;
     let mut server = match HilServer::bind(cfg, world) {
         Ok(s) => s,
         Err(e) => {
@@ -215,13 +244,14 @@ fn serve(cli: Cli) -> ExitCode {
         exit_when_stdin_closes();
     }
     eprintln!(
-        "sim: HIL server on udp {} ({}, control {} Hz), start {:?}",
+        "sim: HIL server on udp {} ({}, {} physics, control {} Hz), start {:?}",
         cli.listen,
         if cli.realtime {
             "real time"
         } else {
             "lockstep"
         },
+        cli.physics,
         cli.control_hz,
         [start.x, start.y, start.z]
     );

@@ -1,5 +1,6 @@
 //! The command lines as a shell user meets them: output into a pipe that is already closed (`|
-//! head -1` once head has its line) ends a binary quietly, as it ends `cat`, not with a panic.
+//! head -1` once head has its line) ends a binary quietly, as it ends `cat`, not with a panic; a
+//! setting that cannot work exits 2 with one line.
 
 use marq_e2e::bin;
 use std::process::{Command, Stdio};
@@ -19,4 +20,17 @@ fn a_closed_pipe_ends_every_binary_quietly() {
         assert!(!err.contains("panicked"), "{exe}: {err}");
         assert_ne!(out.status.code(), Some(101), "{exe}: {err}");
     }
+}
+
+#[test]
+fn a_control_rate_that_does_not_divide_the_chosen_physics_is_refused_in_one_line() {
+    let out = Command::new(bin("sim"))
+        .args(["--physics", "paper-code", "--control-hz", "48"])
+        .stdin(Stdio::null())
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("the 50 Hz physics"), "{err}");
 }

@@ -11,18 +11,22 @@
 //! 2. the wire: with the shipped default gains and the demo wind 0.075,xyz, against an in-process
 //!    episode whose plant passes every sample and command through the same `hilmsg` encoding, to
 //!    1 µm: the two processes fly exactly what the code says, float32 included; and the same with
-//!    a shipped trained model (`models/dist-err`) as the planner.
+//!    a shipped trained model (`models/dist-err`) as the planner; and the paper-code profile's
+//!    sim (`--physics paper-code`: 50 Hz, PyBullet's body, body-frame wind, the force-free period
+//!    marked on the wire) against its in-process replica.
 
 use autopilot::config::Config;
 use autopilot::hilmsg;
 use autopilot::planner::{carrot, Brain, NetBrain, PController, DEFAULT_CARROT_M};
-use autopilot::{Action, Estimate, Executor, Layout, Mode, Observer, Pid, Plant, PlantError};
+use autopilot::{
+    Action, Estimate, Executor, Layout, Mode, Observer, Pid, Plant, PlantError, Profile,
+};
 use marq_e2e::*;
 use mavlink::dialects::common::{MavMessage, MavResult};
 use nalgebra::Vector3;
 use policy::env::{Agent, Env, EnvConfig, QuadEnv};
 use policy::sim_plant::SimPlant;
-use sim::{Params, Wind, World};
+use sim::{Frame, Params, Wind, World};
 use std::time::{Duration, Instant};
 
 const START: Vector3<f64> = Vector3::new(2.0, 0.0, 0.0);
@@ -36,10 +40,17 @@ fn fly_sil(
     config: Option<&Config>,
     policy: Option<&str>,
     steps: usize,
+    profile: Profile,
 ) -> Vec<Vector3<f64>> {
-    // The paper's experiment: the physical profile's 48 Hz autopilot (and the p-controller on its
-    // observation layout), and no PID hold near the goal (the in-process episodes have none).
-    let mut ap_args = vec!["--profile".to_string(), "physical".into()];
+    // The paper's experiment: the profile's autopilot (and the p-controller on its observation
+    // layout), and no PID hold near the goal (the in-process episodes have none).
+    let mut ap_args = vec!["--profile".to_string(), profile.name().into()];
+    let physics = if profile.pybullet_body() {
+        "paper-code"
+    } else {
+        "marq"
+    };
+    let hz = profile.autopilot().executor.control_hz;
     if let Some(c) = config {
         let path = scratch(&format!("{tag}-config")).join("config.json");
         std::fs::write(&path, serde_json::to_string(c).unwrap()).unwrap();
@@ -50,7 +61,12 @@ fn fly_sil(
         SilOpts {
             wind: Some(wind.into()),
             start: Some("2,0,0".into()),
-            sim_args: vec!["--control-hz".into(), "48".into()],
+            sim_args: vec![
+                "--control-hz".into(),
+                hz.to_string(),
+                "--physics".into(),
+                physics.into(),
+            ],
             autopilot_args: ap_args,
             policy: policy.map(str::to_string),
             ..Default::default()
@@ -131,7 +147,14 @@ fn a_flight_over_udp_matches_the_in_process_quadenv_episode_within_1_cm() {
         "the episode arrives"
     );
 
-    let got = fly_sil("equivalence", "0.05,x", Some(&config), None, STEPS);
+    let got = fly_sil(
+        "equivalence",
+        "0.05,x",
+        Some(&config),
+        None,
+        STEPS,
+        Profile::Physical,
+    );
     compare("QuadEnv vs UDP", &got, &expected, 0.01);
 }
 
@@ -183,13 +206,26 @@ impl Plant for WirePlant {
     }
 }
 
-/// The in-process flight through the wire codec, with any brain.
-fn fly_wire(brain: &mut dyn Brain, layout: Layout, steps: usize) -> Vec<Vector3<f64>> {
-    let config = Config::default();
+/// The in-process flight of `profile`'s autopilot and vehicle through the wire codec, with any
+/// brain.
+fn fly_wire(
+    brain: &mut dyn Brain,
+    layout: Layout,
+    steps: usize,
+    profile: Profile,
+) -> Vec<Vector3<f64>> {
+    let config = profile.autopilot();
     let wind = Vector3::new(0.075, 0.075, 0.075);
-    let params = Params::cf2x();
+    let params = if profile.pybullet_body() {
+        Params::cf2x_pybullet(profile.physics_hz())
+    } else {
+        Params::cf2x()
+    };
     let full_scale = hilmsg::full_scale_rpm(params.thrust2weight, params.mass, params.g, params.kf);
-    let world = World::new(params, START, Wind::Constant(wind));
+    let mut world = World::new(params, START, Wind::Constant(wind));
+    if profile.body_frame_wind() {
+        world.wind_frame = Frame::Body;
+    }
     let mut plant = WirePlant {
         inner: SimPlant::new(world, config.executor.control_hz),
         full_scale,
@@ -215,9 +251,41 @@ fn fly_wire(brain: &mut dyn Brain, layout: Layout, steps: usize) -> Vec<Vector3<
 #[test]
 fn the_wire_is_exact_with_the_shipped_gains_and_the_demo_wind() {
     const STEPS: usize = 50;
-    let expected = fly_wire(&mut PController::new(0.05), Layout::Extended, STEPS);
-    let got = fly_sil("wire", "0.075,xyz", None, None, STEPS);
+    let expected = fly_wire(
+        &mut PController::new(0.05),
+        Layout::Extended,
+        STEPS,
+        Profile::Physical,
+    );
+    let got = fly_sil("wire", "0.075,xyz", None, None, STEPS, Profile::Physical);
     compare("wire replica vs UDP (p-controller)", &got, &expected, 1e-6);
+}
+
+/// `sil --profile paper-code`: the sim's 50 Hz PyBullet body, body-frame wind and force-free
+/// period fly what the in-process paper-code plant flies.
+#[test]
+fn the_paper_code_sim_flies_its_in_process_replica() {
+    const STEPS: usize = 25;
+    let expected = fly_wire(
+        &mut PController::new(0.05),
+        Layout::Extended,
+        STEPS,
+        Profile::PaperCode,
+    );
+    let got = fly_sil(
+        "wire-paper-code",
+        "0.075,xyz",
+        None,
+        None,
+        STEPS,
+        Profile::PaperCode,
+    );
+    compare(
+        "wire replica vs UDP (paper-code, p-controller)",
+        &got,
+        &expected,
+        1e-6,
+    );
 }
 
 /// We fly what we trained: a shipped model through the two processes, exactly as in process.
@@ -232,13 +300,14 @@ fn a_trained_policy_flies_the_same_over_udp() {
     );
     let mut brain = NetBrain::load(&dir, &Config::default().executor).unwrap();
     let layout = brain.layout();
-    let expected = fly_wire(&mut brain, layout, STEPS);
+    let expected = fly_wire(&mut brain, layout, STEPS, Profile::Physical);
     let got = fly_sil(
         "wire-net",
         "0.075,xyz",
         None,
         Some(&dir.display().to_string()),
         STEPS,
+        Profile::Physical,
     );
     compare(
         "wire replica vs UDP (models/dist-err)",
