@@ -796,12 +796,75 @@ fn saved_models(out: &mut String, inp: &Inputs) {
         }
         let _ = writeln!(out, "{row}");
     }
-    let _ = writeln!(out, "\n{SAVED_MODELS_GAP}");
+    let _ = writeln!(
+        out,
+        "\nWhat still differs, and why: the saved models are one run each of SB3 1.5.0 on PyBullet; ours are {} of marq's PPO on marq's integrator with PyBullet's body (no drag or ground effect, Bullet's damping) at the same 50 Hz. {SAVED_MODELS_GAP}",
+        seed_counts(&of_profile(inp, Profile::PaperCode))
+    );
 }
 
-/// What still separates the paper-code profile's returns from the saved models', and why.
-const SAVED_MODELS_GAP: &str = "What still differs, and why: the saved models are one run each of SB3 1.5.0 on PyBullet; ours are 5 seeds of marq's PPO on marq's integrator with PyBullet's body (no drag or ground effect, Bullet's damping) at the same 50 Hz. \
-Left out of the paper-code profile are PyBullet's contact solver (marq's floor is a sticky plane; PyBullet's drone starts 12.5 mm into its plane and is pushed out), its multibody integrator (marq integrates the same rigid body by semi-implicit Euler with an exact quaternion exponential), SB3's implementation details and unseeded runs, and what the saved runs themselves did differently from the published scripts: \
+/// "5 seeds each" or "5 seeds each (lstm: 1)": how many seeds each agent has.
+fn seed_counts(agents: &[&AgentResults]) -> String {
+    let n = |a: &AgentResults| a.training.len();
+    let most = agents.iter().map(|a| n(a)).max().unwrap_or(0);
+    let fewer: Vec<String> = agents
+        .iter()
+        .filter(|a| n(a) < most)
+        .map(|a| format!("{}: {}", a.agent, n(a)))
+        .collect();
+    let each = format!("{most} seed{} each", if most == 1 { "" } else { "s" });
+    if fewer.is_empty() {
+        each
+    } else {
+        format!("{each} ({})", fewer.join(", "))
+    }
+}
+
+/// The seeds a profile's training script trains per agent, and the script.
+pub fn scripted_seeds(profile: Profile) -> Option<(u64, &'static str)> {
+    match profile {
+        Profile::PaperCode => Some((5, "scripts/train-paper-code.sh")),
+        Profile::Physical => Some((3, "scripts/train-all.sh")),
+        Profile::Flight => None,
+    }
+}
+
+/// The agents shipped with fewer seeds than their profile's training script trains, as a
+/// sentence (empty when every agent has all of them).
+fn missing_seeds(agents: &[AgentResults]) -> String {
+    let mut parts = Vec::new();
+    for a in agents {
+        let Some((n, script)) = scripted_seeds(a.profile) else {
+            continue;
+        };
+        let have: Vec<u64> = a.training.iter().map(|t| t.seed).collect();
+        let missing: Vec<String> = (0..n)
+            .filter(|s| !have.contains(s))
+            .map(|s| s.to_string())
+            .collect();
+        if !missing.is_empty() {
+            parts.push(format!(
+                "{} {} seed{} {} (`{script}` trains seeds 0–{})",
+                a.profile.name(),
+                a.agent,
+                if missing.len() == 1 { "" } else { "s" },
+                missing.join(", "),
+                n - 1
+            ));
+        }
+    }
+    if parts.is_empty() {
+        String::new()
+    } else {
+        format!(
+            " Not shipped (not trained for this report): {}; that agent's means, spreads and intervals are over the seeds shipped, and one seed has no spread.",
+            parts.join("; ")
+        )
+    }
+}
+
+/// What else separates the paper-code profile's returns from the saved models', and why.
+const SAVED_MODELS_GAP: &str = "Left out of the paper-code profile are PyBullet's contact solver (marq's floor is a sticky plane; PyBullet's drone starts 12.5 mm into its plane and is pushed out), its multibody integrator (marq integrates the same rigid body by semi-implicit Euler with an exact quaternion exponential), SB3's implementation details and unseeded runs, and what the saved runs themselves did differently from the published scripts: \
 their test start (1, 0, 0), their baseline and dist observing the 15-d state with the error, and the dist-err run of 2023-06-30 predating the change of its error weight from 1.0 to 0.5 (reference/rl.md §3.1). \
 The paper's own table came from later runs of the published scripts, from (2, 0, 0), whose models are not shipped.";
 
@@ -886,10 +949,11 @@ pub fn render(inp: &Inputs) -> String {
         let _ = writeln!(
             out,
             "\nThe paper's stack trained at about {} RL steps/s ({} h per million steps for PPO, {} h for the LSTM). \
-             Wall times depend on what else ran on the 2 shared cores (the runs went two at a time).",
+             Wall times depend on what else ran on the 2 shared cores (the runs went two at a time).{}",
             paper::PAPER_STEPS_PER_S_MLP,
             paper::PAPER_HOURS_PER_MILLION_MLP,
-            paper::PAPER_HOURS_PER_MILLION_LSTM
+            paper::PAPER_HOURS_PER_MILLION_LSTM,
+            missing_seeds(&inp.agents)
         );
 
         for p in profiles(inp) {
@@ -1304,6 +1368,17 @@ mod tests {
             "| paper-code | baseline | 0, 1, 2, 3, 4 | 1000 | 1 | 10 ± 0 | -3.00 ± 0.00 |"
         ));
         assert!(md.contains("## Extra"));
+        assert!(!md.contains("Not shipped"), "every scripted seed is there");
+        let mut short = fake_inputs();
+        short
+            .agents
+            .push(fake_agent("lstm", Profile::PaperCode, -7.0, 3.0, 1));
+        let md_short = render(&short);
+        assert!(
+            md_short.contains("Not shipped (not trained for this report): paper-code lstm seeds 1, 2, 3, 4 (`scripts/train-paper-code.sh` trains seeds 0–4)"),
+            "{md_short}"
+        );
+        assert!(md_short.contains("ours are 5 seeds each (lstm: 1) of marq's PPO"));
         assert!(md.contains("## The two profiles side by side"));
         assert!(md.contains("## Against the paper's saved models"));
         // The saved-model zero-wind row: the paper's −4.6 beside ours from (1, 0, 0) (the fake grid
