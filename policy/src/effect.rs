@@ -116,12 +116,19 @@ impl Effect {
         } else {
             "includes"
         };
+        // With one seed in a group the resamples cannot vary it: say so rather than let the
+        // interval look tighter than the evidence.
+        let seeds = match self.seeds {
+            1 => {
+                "1 seed in one of the groups compared, whose spread the interval cannot show".into()
+            }
+            n => format!("{n} seeds"),
+        };
         format!(
-            "ours {:.d$} [{:.d$}, {:.d$}] ({} seeds; the interval {where_} {}) against the paper's {:.d$}",
+            "ours {:.d$} [{:.d$}, {:.d$}] ({seeds}; the interval {where_} {}) against the paper's {:.d$}",
             self.ours,
             self.lo.min(self.hi),
             self.lo.max(self.hi),
-            self.seeds,
             match self.scale {
                 Scale::Ratio => "1",
                 Scale::Difference => "0",
@@ -251,6 +258,16 @@ mod tests {
         for (e, v) in cases {
             assert_eq!(Verdict::judge(&e), v, "{e:?}");
         }
+        let one = Effect {
+            seeds: 1,
+            ..ratio(0.2, 0.2, 0.2, 0.16)
+        };
+        assert!(one
+            .describe(2)
+            .contains("(1 seed in one of the groups compared, whose spread"));
+        assert!(ratio(0.2, 0.1, 0.3, 0.16)
+            .describe(2)
+            .contains("(5 seeds; the interval excludes 1)"));
     }
 
     #[test]
