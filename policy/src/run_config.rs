@@ -651,6 +651,29 @@ mod tests {
     }
 
     #[test]
+    fn the_paper_code_profile_runs_the_papers_one_env_and_its_card_trains_it_again() {
+        for agent in ["dist-err", "lstm"] {
+            let s = Settings::resolve(&json!({ "agent": agent, "profile": "paper-code" })).unwrap();
+            let run = Run::new(agent.parse().unwrap(), Profile::PaperCode);
+            let d = agents::train_config(&run, DEFAULT_STEPS, 0, PathBuf::new(), false, false);
+            let c = s.train_config(PathBuf::from("x"), Path::new("models/paper-code/x"));
+            assert_eq!(format!("{:?}", c.algo), format!("{:?}", d.algo), "{agent}");
+            assert_eq!(s.envs, 1);
+            let p = ppo(&s);
+            assert_eq!((p.n_envs, p.bootstrap_timeouts), (1, false), "{agent}");
+            if agent == "dist-err" {
+                assert_eq!(p.n_steps, 2048, "SB3's rollout from one env");
+            }
+            let record = c.card.training.clone().unwrap();
+            assert_eq!(record["profile"], "paper-code");
+            let again = Settings::resolve(&record).unwrap();
+            assert_eq!(format!("{:?}", again.algo), format!("{:?}", s.algo));
+            assert_eq!(again.env_config().wind, s.env_config().wind);
+            assert_eq!(again.run.profile, Profile::PaperCode);
+        }
+    }
+
+    #[test]
     fn every_knob_lands_in_the_learner_the_env_and_the_card() {
         let s = Settings::resolve(&json!({
             "agent": "ser-w0.50", "seed": 3, "steps": 4096, "envs": 16, "lambda": 30,
