@@ -270,6 +270,11 @@ struct FlightPlant<'a> {
 impl FlightPlant<'_> {
     /// Send `rpm` for one control period (shared by the executor path and the PID-only modes).
     fn period(&mut self, rpm: &[f64; 4]) -> Result<(), PlantError> {
+        self.period_with(rpm, false)
+    }
+
+    /// One control period with `rpm`, or with no applied force at all when `force_free`.
+    fn period_with(&mut self, rpm: &[f64; 4], force_free: bool) -> Result<(), PlantError> {
         self.io.service(self.hil, None);
         if self.io.fsm.epoch != self.epoch || !self.io.fsm.sim_ok {
             return Err(PlantError("interrupted by a mode change".into()));
@@ -277,12 +282,19 @@ impl FlightPlant<'_> {
         self.hil.armed = self.io.fsm.armed;
         self.hil.custom_mode = self.io.fsm.mode.custom_mode();
         let timeout = Duration::from_secs_f64(self.io.params.get(params::FS_SIM_TMO));
-        if let Err(e) = self.hil.step(rpm, timeout) {
+        let stepped = if force_free {
+            self.hil.step_force_free(timeout)
+        } else {
+            self.hil.step(rpm, timeout)
+        };
+        if let Err(e) = stepped {
             self.fail = Some(e);
             return Err(PlantError(format!("HIL link: {e:?}")));
         }
         if let Some(e) = self.hil.estimate() {
-            self.io.fsm.motors_at_floor = rpm.iter().all(|r| *r <= self.min_rpm + 1.0);
+            if !force_free {
+                self.io.fsm.motors_at_floor = rpm.iter().all(|r| *r <= self.min_rpm + 1.0);
+            }
             self.io.fsm.update(&e.pos, &e.vel, self.dt);
             self.io.fsm.check_fence(e.time, &e.pos, &self.io.params);
             self.io.fsm.auto_step(&e.pos, e.time, &mut self.io.params);
@@ -330,6 +342,12 @@ impl Plant for FlightPlant<'_> {
 
     fn actuate(&mut self, rpm: &[f64; 4], trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
         self.period(rpm)?;
+        trace.push(self.estimate().pos);
+        Ok(())
+    }
+
+    fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        self.period_with(&[0.0; 4], true)?;
         trace.push(self.estimate().pos);
         Ok(())
     }
@@ -523,10 +541,7 @@ impl Autopilot {
             self.seen_epoch = Some(self.io.fsm.epoch);
             self.land_target = est.pos;
         }
-        if activity != Activity::Off && self.io.fsm.episode_start {
-            // A flight starts from the ground: a fresh episode, as QuadEnv::reset.
-            self.io.fsm.episode_start = false;
-            self.io.fsm.new_goal = false;
+        if activity != Activity::Off && self.io.fsm.take_flight_start() {
             self.guided.start_flight();
         }
         let epoch = self.io.fsm.epoch;
@@ -573,8 +588,7 @@ impl Autopilot {
             Activity::Guided(goal) => {
                 let io = &mut *plant.io;
                 let g = &mut self.guided;
-                if io.fsm.new_goal {
-                    io.fsm.new_goal = false;
+                if io.fsm.take_new_goal() {
                     g.new_goal(goal);
                 }
                 // Parameters apply at once, as the training env's settings do.
@@ -627,5 +641,128 @@ impl Autopilot {
         if let Some(e) = plant.fail {
             self.fail(e);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The process loop in process: the sim's HIL server and the autopilot each on a thread, over
+    //! loopback UDP, flown by the project's ground station.
+
+    use super::*;
+    use mavlink::dialects::common::MavResult;
+    use sim::hil::{HilConfig, HilServer};
+    use station::Station;
+    use std::sync::Arc;
+    use std::thread::JoinHandle;
+
+    struct Pair {
+        stop: Arc<AtomicBool>,
+        sim: JoinHandle<sim::hil::HilStats>,
+        autopilot: JoinHandle<Result<(), String>>,
+        gcs: Station,
+    }
+
+    impl Pair {
+        /// The sim at `sim_hz`, the autopilot with the p-controller in the flight profile, the
+        /// station its only ground station; `record` receives the trajectory and action CSVs.
+        fn start(sim_hz: f64, record: Option<PathBuf>) -> Pair {
+            let mut cfg = HilConfig::new("127.0.0.1:0".parse().unwrap());
+            cfg.control_hz = sim_hz;
+            let world = sim::World::new(
+                sim::Params::cf2x(),
+                Vector3::new(2.0, 0.0, 0.0),
+                sim::Wind::Calm,
+            );
+            let mut server = HilServer::bind(cfg, world).unwrap();
+            let sim_addr = server.local_addr().unwrap();
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = Arc::clone(&stop);
+            let sim = std::thread::spawn(move || server.run(&flag));
+            let gcs = Station::bind_loopback(None).unwrap();
+            let options = Options {
+                sim: sim_addr,
+                gcs_listen: "127.0.0.1:0".parse().unwrap(),
+                gcs: vec![gcs.addr()],
+                policy: "p-controller".into(),
+                tlog_dir: None,
+                record_dir: record,
+                config: None,
+                profile: Some(Profile::Flight),
+                signing_key: None,
+                speed: None,
+                params: Params::default(),
+                param_file: None,
+            };
+            let flag = Arc::clone(&stop);
+            // Built on its thread: a planner need not be `Send`.
+            let autopilot = std::thread::spawn(move || Autopilot::new(options)?.run(&flag));
+            Pair {
+                stop,
+                sim,
+                autopilot,
+                gcs,
+            }
+        }
+
+        fn stop(self) -> Result<(), String> {
+            self.stop.store(true, Ordering::Relaxed);
+            let flown = self.autopilot.join().unwrap();
+            self.sim.join().unwrap();
+            flown
+        }
+    }
+
+    /// From the floor at (2, 0, 0) to (0, 0, 1) in GUIDED; LOITER then holds where it is, the
+    /// running action aborted at the mode change; the stop flag ends the loop with the records
+    /// flushed.
+    #[test]
+    fn a_guided_flight_arrives_then_loiter_holds_and_the_records_are_written() {
+        let dir = std::env::temp_dir().join(format!("marq-runner-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut pair = Pair::start(240.0, Some(dir.clone()));
+        pair.gcs.connect(Duration::from_secs(10));
+        let goal = Vector3::new(0.0, 0.0, 1.0);
+        pair.gcs.fly_to(goal).unwrap();
+        let near = pair
+            .gcs
+            .wait_position(Duration::from_secs(60), |p| (p - goal).norm() < 0.05);
+        assert!(near.is_some(), "never within 5 cm of the goal");
+        assert!(pair
+            .gcs
+            .wait_text(Duration::from_secs(30), "goal reached")
+            .is_some());
+        assert_eq!(pair.gcs.set_mode(5), Some(MavResult::MAV_RESULT_ACCEPTED));
+        let held = pair
+            .gcs
+            .wait_position(Duration::from_secs(5), |_| true)
+            .unwrap();
+        pair.gcs.idle(Duration::from_millis(500));
+        let later = pair
+            .gcs
+            .wait_position(Duration::from_secs(5), |_| true)
+            .unwrap();
+        assert!((later - held).norm() < 0.05, "{held:?} → {later:?}");
+        pair.stop().unwrap();
+        let actions = std::fs::read_to_string(dir.join("actions.csv")).unwrap();
+        let trajectory = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        assert!(actions.lines().count() > 10, "{actions}");
+        assert!(trajectory.lines().count() > 1000);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// A sim at another control rate is refused with a STATUSTEXT, and the loop ends with an
+    /// error that says how to start the sim.
+    #[test]
+    fn a_sim_at_another_control_rate_is_refused() {
+        let mut pair = Pair::start(48.0, None);
+        let said = pair
+            .gcs
+            .wait_text(Duration::from_secs(10), "control rate mismatch");
+        assert!(said.is_some());
+        pair.stop.store(true, Ordering::Relaxed);
+        let err = pair.autopilot.join().unwrap().unwrap_err();
+        assert!(err.contains("--control-hz 240"), "{err}");
+        pair.sim.join().unwrap();
     }
 }

@@ -19,6 +19,7 @@ use crate::batch_plant::SimBatchPlant;
 use crate::env::{Env, QuadEnv, Step};
 use crate::vec_env::BatchEngine;
 use autopilot::batch::{BatchExecutor, PidBatch};
+use autopilot::config::RateError;
 use autopilot::{Action, Outcome, Profile};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -53,6 +54,12 @@ impl BatchedQuadEnvs {
         let alike = envs.iter().all(|e| {
             let c = &e.cfg;
             supported(c.profile)
+                // What the batched PID, executor and physics do not fly (a run file can set
+                // these in any profile): the Euler-difference rate term, the force-free step
+                // after each action, Bullet's damping.
+                && c.autopilot.pid.rate_error == RateError::BodyRates
+                && !c.autopilot.executor.force_free_step
+                && c.physics.bullet_damping.is_none()
                 && c.physics == f.physics
                 && c.mode == f.mode
                 && c.autopilot.vehicle == f.autopilot.vehicle
@@ -287,5 +294,18 @@ mod tests {
         assert!(engine.step(&mut body, &actions(3, 0)).is_none());
         assert_eq!(body[2].world().steps(), 0, "nothing was stepped");
         assert!(engine.step(&mut envs, &actions(3, 0)).is_some());
+        // The paper-code profile, and its pieces set one by one in the physical profile.
+        let paper = EnvConfig::paper_code(Agent::DistErr);
+        assert!(BatchedQuadEnvs::for_envs(&[QuadEnv::new(paper.clone())]).is_none());
+        let pieces: [fn(&mut EnvConfig); 3] = [
+            |c| c.autopilot.pid.rate_error = RateError::EulerDifference,
+            |c| c.autopilot.executor.force_free_step = true,
+            |c| c.physics.bullet_damping = Some(0.04),
+        ];
+        for piece in pieces {
+            let mut c = cfg.clone();
+            piece(&mut c);
+            assert!(BatchedQuadEnvs::for_envs(&[QuadEnv::new(c)]).is_none());
+        }
     }
 }

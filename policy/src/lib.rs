@@ -7,6 +7,7 @@ pub mod batch_env;
 pub mod batch_plant;
 pub mod bench;
 pub mod dynamics;
+pub mod effect;
 pub mod env;
 pub mod experiments;
 pub mod figures;

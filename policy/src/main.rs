@@ -27,20 +27,27 @@ enum Command {
         steps: u64,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        #[arg(long, default_value = "models/dynamics")]
-        out: PathBuf,
+        /// Model directory (default: a new run directory, runs/fit-model-<UTC time>/; the shipped
+        /// one, models/dynamics, is written by scripts/train-all.sh with --out).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print the fit report as JSON.
         #[arg(long)]
         json: bool,
+        /// Also score the model in this directory (e.g. the shipped models/dynamics) and the new
+        /// fit on a fresh dataset of a fifth the size (the next seed's walks).
+        #[arg(long, value_name = "DIR")]
+        against: Option<PathBuf>,
     },
     /// The evaluation grid of table metrics for every trained agent in --models, and the error
     /// statistics under 0.075 N xyz (docs/data/err-stats/AGENT.json).
     Eval {
         #[arg(long, default_value = "models")]
         models: PathBuf,
-        /// Directory for data (data/).
-        #[arg(long, default_value = "docs")]
-        out: PathBuf,
+        /// Directory for data (data/); default: a new run directory, runs/eval-<UTC time>/
+        /// (`policy report` writes docs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print the per-case metrics as JSON.
         #[arg(long)]
         json: bool,
@@ -67,9 +74,10 @@ enum Command {
         steps: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Directory for data (data/) and figures (figures/).
-        #[arg(long, default_value = "docs")]
-        out: PathBuf,
+        /// Directory for data (data/) and figures (figures/); default: a new run directory,
+        /// runs/random-walk-<UTC time>/ (`policy report` writes docs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print the summary as JSON.
         #[arg(long)]
         json: bool,
@@ -110,8 +118,10 @@ enum Command {
     Pareto {
         #[arg(long, default_value = "models")]
         models: PathBuf,
-        #[arg(long, default_value = "docs")]
-        out: PathBuf,
+        /// Directory for data/ and figures/; default: a new run directory, runs/pareto-<UTC time>/
+        /// (`policy report` writes docs/).
+        #[arg(long)]
+        out: Option<PathBuf>,
         /// Print everything measured as JSON.
         #[arg(long)]
         json: bool,
@@ -144,6 +154,10 @@ enum Command {
         /// Random cases besides the 15 evaluation winds.
         #[arg(long, default_value_t = 200)]
         random: usize,
+        /// Gusty cases, flown as a set of their own: random starts and goals, winds that step
+        /// and gust mid-flight (the flight task's training winds).
+        #[arg(long, default_value_t = policy::experiments::arrival::GUSTY_CASES)]
+        gusty: usize,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// The preference weight SER_W the conditioned planners fly at.
@@ -183,10 +197,12 @@ struct TrainArgs {
     steps: Option<u64>,
     #[arg(long)]
     seed: Option<u64>,
-    /// Environments stepped per rollout (default 8).
+    /// Environments stepped per rollout (default 8; 1 in the paper-code profile).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
     envs: Option<u64>,
-    /// Model directory (default models/AGENT, or models/AGENT-seedN for seeds other than 0).
+    /// Model directory. Default: a new run directory, runs/train-<UTC time>/AGENT (or
+    /// AGENT-seedN, paper-code/AGENT, flight); the shipped models/ are written by the training
+    /// scripts with an explicit --out (e.g. --out models/dist-err).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Continue from the checkpoint of an interrupted run of the same command.
@@ -195,8 +211,9 @@ struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-    /// physical (the paper's experiment at 240 Hz, the default) or flight (the product's
-    /// planner: `--agent ser`, written to models/flight).
+    /// physical (the paper's experiment at 240 Hz, the default), paper-code (the paper's
+    /// experiment as its code ran it: 50 Hz, one env, the five paper agents) or flight (the
+    /// product's planner: `--agent ser`, written to models/flight).
     #[arg(long)]
     profile: Option<Profile>,
     /// λ of the SER utility u_w = R_nav + λ·w·R_err (ser, ser-wW); default: 10 in the physical
@@ -242,8 +259,19 @@ fn main() -> ExitCode {
             seed,
             out,
             json,
-        } => report_result(fit_model(steps as usize, seed, &out, json)),
-        Command::Eval { models, out, json } => report_result(eval(&models, &out, json)),
+            against,
+        } => report_result(fit_model(
+            steps as usize,
+            seed,
+            &out.unwrap_or_else(|| policy::output::run_dir("fit-model")),
+            json,
+            against.as_deref(),
+        )),
+        Command::Eval { models, out, json } => report_result(eval(
+            &models,
+            &out.unwrap_or_else(|| policy::output::run_dir("eval")),
+            json,
+        )),
         Command::InnerLoop { winds, seed, json } => {
             let v = policy::experiments::inner_loop::run(winds, seed);
             if json {
@@ -286,6 +314,7 @@ fn main() -> ExitCode {
         Command::Arrival {
             policies,
             random,
+            gusty,
             seed,
             w,
             hold_radius,
@@ -294,6 +323,7 @@ fn main() -> ExitCode {
         } => report_result(arrival(
             policies,
             random,
+            gusty,
             seed,
             w,
             hold_radius,
@@ -314,7 +344,12 @@ fn main() -> ExitCode {
             seed,
             out,
             json,
-        } => report_result(random_walk(steps, seed, &out, json)),
+        } => report_result(random_walk(
+            steps,
+            seed,
+            &out.unwrap_or_else(|| policy::output::run_dir("random-walk")),
+            json,
+        )),
         Command::Bench {
             json,
             actions,
@@ -432,7 +467,11 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Command::Pareto { models, out, json } => match pareto(&models, &out, json) {
+        Command::Pareto { models, out, json } => match pareto(
+            &models,
+            &out.unwrap_or_else(|| policy::output::run_dir("pareto")),
+            json,
+        ) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("error: {e}");
@@ -536,9 +575,11 @@ fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String> {
 
 /// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
 /// or failed run never leaves a half-written model where the autopilot would load it.
+#[allow(clippy::too_many_arguments)]
 fn arrival(
     policies: Vec<policy::experiments::arrival::Planner>,
     random: usize,
+    gusty: usize,
     seed: u64,
     w: f64,
     hold_radius: f64,
@@ -561,7 +602,8 @@ fn arrival(
     };
     let mut cases = arrival::grid_cases();
     cases.extend(arrival::random_cases(random, seed));
-    let report = arrival::report(&policies, &cases, w, hold_radius, random, seed)?;
+    let gusty = arrival::gusty_cases(gusty, seed);
+    let report = arrival::report(&policies, &cases, &gusty, w, hold_radius, random, seed)?;
     if let Some(path) = out {
         policy::output::write_json(path, &report)?;
     }
@@ -628,8 +670,13 @@ fn train(a: TrainArgs) -> ExitCode {
         }
     };
     let agent = settings.agent();
+    let mut settings = settings;
+    if a.out.is_none() && agent.learned_ideal() && settings.ideal_model.is_none() {
+        // A run directory has no dynamics model beside it: the shipped one, as before.
+        settings.ideal_model = Some(PathBuf::from("models").join("dynamics"));
+    }
     let out = a.out.clone().unwrap_or_else(|| {
-        PathBuf::from("models").join(policy::agents::model_name(
+        policy::output::run_dir("train").join(policy::agents::model_name(
             agent,
             settings.run.profile,
             settings.seed,
@@ -661,7 +708,7 @@ fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
     let agents = policy::reproduce::evaluate(models)?;
     if agents.is_empty() {
         return Err(format!(
-            "no trained agents in {}; train one with `policy train --agent dist-err`",
+            "no trained agents in {}; train one with `policy train --agent dist-err --out models/dist-err`",
             models.display()
         ));
     }
@@ -711,7 +758,13 @@ fn report(models: &Path, out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn fit_model(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), String> {
+fn fit_model(
+    steps: usize,
+    seed: u64,
+    out: &Path,
+    json: bool,
+    against: Option<&Path>,
+) -> Result<(), String> {
     use policy::dynamics::{self, DynamicsCard, FitConfig};
     let t0 = std::time::Instant::now();
     let data = dynamics::collect(steps, seed);
@@ -733,15 +786,38 @@ fn fit_model(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), Stri
         inputs,
         outputs: vec!["dx".into(), "dy".into(), "dz".into()],
         hidden: cfg.hidden.clone(),
-        dataset:
-            "random walk, no wind, uniform actions (speed included), start hovering at (0,0,1)"
-                .into(),
+        dataset: dynamics::DATASET.into(),
         dataset_steps: steps,
         seed,
         fit: fit.clone(),
         git_commit: policy::agents::git_commit(),
     };
     model.save(out, &card)?;
+    if let Some(dir) = against {
+        let other = dynamics::LearnedDynamics::load(dir)?;
+        let fresh = dynamics::collect((steps / 5).max(10), seed + 1);
+        let take_offs = fresh
+            .x
+            .chunks(dynamics::IN_DIM)
+            .zip(fresh.y.chunks(dynamics::OUT_DIM))
+            .filter(|(x, _)| x[2] < 0.1)
+            .fold(dynamics::Dataset::default(), |mut d, (x, y)| {
+                d.x.extend_from_slice(x);
+                d.y.extend_from_slice(y);
+                d
+            });
+        println!(
+            "on {} fresh transitions (seed {}): RMSE {:.4} m for the new fit, {:.4} m for {}; below 0.1 m ({} transitions): {:.4} m vs {:.4} m",
+            fresh.len(),
+            seed + 1,
+            dynamics::rmse(&model, &fresh),
+            dynamics::rmse(&other, &fresh),
+            dir.display(),
+            take_offs.len(),
+            dynamics::rmse(&model, &take_offs),
+            dynamics::rmse(&other, &take_offs)
+        );
+    }
     if json {
         println!(
             "{}",
