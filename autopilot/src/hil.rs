@@ -10,7 +10,7 @@
 
 use crate::hilmsg::{self, AUTOPILOT_COMPID, AUTOPILOT_SYSID};
 use crate::link::{Counters, Decoder, Encoder, MAX_DATAGRAM};
-use crate::plant::Estimate;
+use flight::plant::Estimate;
 use mavlink::dialects::common::*;
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};

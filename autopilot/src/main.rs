@@ -5,8 +5,8 @@
 use autopilot::gcs::Endpoint;
 use autopilot::param_file::ParamFile;
 use autopilot::runner::{Autopilot, Options};
-use autopilot::{Config, Profile};
 use clap::Parser;
+use flight::{Config, Profile};
 use sha2::{Digest, Sha256};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -99,7 +99,7 @@ fn main() -> ExitCode {
         (None, Some(p)) => Some(Sha256::digest(p.as_bytes()).into()),
         (None, None) => None,
     };
-    let hz = match autopilot::planner::choose(&cli.policy, cli.profile, config.clone()) {
+    let hz = match flight::planner::choose(&cli.policy, cli.profile, config.clone()) {
         Ok(c) => c.config.executor.control_hz,
         Err(e) => return usage(&e),
     };
@@ -108,7 +108,7 @@ fn main() -> ExitCode {
         Err(e) => return usage(&e),
     };
     let (params, param_file) = match &cli.params {
-        None => (autopilot::params::Params::default(), None),
+        None => (flight::params::Params::default(), None),
         Some(path) => match ParamFile::open(path) {
             Ok((file, params, loaded)) => {
                 match loaded {

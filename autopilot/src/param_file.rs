@@ -3,7 +3,7 @@
 //! autopilot's EEPROM. The format is MAVProxy's `.parm` (`param save`/`param load` read the same
 //! file). Writes go to a temporary file renamed over the old one, so a crash never leaves half a file.
 
-use crate::params::Params;
+use flight::params::Params;
 use std::path::{Path, PathBuf};
 
 #[derive(Clone, Debug)]
@@ -54,7 +54,7 @@ impl ParamFile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::SER_W;
+    use flight::params::SER_W;
 
     #[test]
     fn a_missing_file_starts_from_defaults_and_a_save_is_read_back() {

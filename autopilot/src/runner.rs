@@ -16,20 +16,20 @@
 //! Telemetry `time_boot_ms` is the simulation clock (as in PX4 lockstep SITL); telemetry rates and
 //! the GCS failsafe run on the wall clock, which is what a person at a GCS lives by.
 
-use crate::config::Config;
-use crate::fence::Fence;
-use crate::flight::{Activity, Fsm, Severity};
 use crate::gcs::{self, Ctx, GcsLink, Rates, Reply, Snapshot};
-use crate::guided::{Guided, Tick};
-use crate::handover::Handover;
 use crate::hil::{HilError, HilLink};
 use crate::param_file::ParamFile;
-use crate::params::DEFAULT_HOLD_RAD_M;
-use crate::params::{self, Params};
-use crate::planner;
-use crate::profile::Profile;
 use crate::tlog::TlogWriter;
-use crate::{Action, Estimate, Plant, PlantError, Target};
+use flight::config::Config;
+use flight::fence::Fence;
+use flight::fsm::{Activity, Fsm, Severity};
+use flight::guided::{Guided, Tick};
+use flight::handover::Handover;
+use flight::params::DEFAULT_HOLD_RAD_M;
+use flight::params::{self, Params};
+use flight::planner;
+use flight::profile::Profile;
+use flight::{Action, Estimate, Plant, PlantError, Target};
 use nalgebra::Vector3;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -116,7 +116,7 @@ impl Recorder {
         goal: &Vector3<f64>,
         a: &[f32; 4],
         action: &Action,
-        outcome: &crate::Outcome,
+        outcome: &flight::Outcome,
         error_state: &Vector3<f64>,
         ser_w: f64,
     ) {
@@ -221,7 +221,7 @@ impl Io {
         if self.params.take_dirty() {
             if let Err(e) = file.save(&self.params) {
                 eprintln!("autopilot: {e}");
-                self.gcs.send_notice(&crate::flight::Notice {
+                self.gcs.send_notice(&flight::fsm::Notice {
                     severity: Severity::Warning,
                     text: e,
                 });

@@ -82,10 +82,10 @@ impl TlogWriter {
     pub fn create_in(dir: &Path) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)?;
         let secs = now_usec() / 1_000_000;
-        let mut path = dir.join(format!("{}.tlog", utc_stamp(secs)));
+        let mut path = dir.join(format!("{}.tlog", marq_cli::utc_stamp(secs)));
         let mut n = 1;
         while path.exists() {
-            path = dir.join(format!("{}-{n}.tlog", utc_stamp(secs)));
+            path = dir.join(format!("{}-{n}.tlog", marq_cli::utc_stamp(secs)));
             n += 1;
         }
         let file = File::create(&path)?;
@@ -132,27 +132,6 @@ impl Drop for TlogWriter {
     }
 }
 
-/// `YYYYMMDD-HHMMSS` in UTC for a Unix time (civil-from-days, no calendar crate needed).
-pub fn utc_stamp(secs: u64) -> String {
-    let days = (secs / 86_400) as i64;
-    let rem = secs % 86_400;
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
-        rem / 3600,
-        (rem / 60) % 60,
-        rem % 60
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,8 +165,6 @@ mod tests {
 
     #[test]
     fn writer_names_files_by_utc_time_and_flushes_on_drop() {
-        assert_eq!(utc_stamp(0), "19700101-000000");
-        assert_eq!(utc_stamp(1_797_199_562), "20261213-220602");
         let dir = std::env::temp_dir().join(format!("marq-tlog-{}", std::process::id()));
         let path = {
             let mut w = TlogWriter::create_in(&dir).unwrap();

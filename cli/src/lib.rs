@@ -5,6 +5,7 @@
 
 use clap::error::ErrorKind;
 use std::process::ExitCode;
+use std::time::{SystemTime, UNIX_EPOCH};
 
 /// Restore SIGPIPE's default action (Rust's runtime ignores it, so a write to a closed pipe fails
 /// and `println!` panics with exit 101): `policy eval | head -1` then ends silently. Call first
@@ -51,10 +52,47 @@ pub fn exit(e: clap::Error, bin: &str) -> ExitCode {
     }
 }
 
+/// `YYYYMMDD-HHMMSS` in UTC for a Unix time (civil-from-days, no calendar crate needed).
+pub fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+/// `YYYYMMDD-HHMMSS` in UTC, now: the stamp of a run directory (`runs/<command>-<stamp>/`) or log.
+pub fn utc_stamp_now() -> String {
+    utc_stamp(
+        SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs()),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use clap::{Arg, Command};
+
+    #[test]
+    fn utc_stamps_are_civil_time() {
+        assert_eq!(utc_stamp(0), "19700101-000000");
+        assert_eq!(utc_stamp(1_797_199_562), "20261213-220602");
+        assert_eq!(utc_stamp(951_782_400), "20000229-000000", "a leap day");
+    }
 
     fn cmd() -> Command {
         Command::new("demo")

@@ -1,5 +1,5 @@
 //! The chunks the batched physics (`sim::batch`) and the batched flight stack
-//! (`autopilot::batch`) compute on: up to [`LANES`] vehicles' values of one quantity side by side
+//! (`flight::batch`) compute on: up to [`LANES`] vehicles' values of one quantity side by side
 //! (a chunk [`width`] wide: fewer for small batches, so a batch of 4 does not pay for 16), moved
 //! in and out of structure-of-arrays storage with a per-lane mask, and nalgebra's
 //! quaternion-to-rotation-matrix formula lane by lane (both need it, bit for bit as the scalar

@@ -135,7 +135,7 @@ pub fn clip_coefficient(grads: &[&[f32]], max_norm: f32) -> (f32, f32) {
     // Per-group sums in parallel, combined in group order: thread-count independent.
     let sums: Vec<f64> = grads
         .par_iter()
-        .map(|g| autopilot::net::ops::sum_sq(g))
+        .map(|g| flight::net::ops::sum_sq(g))
         .collect();
     let norm = sums.iter().sum::<f64>().sqrt() as f32;
     let coef = max_norm / (norm + 1e-6);
@@ -149,7 +149,7 @@ pub fn clip_grad_norm(grads: &mut [&mut [f32]], max_norm: f32) -> f32 {
     if coef < 1.0 {
         grads
             .par_iter_mut()
-            .for_each(|g| autopilot::net::ops::scale(g, coef));
+            .for_each(|g| flight::net::ops::scale(g, coef));
     }
     norm
 }

@@ -6,9 +6,9 @@ use crate::env::{Agent, EnvConfig, IdealModel, QuadEnv};
 use crate::ppo::{env_seed, Objectives, PpoConfig};
 use crate::recurrent_ppo::RecurrentConfig;
 use crate::train::{Algo, TrainConfig};
-use autopilot::net::card::{ActionScaling, Arch, RewardWeights};
-use autopilot::net::ModelCard;
-use autopilot::Profile;
+use flight::net::card::{ActionScaling, Arch, RewardWeights};
+use flight::net::ModelCard;
+use flight::Profile;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -136,7 +136,7 @@ pub fn model_name(agent: Agent, profile: Profile, seed: u64) -> String {
 pub fn objectives(
     agent: Agent,
     profile: Profile,
-    layout: autopilot::Layout,
+    layout: flight::Layout,
     weights: &crate::env::RewardWeights,
 ) -> Objectives {
     match agent {

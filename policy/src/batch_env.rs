@@ -1,5 +1,5 @@
 //! The quadrotor envs' batch engine: every env's RL step at once, its action flown through the
-//! batched PID, executor and physics (`autopilot::batch`, [`SimBatchPlant`]) between the env's own
+//! batched PID, executor and physics (`flight::batch`, [`SimBatchPlant`]) between the env's own
 //! [`QuadEnv::begin_step`] and [`QuadEnv::finish_step`], so the observation, reward and episode
 //! logic stay the scalar env's one function.
 //!
@@ -18,9 +18,9 @@
 use crate::batch_plant::SimBatchPlant;
 use crate::env::{Env, QuadEnv, Step};
 use crate::vec_env::BatchEngine;
-use autopilot::batch::{BatchExecutor, PidBatch};
-use autopilot::config::RateError;
-use autopilot::{Action, Outcome, Profile};
+use flight::batch::{BatchExecutor, PidBatch};
+use flight::config::RateError;
+use flight::{Action, Outcome, Profile};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use sim::batch::Trig;

@@ -3,8 +3,8 @@
 //! wind schedule, RL-step index and clock (so drones that arrived early stop while the others
 //! fly on); one control period is `physics_hz / control_hz` physics steps with the RPMs held.
 
-use autopilot::batch::{BatchPlant, Estimates};
-use autopilot::PlantError;
+use flight::batch::{BatchPlant, Estimates};
+use flight::PlantError;
 use sim::batch::{self, Batch, Trig};
 use sim::{Params, State, Wind};
 
@@ -117,9 +117,9 @@ mod tests {
     //! The batched closed loop against the scalar one, drone by drone.
     use super::*;
     use crate::sim_plant::SimPlant;
-    use autopilot::batch::{BatchExecutor, PidBatch};
-    use autopilot::config::Config;
-    use autopilot::{Action, Executor, Mode, Pid, Plant};
+    use flight::batch::{BatchExecutor, PidBatch};
+    use flight::config::Config;
+    use flight::{Action, Executor, Mode, Pid, Plant};
     use nalgebra::Vector3;
     use sim::World;
 
@@ -145,7 +145,7 @@ mod tests {
         (starts, winds)
     }
 
-    fn action(i: usize, k: usize, cfg: &autopilot::config::ExecutorConfig) -> Action {
+    fn action(i: usize, k: usize, cfg: &flight::config::ExecutorConfig) -> Action {
         let f = |m: usize| (((i * 7 + k * 13 + m * 5) as f64) * 0.61).sin();
         Action::from_raw(&[f(0), f(1), f(2), f(3)], cfg)
     }
@@ -161,14 +161,14 @@ mod tests {
         let variants = [
             (base.executor.clone(), Mode::ClosedLoop),
             (
-                autopilot::config::ExecutorConfig {
+                flight::config::ExecutorConfig {
                     arrival_tolerance_m: Some(0.01),
                     ..base.executor.clone()
                 },
                 Mode::ClosedLoop,
             ),
             (
-                autopilot::config::ExecutorConfig {
+                flight::config::ExecutorConfig {
                     control_hz: 240.0,
                     ..base.executor.clone()
                 },

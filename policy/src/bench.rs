@@ -344,7 +344,7 @@ fn timed_here<L: Learner>(mut learner: L, steps: u64) -> TrainRun {
 /// policy and with the least of what else the machine ran.
 pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
     use crate::agents::{envs, Run};
-    let run = Run::new(crate::env::Agent::DistErr, autopilot::Profile::Physical);
+    let run = Run::new(crate::env::Agent::DistErr, flight::Profile::Physical);
     let mk = |batched: bool| {
         let mut v =
             crate::vec_env::VecEnv::new(envs(&run, 0).expect("dist-err's envs")).expect("8 envs");
@@ -382,7 +382,7 @@ fn env_rates_here(
 pub fn train_speed(agent: crate::env::Agent, steps: u64) -> Result<TrainSpeed, String> {
     use crate::agents::{envs, train_config, Run};
     use crate::train::Algo;
-    let run = Run::new(agent, autopilot::Profile::Physical);
+    let run = Run::new(agent, flight::Profile::Physical);
     let cfg = train_config(&run, steps, 0, std::env::temp_dir(), false, false);
     let go = |batched: bool| -> Result<TrainRun, String> {
         let envs = envs(&run, 0)?;
@@ -434,7 +434,7 @@ mod tests {
     #[ignore]
     fn full_run() {
         use crate::train::{train, Algo, TrainConfig};
-        use autopilot::net::{Arch, ModelCard};
+        use flight::net::{Arch, ModelCard};
         let steps: u64 = std::env::var("MARQ_BENCH_STEPS")
             .ok()
             .and_then(|s| s.parse().ok())

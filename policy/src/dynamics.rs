@@ -7,8 +7,8 @@
 
 use crate::adam::Adam;
 use crate::experiments::random_walk;
-pub use autopilot::net::dynamics::{DynamicsCard, FitReport, LearnedDynamics, IN_DIM, OUT_DIM};
-use autopilot::net::{Mlp, MlpWork};
+pub use flight::net::dynamics::{DynamicsCard, FitReport, LearnedDynamics, IN_DIM, OUT_DIM};
+use flight::net::{Mlp, MlpWork};
 use nalgebra::Vector3;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -241,7 +241,7 @@ pub fn fit(data: &Dataset, cfg: &FitConfig) -> Result<(LearnedDynamics, FitRepor
 #[cfg(test)]
 mod tests {
     use super::*;
-    use autopilot::IdealModel;
+    use flight::IdealModel;
     use std::path::Path;
 
     /// A known smooth map of the 16 inputs to Δp.

@@ -1,5 +1,5 @@
 //! The environment interface PPO trains against, and the quadrotor navigation environment built from
-//! the `sim` world and the autopilot's one RL step (`autopilot::rl_step::Stepper`): the paper's
+//! the `sim` world and the autopilot's one RL step (`flight::rl_step::Stepper`): the paper's
 //! episodes (a fixed start, goal and wind schedule) or the flight profile's task (`flight_task`:
 //! anywhere to anywhere under any flyable wind, ending at the handover to the PID hold).
 
@@ -38,13 +38,13 @@ pub trait Env: Send {
 
 use crate::flight_task::{self, FlightTask};
 use crate::sim_plant::SimPlant;
-use autopilot::config::Config;
-use autopilot::fence::Fence;
-use autopilot::handover::{Handover, Phase};
-use autopilot::observe::TRAINED_GOAL;
-pub use autopilot::rl_step::IdealModel;
-use autopilot::rl_step::Prepared;
-use autopilot::{reward, Action, Layout, Mode, Outcome, Plant, Profile, Stepper};
+use flight::config::Config;
+use flight::fence::Fence;
+use flight::handover::{Handover, Phase};
+use flight::observe::TRAINED_GOAL;
+pub use flight::rl_step::IdealModel;
+use flight::rl_step::Prepared;
+use flight::{reward, Action, Layout, Mode, Outcome, Plant, Profile, Stepper};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -257,7 +257,7 @@ pub struct EnvConfig {
     pub carrot_m: Option<f64>,
     /// The geofence the RL step keeps targets inside.
     pub fence: Option<Fence>,
-    /// The policy's outputs are corrections to the p-controller's step (`autopilot::rl_step`).
+    /// The policy's outputs are corrections to the p-controller's step (`flight::rl_step`).
     pub residual: bool,
     /// The PID's integrators carry over from one episode to the next (the paper's code).
     pub keep_integrators: bool,
@@ -385,7 +385,7 @@ impl EnvConfig {
             profile,
             task: Some(task),
             handover: profile.training_handover(),
-            carrot_m: Some(autopilot::planner::DEFAULT_CARROT_M),
+            carrot_m: Some(flight::planner::DEFAULT_CARROT_M),
             fence: Some(Fence {
                 radius_m: 5.0,
                 alt_m: 3.0,
@@ -491,7 +491,7 @@ impl QuadEnv {
         self.plant.world.rl_step = rl_step;
     }
 
-    pub fn observer_mut(&mut self) -> &mut autopilot::Observer {
+    pub fn observer_mut(&mut self) -> &mut flight::Observer {
         &mut self.stepper.observer
     }
 

@@ -2,7 +2,7 @@
 //! run's ChaCha stream), PyTorch's orthogonal init (SB3's `ortho_init`) and its default LSTM
 //! init U(±1/√hidden). Inference never needs these, so they live here, not in the autopilot.
 
-use autopilot::net::{Lstm, Mlp};
+use flight::net::{Lstm, Mlp};
 use rand::Rng;
 
 /// One N(0, 1) draw. Uses two uniforms per draw and discards the sine half, so the RNG position

@@ -5,7 +5,7 @@
 use crate::env::Env;
 use crate::ppo::{MinibatchStats, PpoConfig};
 use crate::vec_env::VecEnv;
-use autopilot::net::{ModelCard, Tensors};
+use flight::net::{ModelCard, Tensors};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;

@@ -9,7 +9,7 @@ use crate::init;
 use crate::ppo::{self, PpoConfig};
 use crate::ppo_loss::{Minibatch, MinibatchStats};
 use crate::recurrent_ppo::RecurrentConfig;
-use autopilot::net::{self, io, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, Tensors};
+use flight::net::{self, io, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, Tensors};
 use rand_chacha::ChaCha8Rng;
 
 pub struct Branch {

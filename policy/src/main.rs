@@ -1,7 +1,7 @@
 //! The `policy` command: training, the paper's experiments, reachability and the report.
 
-use autopilot::Profile;
 use clap::{Parser, Subcommand};
+use flight::Profile;
 use policy::env::Agent;
 use policy::experiments::random_walk;
 use std::path::{Path, PathBuf};
@@ -165,7 +165,7 @@ enum Command {
         w: f64,
         /// The PID hold takes over within this of the goal [m] (the autopilot's PLN_HOLD_RAD;
         /// 0: the planner flies to the end).
-        #[arg(long, default_value_t = autopilot::params::DEFAULT_HOLD_RAD_M, value_parser = parse_positive)]
+        #[arg(long, default_value_t = flight::params::DEFAULT_HOLD_RAD_M, value_parser = parse_positive)]
         hold_radius: f64,
         /// Print one JSON object (summaries; per-flight records with --out).
         #[arg(long)]
@@ -773,7 +773,7 @@ fn fit_model(
         ..FitConfig::default()
     };
     let (model, fit) = dynamics::fit(&data, &cfg)?;
-    let mut inputs: Vec<String> = autopilot::Layout::Kinematic
+    let mut inputs: Vec<String> = flight::Layout::Kinematic
         .names()
         .iter()
         .map(|s| s.to_string())

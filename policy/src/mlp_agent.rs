@@ -8,7 +8,7 @@ use crate::adam::{clip_coefficient, Adam};
 use crate::init;
 use crate::ppo::PpoConfig;
 use crate::ppo_loss::{policy_loss_grad, value_loss_grad, Minibatch, MinibatchStats};
-use autopilot::net::{self, io, Mlp, MlpWork, Tensors};
+use flight::net::{self, io, Mlp, MlpWork, Tensors};
 use rand_chacha::ChaCha8Rng;
 
 pub struct MlpAgent {
@@ -59,7 +59,7 @@ impl MlpAgent {
         self.log_std.len()
     }
 
-    /// The model file's tensors (what `autopilot::net::Policy` loads).
+    /// The model file's tensors (what `flight::net::Policy` loads).
     pub fn tensors(&self) -> Tensors {
         let mut t = Tensors::new();
         io::put_mlp(&mut t, net::ACTOR, &self.actor);

@@ -11,7 +11,7 @@ use std::path::Path;
 /// results never rewrites the shipped `docs/` and `models/` (only `policy report` and training with
 /// an explicit `--out` write there).
 pub fn run_dir(command: &str) -> std::path::PathBuf {
-    let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
+    let stamp = marq_cli::utc_stamp_now();
     Path::new("runs").join(format!("{command}-{stamp}"))
 }
 

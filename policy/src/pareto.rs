@@ -11,8 +11,8 @@
 use crate::env::{Agent, Env, EnvConfig, QuadEnv, SER_ARRAY, SER_LAMBDA};
 use crate::experiments::eval::{self, Actor, Direction, Episode};
 use crate::output::write_json;
-use autopilot::net::Policy;
-use autopilot::Observer;
+use flight::net::Policy;
+use flight::Observer;
 use marq_plot::{chart, chart_in, Labels, Series};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -578,7 +578,7 @@ impl Actor for AtPreference<'_> {
 }
 
 fn alpha() -> f64 {
-    Observer::new(autopilot::Layout::Extended, Vector3::zeros()).alpha
+    Observer::new(flight::Layout::Extended, Vector3::zeros()).alpha
 }
 
 /// The conditioned policy (model dir `dir`) at each w of `ws`, on the evaluation grid (in

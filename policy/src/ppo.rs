@@ -25,7 +25,7 @@ pub(crate) use crate::ppo_loss::{normalize, sample_actions};
 pub use crate::ppo_loss::{policy_loss_grad, value_loss_grad, Minibatch, MinibatchStats, PgStats};
 pub(crate) use crate::rollout_buffer::Buffer;
 pub(crate) use crate::vec_env::VecEnv;
-use autopilot::net::{Arch, MlpWork, ModelCard, Tensors};
+use flight::net::{Arch, MlpWork, ModelCard, Tensors};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -482,7 +482,7 @@ mod tests {
     use crate::ppo_loss::log_prob;
     use crate::test_envs::{PointMass, POINT_MASS_STEPS};
     use crate::train::evaluate;
-    use autopilot::net::Policy;
+    use flight::net::Policy;
 
     fn small_minibatch(
         agent: &mut MlpAgent,

@@ -16,7 +16,7 @@ use crate::learner::{IterStats, Learner, LearnerState, Progress};
 pub use crate::lstm_agent::{Branch, LstmAgent, Sequences, LSTM_GROUPS};
 use crate::lstm_agent::{States, StepWork};
 use crate::ppo::{self, Buffer, Minibatch, PpoConfig, VecEnv};
-use autopilot::net::{Arch, ModelCard, Tensors};
+use flight::net::{Arch, ModelCard, Tensors};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -418,7 +418,7 @@ mod tests {
     use super::*;
     use crate::test_envs::Cue;
     use crate::train::evaluate;
-    use autopilot::net::Policy;
+    use flight::net::Policy;
 
     fn cue_envs(seed: u64, n: usize, len: usize) -> Vec<Cue> {
         (0..n)

@@ -12,7 +12,7 @@ use crate::experiments::eval::{CodeMetrics, Direction, Episode, ErrorStats};
 use crate::experiments::random_walk;
 use crate::experiments::stats::Gaussian3;
 use crate::paper;
-use autopilot::Profile;
+use flight::Profile;
 use marq_plot::{chart, Labels, Series};
 use serde::Serialize;
 use std::fmt::Write;
@@ -621,7 +621,7 @@ fn side_by_side(out: &mut String, inp: &Inputs) {
     let ps = profiles(inp);
     let _ = writeln!(
         out,
-        "\n## The two profiles side by side\n\nPer agent over the 15 cases of the grid, the paper's code's metrics (its sampled rollout after the deterministic episode, RL-step positions): converged cases (within 0.20 m of the goal at the last logged step), mean distance travelled [m], median smoothness (mean ‖second difference‖² [m²]), mean ascent step (the first 5 executed steps [m]); and the deterministic zero-wind return Σ R_nav from (2, 0, 0). Ours: mean ± sd over seeds. `paper-code`: the paper's experiment as its code ran it; `physical`: the same at 240 Hz physics (module `autopilot::profile`).\n"
+        "\n## The two profiles side by side\n\nPer agent over the 15 cases of the grid, the paper's code's metrics (its sampled rollout after the deterministic episode, RL-step positions): converged cases (within 0.20 m of the goal at the last logged step), mean distance travelled [m], median smoothness (mean ‖second difference‖² [m²]), mean ascent step (the first 5 executed steps [m]); and the deterministic zero-wind return Σ R_nav from (2, 0, 0). Ours: mean ± sd over seeds. `paper-code`: the paper's experiment as its code ran it; `physical`: the same at 240 Hz physics (module `flight::profile`).\n"
     );
     let mut head = String::from("| agent |");
     let mut rule = String::from("|---|");

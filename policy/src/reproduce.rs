@@ -9,8 +9,8 @@ use crate::experiments::eval::{self, Direction, Evaluation, Noise};
 use crate::experiments::random_walk;
 use crate::output::{write_csv, write_json};
 use crate::report::{self, AgentResults, Inputs, SavedCase, Training};
-use autopilot::net::Policy;
-use autopilot::Profile;
+use flight::net::Policy;
+use flight::Profile;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

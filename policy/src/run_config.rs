@@ -24,7 +24,7 @@ use crate::env::{Agent, EnvConfig, IdealModel, QuadEnv, RewardWeights};
 use crate::flight_task::FlightTask;
 use crate::ppo::PpoConfig;
 use crate::train::{Algo, TrainConfig, TrainReport};
-use autopilot::Profile;
+use flight::Profile;
 use nalgebra::Vector3;
 use serde_json::{Map, Value};
 use sim::{Wind, WindSpec};

@@ -3,7 +3,7 @@
 //! `physics_hz / control_hz` physics steps with the RPMs held (zero-order hold). The HIL link in
 //! flight presents the same boundary over UDP.
 
-use autopilot::{Estimate, Plant, PlantError};
+use flight::{Estimate, Plant, PlantError};
 use nalgebra::Vector3;
 use sim::World;
 
@@ -62,8 +62,8 @@ impl Plant for SimPlant {
 mod tests {
     //! The autopilot's PID and executor flown on the real physics.
     use super::*;
-    use autopilot::config::Config;
-    use autopilot::{Action, Executor, Mode, Pid, Target};
+    use flight::config::Config;
+    use flight::{Action, Executor, Mode, Pid, Target};
     use sim::{Params, Wind};
 
     fn plant_at(start: Vector3<f64>, wind: Wind) -> SimPlant {
@@ -249,7 +249,7 @@ mod tests {
 
         // Early exit: with a 2 cm tolerance the same action ends well before 2 s.
         let (mut plant, mut pid) = settled();
-        let tol_cfg = autopilot::config::ExecutorConfig {
+        let tol_cfg = flight::config::ExecutorConfig {
             arrival_tolerance_m: Some(0.02),
             ..cfg
         };

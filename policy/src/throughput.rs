@@ -1,12 +1,12 @@
 //! Throughput of the flight stack in-process: RL actions executed per second (closed loop, full 2 s
 //! and with early exit) and environment steps per second, one thread each; and the batched path
-//! (`sim::batch`, `autopilot::batch`): physics steps per second on one thread, closed-loop actions
+//! (`sim::batch`, `flight::batch`): physics steps per second on one thread, closed-loop actions
 //! per second on one thread and on all of them.
 
 use crate::batch_plant::SimBatchPlant;
 use crate::env::{Agent, Env, EnvConfig, QuadEnv};
-use autopilot::batch::{BatchExecutor, PidBatch};
-use autopilot::Action;
+use flight::batch::{BatchExecutor, PidBatch};
+use flight::Action;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::hint::black_box;

@@ -4,14 +4,14 @@
 //! `rollout/ep_rew_mean`, `time/fps`, `train/approx_kl`, …, so tools that read SB3's logs read
 //! marq's), writes checkpoints (`checkpoint.safetensors` + `checkpoint.json`: parameters,
 //! Adam moments, RNG position, counters) and finally the model directory (`card.json`,
-//! `model.safetensors`) that `autopilot::net::Policy` loads. With `resume` it continues from the
+//! `model.safetensors`) that `flight::net::Policy` loads. With `resume` it continues from the
 //! checkpoint in the output directory. This is the I/O edge; the learners do none.
 //!
 //! Resuming restores the learner exactly, but the envs start fresh episodes (the `Env` trait
 //! has no state to save), so a resumed run is not bit-identical to an uninterrupted one.
 //!
 //! ```no_run
-//! use autopilot::net::{Arch, ModelCard, Policy};
+//! use flight::net::{Arch, ModelCard, Policy};
 //! use policy::env::{Env, Step};
 //! use policy::ppo::{env_seed, PpoConfig};
 //! use policy::train::{train, Algo, TrainConfig};
@@ -50,7 +50,7 @@ use crate::env::Env;
 use crate::learner::{IterStats, Learner, LearnerState};
 use crate::ppo::{Ppo, PpoConfig};
 use crate::recurrent_ppo::{RecurrentConfig, RecurrentPpo};
-use autopilot::net::{self, ModelCard, Policy, Tensors};
+use flight::net::{self, ModelCard, Policy, Tensors};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -457,7 +457,7 @@ mod tests {
     use super::*;
     use crate::ppo::env_seed;
     use crate::test_envs::PointMass;
-    use autopilot::net::Arch;
+    use flight::net::Arch;
 
     fn cfg(dir: &Path, total: u64, resume: bool) -> TrainConfig {
         let mut card = ModelCard::new("point-mass", Arch::Mlp, 1, 1, &[], None);

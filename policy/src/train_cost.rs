@@ -57,7 +57,7 @@ pub fn measure(steps: u64) -> Result<TrainCost, String> {
     let scratch = std::env::temp_dir().join(format!("marq-train-cost-{}", std::process::id()));
     let run = |agent: Agent, steps: u64| -> Result<(u64, f64), String> {
         let cfg = train_config(
-            &crate::agents::Run::new(agent, autopilot::Profile::Physical),
+            &crate::agents::Run::new(agent, flight::Profile::Physical),
             steps,
             0,
             scratch.join(agent.name()),
@@ -67,7 +67,7 @@ pub fn measure(steps: u64) -> Result<TrainCost, String> {
         let r = crate::train::train(
             &cfg,
             envs(
-                &crate::agents::Run::new(agent, autopilot::Profile::Physical),
+                &crate::agents::Run::new(agent, flight::Profile::Physical),
                 0,
             )?,
         )

@@ -1,6 +1,6 @@
 //! The `marq` Python package's native module, `marq._marq`: thin bindings over marq's public
 //! APIs. [`Env`] is one `policy::env::QuadEnv` (the training env: the autopilot's one RL step,
-//! `autopilot::rl_step::Stepper`) built from a run file's settings (`policy::run_config`), and
+//! `flight::rl_step::Stepper`) built from a run file's settings (`policy::run_config`), and
 //! [`VecEnv`] N of them stepped in parallel on every core with Gymnasium's autoreset rules; the
 //! functions train a run (`Settings::train`) and read and run sweeps (`policy::sweep`). The GIL is
 //! released while Rust works. The Gymnasium classes around these are `marq/env.py`.
@@ -506,7 +506,7 @@ fn names() -> (Vec<String>, Vec<String>) {
         .chain(policy::env::SER_ARRAY.map(Agent::SerFixed))
         .map(|a| a.name().to_string())
         .collect();
-    let profiles = autopilot::Profile::ALL
+    let profiles = flight::Profile::ALL
         .iter()
         .map(|p| p.name().to_string())
         .collect();

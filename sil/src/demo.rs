@@ -18,7 +18,7 @@ const HOLD_S: f64 = 10.0;
 
 pub(crate) fn demo(cli: &Cli) -> Result<(), String> {
     let wind = cli.wind.clone().unwrap_or_else(|| "0.075,xyz".into());
-    let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
+    let stamp = marq_cli::utc_stamp_now();
     let run = cli.runs.join(format!("demo-{stamp}"));
     std::fs::create_dir_all(&run).map_err(|e| format!("cannot create {}: {e}", run.display()))?;
     println!(

@@ -42,7 +42,7 @@ pub(crate) struct Cli {
     /// flies the profile its card records. The sim runs at the chosen autopilot's control rate,
     /// with the profile's vehicle (`sim --physics`).
     #[arg(long, value_name = "NAME")]
-    profile: Option<autopilot::Profile>,
+    profile: Option<flight::Profile>,
     /// Where run directories go.
     #[arg(long, default_value = "runs")]
     runs: PathBuf,
@@ -138,7 +138,7 @@ mod sim_wind {
 /// What `auto` resolves to: the shipped default's directory, or the p-controller without one.
 pub(crate) fn resolved_policy(policy: &str) -> String {
     match policy {
-        "auto" => autopilot::planner::default_model_dir()
+        "auto" => flight::planner::default_model_dir()
             .map_or("p-controller".into(), |d| d.display().to_string()),
         other => other.into(),
     }
@@ -146,7 +146,7 @@ pub(crate) fn resolved_policy(policy: &str) -> String {
 
 /// What `--policy` flies, in words for the summary line.
 pub(crate) fn planner_line(policy: &str) -> String {
-    match (policy, autopilot::planner::default_model_dir()) {
+    match (policy, flight::planner::default_model_dir()) {
         ("auto", Some(d)) => format!("{} (the shipped default)", d.display()),
         ("auto", None) => "p-controller (no models/default found)".into(),
         (other, _) => other.to_string(),
@@ -155,20 +155,20 @@ pub(crate) fn planner_line(policy: &str) -> String {
 
 /// The control rate the chosen planner's autopilot runs at, for `sim --control-hz`.
 pub(crate) fn control_hz(cli: &Cli) -> Result<f64, String> {
-    autopilot::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)
+    flight::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)
         .map(|c| c.config.executor.control_hz)
 }
 
 /// The physics rate the chosen planner's profile simulates [Hz].
 pub(crate) fn physics_hz(cli: &Cli) -> Result<f64, String> {
-    autopilot::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)
+    flight::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)
         .map(|c| c.profile.physics_hz())
 }
 
 /// The sim's rate and vehicle for the chosen planner: `--control-hz` and `--physics` (the
 /// paper-code profile flies PyBullet's rigid body at 50 Hz).
 pub(crate) fn sim_rate_args(cli: &Cli) -> Result<Vec<String>, String> {
-    let choice = autopilot::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)?;
+    let choice = flight::planner::choose(&resolved_policy(&cli.policy), cli.profile, None)?;
     let physics = if choice.profile.pybullet_body() {
         "paper-code"
     } else {
@@ -184,7 +184,7 @@ pub(crate) fn sim_rate_args(cli: &Cli) -> Result<Vec<String>, String> {
 
 /// Bring the pair up for a ground station and wait.
 fn up(cli: &Cli) -> Result<(), String> {
-    let stamp = autopilot::tlog::utc_stamp(autopilot::tlog::now_usec() / 1_000_000);
+    let stamp = marq_cli::utc_stamp_now();
     let run = cli.runs.join(format!("sil-{stamp}"));
     let (listen, outs) = autopilot::gcs::resolve_endpoints(&cli.gcs, cli.gcs_listen)?;
     let lockstep = cli.lockstep || cli.speed.is_some();

@@ -15,12 +15,10 @@
 //!    sim (`--physics paper-code`: 50 Hz, PyBullet's body, body-frame wind, the force-free period
 //!    marked on the wire) against its in-process replica.
 
-use autopilot::config::Config;
 use autopilot::hilmsg;
-use autopilot::planner::{carrot, Brain, NetBrain, PController, DEFAULT_CARROT_M};
-use autopilot::{
-    Action, Estimate, Executor, Layout, Mode, Observer, Pid, Plant, PlantError, Profile,
-};
+use flight::config::Config;
+use flight::planner::{carrot, Brain, NetBrain, PController, DEFAULT_CARROT_M};
+use flight::{Action, Estimate, Executor, Layout, Mode, Observer, Pid, Plant, PlantError, Profile};
 use marq_e2e::*;
 use mavlink::dialects::common::{MavMessage, MavResult};
 use nalgebra::Vector3;

@@ -3,8 +3,8 @@
 
 use super::telemetry::{autopilot_version, build, telemetry};
 use super::{for_us, say, setpoint, Ctx, Reply};
-use crate::flight::{Severity, Verdict};
-use crate::params;
+use flight::fsm::{Severity, Verdict};
+use flight::params;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 

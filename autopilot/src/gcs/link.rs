@@ -4,10 +4,10 @@
 
 use super::telemetry::statustext_payloads;
 use super::Reply;
-use crate::flight::Notice;
 use crate::hilmsg::{AUTOPILOT_COMPID, AUTOPILOT_SYSID};
 use crate::link::{Decoder, Encoder, Frame, MAX_DATAGRAM};
 use crate::tlog::TlogWriter;
+use flight::fsm::Notice;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use std::io::ErrorKind;

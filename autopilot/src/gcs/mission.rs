@@ -12,10 +12,10 @@
 
 use super::telemetry::mission_current;
 use super::{for_us, param_value_named, say, setpoint, Ctx, Reply};
-use crate::flight::{FlightMode, Fsm, Severity};
-use crate::home::{HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
 use crate::link::Frame;
-use crate::mission::{Item, Step, Upload, WireItem, MAX_ITEMS};
+use flight::fsm::{FlightMode, Fsm, Severity};
+use flight::home::{HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
+use flight::mission::{Item, Step, Upload, WireItem, MAX_ITEMS};
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 
@@ -419,7 +419,7 @@ fn send_item(to: (u8, u8), seq: u16, float: bool, mtype: u8, ctx: &mut Ctx, out:
 /// What the mission has to tell ground stations since the last call (items reached, a new current
 /// item, parameters its DO items changed), and the upload's re-requests and timeout. `now` is wall
 /// time [s].
-pub fn mission_events(fsm: &mut Fsm, params: &crate::params::Params, now: f64) -> Vec<Reply> {
+pub fn mission_events(fsm: &mut Fsm, params: &flight::params::Params, now: f64) -> Vec<Reply> {
     let mut out = Vec::new();
     for seq in std::mem::take(&mut fsm.mission.reached) {
         out.push(Reply::Msg(MavMessage::MISSION_ITEM_REACHED(

@@ -21,7 +21,7 @@ pub mod mission;
 mod setpoint;
 mod telemetry;
 
-pub use crate::home::{local_to_global, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
+pub use flight::home::{local_to_global, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
 pub use link::{resolve_endpoints, Endpoint, GcsLink};
 pub use mission::mission_events;
 pub use setpoint::POSITION_ONLY_MASK;
@@ -30,10 +30,10 @@ pub use telemetry::{
     Snapshot, DEFAULT_RATES,
 };
 
-use crate::flight::{Fsm, Severity};
 use crate::hilmsg::{AUTOPILOT_COMPID, AUTOPILOT_SYSID};
 use crate::link::Frame;
-use crate::params::Params;
+use flight::fsm::{Fsm, Severity};
+use flight::params::Params;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 

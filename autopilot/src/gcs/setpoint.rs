@@ -8,10 +8,10 @@
 use super::command::{verdict_result, Cmd};
 use super::telemetry::build;
 use super::{for_us, say, Ctx, Reply, Snapshot};
-use crate::flight::{FlightMode, Severity, Verdict};
 use crate::frames;
-use crate::home;
-use crate::mission::alt_kind;
+use flight::fsm::{FlightMode, Severity, Verdict};
+use flight::home;
+use flight::mission::alt_kind;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use nalgebra::Vector3;

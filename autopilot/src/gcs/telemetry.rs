@@ -7,11 +7,11 @@
 #![allow(deprecated)]
 
 use super::Reply;
-use crate::flight::{FlightMode, Fsm, Severity};
 use crate::frames;
-use crate::home::{local_to_global, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
 use crate::link::Counters;
-use crate::plant::Estimate;
+use flight::fsm::{FlightMode, Fsm, Severity};
+use flight::home::{local_to_global, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
+use flight::plant::Estimate;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use nalgebra::Vector3;
@@ -166,8 +166,8 @@ impl Snapshot {
             landed: fsm.landed,
             landing: fsm.mode == FlightMode::Land && fsm.armed,
             target: match fsm.activity() {
-                crate::flight::Activity::Guided(g) => Some(g),
-                crate::flight::Activity::Hold(h) => Some(h),
+                flight::fsm::Activity::Guided(g) => Some(g),
+                flight::fsm::Activity::Hold(h) => Some(h),
                 _ => None,
             },
             sim_ok: fsm.sim_ok,

@@ -1,9 +1,9 @@
 //! Tests of the ground-control endpoint: frames in, state changes and replies out.
 
 use super::*;
-use crate::flight::FlightMode;
 use crate::link::{Decoder, Encoder};
-use crate::plant::Estimate;
+use flight::fsm::FlightMode;
+use flight::plant::Estimate;
 use nalgebra::Vector3;
 
 fn frame(msg: MavMessage) -> Frame {

@@ -12,11 +12,11 @@
 use crate::experiments::eval::Direction;
 use crate::flight_task::FlightTask;
 use crate::sim_plant::SimPlant;
-use autopilot::fence::Fence;
-use autopilot::guided::{Guided, Tick};
-use autopilot::handover::{Handover, Phase};
-use autopilot::planner::{self, DEFAULT_CARROT_M};
-use autopilot::{Plant, Profile};
+use flight::fence::Fence;
+use flight::guided::{Guided, Tick};
+use flight::handover::{Handover, Phase};
+use flight::planner::{self, DEFAULT_CARROT_M};
+use flight::{Plant, Profile};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -646,7 +646,7 @@ pub fn shipped(models: &std::path::Path) -> Result<Report, String> {
                 format!("{family}-seed{seed}")
             };
             let dir = models.join(&name);
-            if dir.join(autopilot::net::CARD_FILE).exists() {
+            if dir.join(flight::net::CARD_FILE).exists() {
                 planners.push(dir.display().to_string().parse()?);
             }
         }
@@ -670,7 +670,7 @@ pub fn shipped(models: &std::path::Path) -> Result<Report, String> {
 pub const GUSTY_CASES: usize = 100;
 
 /// PLN_HOLD_RAD's default, the hold radius the report flies with [m].
-pub const DEFAULT_HOLD_M: f64 = autopilot::params::DEFAULT_HOLD_RAD_M;
+pub const DEFAULT_HOLD_M: f64 = flight::params::DEFAULT_HOLD_RAD_M;
 
 /// The family a planner belongs to (its seeds are one row): the model directory's name without
 /// `-seedN`, or the p-controller with its profile.
@@ -902,9 +902,9 @@ mod tests {
         );
         let c = planner::choose(link.to_str().unwrap(), None, None).unwrap();
         assert_eq!(c.profile, Profile::Flight);
-        assert_eq!(c.config, autopilot::Config::flight());
+        assert_eq!(c.config, flight::Config::flight());
         assert!(c.residual);
-        assert_eq!(c.brain.layout(), autopilot::Layout::Flight);
+        assert_eq!(c.brain.layout(), flight::Layout::Flight);
     }
 
     #[test]

@@ -14,7 +14,7 @@
 use crate::env::{Agent, Env, EnvConfig, IdealModel, QuadEnv};
 use crate::experiments::metrics;
 use crate::experiments::stats::Gaussian3;
-use autopilot::Profile;
+use flight::Profile;
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -121,19 +121,19 @@ pub struct Noise {
 impl Noise {
     /// The noise of a trained model: σ = exp(log_std) from its weights file; stateless for an LSTM.
     pub fn of_model(dir: &std::path::Path, seed: u64) -> Result<Noise, String> {
-        let t = autopilot::net::Tensors::load(&dir.join(autopilot::net::WEIGHTS_FILE))
+        let t = flight::net::Tensors::load(&dir.join(flight::net::WEIGHTS_FILE))
             .map_err(|e| format!("{}: {e}", dir.display()))?;
-        let card = autopilot::net::Policy::load(dir)
+        let card = flight::net::Policy::load(dir)
             .map_err(|e| format!("{}: {e}", dir.display()))?
             .card()
             .clone();
         let (_, log_std) = t
-            .get(autopilot::net::LOG_STD)
+            .get(flight::net::LOG_STD)
             .ok_or_else(|| format!("{}: no log_std in the weights", dir.display()))?;
         Ok(Noise {
             std: log_std.iter().map(|&l| (l as f64).exp()).collect(),
             seed,
-            stateless: card.arch == autopilot::net::Arch::Lstm,
+            stateless: card.arch == flight::net::Arch::Lstm,
         })
     }
 }
@@ -276,7 +276,7 @@ fn fly(env: &mut QuadEnv, actor: &mut dyn Actor, direction: Direction, magnitude
 /// env's automatic reset and the script's own, then [`metrics::CODE_ROLLOUT_STEPS`] sampled
 /// actions, logging the observed position before each.
 fn code_rollout(env: &mut QuadEnv, actor: &mut dyn Actor, noise: &Noise, salt: u64) -> CodeMetrics {
-    let goal_in_policy_frame = autopilot::observe::TRAINED_GOAL;
+    let goal_in_policy_frame = flight::observe::TRAINED_GOAL;
     let mut rng =
         rand_chacha::ChaCha8Rng::seed_from_u64(noise.seed ^ salt.wrapping_mul(0x9E37_79B9));
     env.reset();
@@ -362,21 +362,21 @@ pub fn error_stats(agent: &str, ep: &Episode) -> ErrorStats {
 
 /// The autopilot's proportional go-to planner: straight at the goal at the Δ limit, speed 0 — the
 /// hand-written reference the tests fly.
-impl Actor for autopilot::planner::PController {
+impl Actor for flight::planner::PController {
     fn reset(&mut self) {}
 
     fn act(&mut self, obs: &[f32]) -> [f32; 4] {
-        autopilot::planner::Brain::act(self, obs)
+        flight::planner::Brain::act(self, obs)
     }
 }
 
-impl Actor for autopilot::net::Policy {
+impl Actor for flight::net::Policy {
     fn reset(&mut self) {
-        autopilot::net::Policy::reset(self);
+        flight::net::Policy::reset(self);
     }
 
     fn act(&mut self, obs: &[f32]) -> [f32; 4] {
-        let a = autopilot::net::Policy::act(self, obs);
+        let a = flight::net::Policy::act(self, obs);
         std::array::from_fn(|i| a.get(i).copied().unwrap_or(0.0))
     }
 }
@@ -385,7 +385,7 @@ impl Actor for autopilot::net::Policy {
 mod tests {
     use super::*;
 
-    use autopilot::planner::PController;
+    use flight::planner::PController;
 
     #[test]
     fn a_straight_planner_converges_and_its_metrics_add_up() {

@@ -12,8 +12,8 @@
 //! mixer and motor floor, and the flight configuration with each of those taken back out.
 
 use crate::sim_plant::SimPlant;
-use autopilot::config::Config;
-use autopilot::{Pid, Plant, Target};
+use flight::config::Config;
+use flight::{Pid, Plant, Target};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;

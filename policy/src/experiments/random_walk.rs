@@ -7,7 +7,7 @@
 
 use crate::env::{Agent, EnvConfig, QuadEnv};
 use crate::experiments::stats::Gaussian3;
-use autopilot::Layout;
+use flight::Layout;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

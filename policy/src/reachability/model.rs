@@ -2,7 +2,7 @@
 //! number of [`Policy`] instances built from them in memory (one per worker thread, since a policy
 //! holds its own scratch buffers). The only file access of the policy-tube path.
 
-use autopilot::net::{ModelCard, Policy, Tensors, CARD_FILE, WEIGHTS_FILE};
+use flight::net::{ModelCard, Policy, Tensors, CARD_FILE, WEIGHTS_FILE};
 use std::path::Path;
 
 /// A loaded model that hands out fresh policies.

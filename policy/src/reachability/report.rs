@@ -1299,7 +1299,7 @@ pub fn gather(models: &Path, docs: &Path) -> Result<Inputs, String> {
     };
     for agent in AGENTS {
         let dir = models.join(agent.name());
-        let model = if dir.join(autopilot::net::CARD_FILE).exists() {
+        let model = if dir.join(flight::net::CARD_FILE).exists() {
             Some(Model::load(&dir)?)
         } else {
             inputs.notes.push(format!(

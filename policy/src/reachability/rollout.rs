@@ -179,8 +179,8 @@ mod tests {
     use super::*;
 
     /// Step straight at the target at the 5 cm limit, speed 0 (the autopilot's go-to planner).
-    fn straight() -> autopilot::planner::PController {
-        autopilot::planner::PController::new(0.05)
+    fn straight() -> flight::planner::PController {
+        flight::planner::PController::new(0.05)
     }
 
     #[test]

@@ -92,7 +92,7 @@ pub fn outcome(sweep: &Sweep, k: usize, status: &str, error: Option<String>) -> 
     let dir = sweep.model_dir(&sweep.trials[k]);
     let card = std::fs::read_to_string(dir.join("card.json"))
         .ok()
-        .and_then(|t| autopilot::net::ModelCard::from_json(&t).ok());
+        .and_then(|t| flight::net::ModelCard::from_json(&t).ok());
     Outcome {
         index: k,
         model_dir: dir,

@@ -3,7 +3,7 @@
 //! and applies what comes next: a new leg becomes the goal the GUIDED flight path flies, NAV_LAND
 //! hands over to LAND, the end of the mission holds in LOITER, and DO items set parameters.
 
-use crate::flight::{FlightMode, Fsm, Severity, Verdict};
+use crate::fsm::{FlightMode, Fsm, Severity, Verdict};
 use crate::mission::Effect;
 use crate::params::{self, Params};
 use nalgebra::Vector3;
@@ -83,7 +83,7 @@ impl Fsm {
 
 #[cfg(test)]
 mod tests {
-    use crate::flight::{Activity, FlightMode, Fsm, Verdict};
+    use crate::fsm::{Activity, FlightMode, Fsm, Verdict};
     use crate::home;
     use crate::mission::{Item, Step, WireItem};
     use crate::params::{self, Params};

@@ -1,5 +1,5 @@
 //! The high-level planner seam: whatever turns an observation into the paper's action
-//! a = [Δx, Δy, Δz, v_target] ∈ [-1, 1]⁴. A trained network (`autopilot::net::Policy`, a model
+//! a = [Δx, Δy, Δz, v_target] ∈ [-1, 1]⁴. A trained network (`flight::net::Policy`, a model
 //! directory such as `models/dist-err`) plugs in through `Brain` as `NetBrain`; a proportional
 //! "go-to" planner (`PController`) flies the same loop without one, so the SIL can be built and
 //! tested on its own. Goal handling lives here too: the policy only ever saw goals about a metre
