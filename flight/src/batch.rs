@@ -1,7 +1,7 @@
 //! The DSL PID and the action executor for N vehicles at once: [`crate::pid::Pid`] and
 //! [`crate::executor::Executor`] on a structure of arrays, [`LANES`] vehicles per chunk, compiled
 //! for AVX-512 and AVX2 as well as the baseline and picked at run time, flying any
-//! [`BatchPlant`] (in-process, `sim::batch` through `policy::batch_plant`).
+//! [`BatchPlant`] (in-process, `sim::batch` through `learn::batch_plant`).
 //!
 //! The scalar PID and executor stay the reference: every operation here is theirs, in their order
 //! (nalgebra's rotation-matrix, matrix-product, cross and dot formulas written out, no FMA

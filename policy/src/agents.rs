@@ -2,13 +2,14 @@
 //! `policy train --agent NAME` is `train_config` + `envs` + `train::train`.
 
 use crate::dynamics::LearnedDynamics;
-use crate::env::{Agent, EnvConfig, IdealModel, QuadEnv};
-use crate::ppo::{env_seed, Objectives, PpoConfig};
-use crate::recurrent_ppo::RecurrentConfig;
-use crate::train::{Algo, TrainConfig};
 use flight::net::card::{ActionScaling, Arch, RewardWeights};
 use flight::net::ModelCard;
 use flight::Profile;
+use learn::env::{Agent, EnvConfig, IdealModel, QuadEnv};
+use learn::ppo::{Objectives, PpoConfig};
+use learn::recurrent_ppo::RecurrentConfig;
+pub use learn::seeding::{envs_from, make_env, seed_env};
+use learn::train::{Algo, TrainConfig};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -66,7 +67,7 @@ pub struct Run {
     pub profile: Profile,
     pub lambda: Option<f64>,
     /// The flight task instead of its defaults (flight profile).
-    pub task: Option<crate::flight_task::FlightTask>,
+    pub task: Option<learn::flight_task::FlightTask>,
 }
 
 impl Run {
@@ -137,7 +138,7 @@ pub fn objectives(
     agent: Agent,
     profile: Profile,
     layout: flight::Layout,
-    weights: &crate::env::RewardWeights,
+    weights: &learn::env::RewardWeights,
 ) -> Objectives {
     match agent {
         Agent::Ser => Objectives::Vector {
@@ -287,55 +288,6 @@ pub fn envs(run: &Run, seed: u64) -> Result<Vec<QuadEnv>, String> {
         n_envs(run.profile),
     ))
 }
-
-/// `n` envs of `cfg` for `agent`, env `i` seeded as the trainer seeds it ([`seed_env`]).
-pub fn envs_from(
-    agent: Agent,
-    cfg: &EnvConfig,
-    ideal: Option<Arc<dyn IdealModel>>,
-    seed: u64,
-    n: usize,
-) -> Vec<QuadEnv> {
-    (0..n)
-        .map(|i| {
-            let mut env = make_env(agent, cfg.clone(), ideal.clone());
-            seed_env(&mut env, seed, i, agent == Agent::Ser);
-            env
-        })
-        .collect()
-}
-
-/// The env of `cfg` as `agent` trains on it: with its ideal model and, for an array member, its
-/// fixed preference.
-pub fn make_env(agent: Agent, mut cfg: EnvConfig, ideal: Option<Arc<dyn IdealModel>>) -> QuadEnv {
-    cfg.ideal = ideal;
-    let mut env = QuadEnv::new(cfg);
-    if let Some(w) = agent.fixed_preference() {
-        env.observer_mut().preference = w;
-    }
-    env
-}
-
-/// Seeds env `i` of a run seeded `seed`: the phase of its wind schedule, the stream its flight
-/// task draws episodes from and, when it samples them (`ser` in training), the stream of its
-/// preferences. The paper-code profile's env `i` starts its disturbance list at entry `i` (the
-/// paper's one env at its first), as its clock indexes the list directly.
-pub fn seed_env(env: &mut QuadEnv, seed: u64, i: usize, sample_preferences: bool) {
-    if env.cfg.profile == Profile::PaperCode {
-        env.set_wind_phase(i as u64);
-    } else {
-        env.set_wind_phase(env_seed(seed, i) % 140);
-    }
-    env.seed_task(env_seed(seed ^ TASK_STREAM, i));
-    if sample_preferences {
-        // Its own stream per env (not the wind phase's value), fixed by the run's seed.
-        env.sample_preferences(env_seed(seed ^ PREFERENCE_STREAM, i));
-    }
-}
-
-/// Salts separating the preference and task streams from the other per-env seeds.
-const PREFERENCE_STREAM: u64 = 0x005e_50f9;
-const TASK_STREAM: u64 = 0x7a5c_f117;
 
 /// The commit the trainer was built from, for the model card: `MARQ_GIT_COMMIT` when a script froze
 /// the binary at a known commit (scripts/train-all.sh), else the checkout's HEAD.

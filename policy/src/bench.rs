@@ -10,10 +10,10 @@
 //! ≈ 280 µs for candle 0.11 (1 thread); the kernels here do actor and critic together in
 //! ≈ 70–90 µs on a lightly loaded box, with every gradient checked against finite differences.
 
-use crate::env::{Env, Step};
-use crate::learner::Learner;
-use crate::ppo::{env_seed, Minibatch, MlpAgent, Ppo, PpoConfig};
-use crate::recurrent_ppo::{RecurrentConfig, RecurrentPpo};
+use learn::env::{Env, Step};
+use learn::learner::Learner;
+use learn::ppo::{env_seed, Minibatch, MlpAgent, Ppo, PpoConfig};
+use learn::recurrent_ppo::{RecurrentConfig, RecurrentPpo};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -344,10 +344,10 @@ fn timed_here<L: Learner>(mut learner: L, steps: u64) -> TrainRun {
 /// policy and with the least of what else the machine ran.
 pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
     use crate::agents::{envs, Run};
-    let run = Run::new(crate::env::Agent::DistErr, flight::Profile::Physical);
+    let run = Run::new(learn::env::Agent::DistErr, flight::Profile::Physical);
     let mk = |batched: bool| {
         let mut v =
-            crate::vec_env::VecEnv::new(envs(&run, 0).expect("dist-err's envs")).expect("8 envs");
+            learn::vec_env::VecEnv::new(envs(&run, 0).expect("dist-err's envs")).expect("8 envs");
         v.set_batched(batched);
         v
     };
@@ -355,12 +355,12 @@ pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
 }
 
 fn env_rates_here(
-    mut scalar: crate::vec_env::VecEnv<crate::env::QuadEnv>,
-    mut batched: crate::vec_env::VecEnv<crate::env::QuadEnv>,
+    mut scalar: learn::vec_env::VecEnv<learn::env::QuadEnv>,
+    mut batched: learn::vec_env::VecEnv<learn::env::QuadEnv>,
     steps_per_env: usize,
 ) -> (f64, f64) {
     let n = scalar.envs.len();
-    let round = |v: &mut crate::vec_env::VecEnv<crate::env::QuadEnv>, k: usize| {
+    let round = |v: &mut learn::vec_env::VecEnv<learn::env::QuadEnv>, k: usize| {
         let t = Instant::now();
         for s in 0..steps_per_env {
             let a: Vec<f32> = (0..n * 4)
@@ -379,9 +379,9 @@ fn env_rates_here(
 }
 
 /// Train `agent` (dist-err or lstm: the MLP and the recurrent learner) for `steps` both ways.
-pub fn train_speed(agent: crate::env::Agent, steps: u64) -> Result<TrainSpeed, String> {
+pub fn train_speed(agent: learn::env::Agent, steps: u64) -> Result<TrainSpeed, String> {
     use crate::agents::{envs, train_config, Run};
-    use crate::train::Algo;
+    use learn::train::Algo;
     let run = Run::new(agent, flight::Profile::Physical);
     let cfg = train_config(&run, steps, 0, std::env::temp_dir(), false, false);
     let go = |batched: bool| -> Result<TrainRun, String> {
@@ -433,19 +433,19 @@ mod tests {
     #[test]
     #[ignore]
     fn full_run() {
-        use crate::train::{train, Algo, TrainConfig};
         use flight::net::{Arch, ModelCard};
+        use learn::train::{train, Algo, TrainConfig};
         let steps: u64 = std::env::var("MARQ_BENCH_STEPS")
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or(100_000);
         let lstm = std::env::var("MARQ_BENCH_ALGO").is_ok_and(|a| a == "lstm");
         let (algo, n) = if lstm {
-            let c = crate::recurrent_ppo::RecurrentConfig::default();
+            let c = learn::recurrent_ppo::RecurrentConfig::default();
             let n = c.ppo.n_envs;
             (Algo::Lstm(c), n)
         } else {
-            let c = crate::ppo::PpoConfig::default();
+            let c = learn::ppo::PpoConfig::default();
             let n = c.n_envs;
             (Algo::Mlp(c), n)
         };

@@ -5,10 +5,10 @@
 //!
 //! Only the three vital states (the position change) are predicted, as the paper suggests.
 
-use crate::adam::Adam;
 use crate::experiments::random_walk;
 pub use flight::net::dynamics::{DynamicsCard, FitReport, LearnedDynamics, IN_DIM, OUT_DIM};
 use flight::net::{Mlp, MlpWork};
+use learn::adam::Adam;
 use nalgebra::Vector3;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -164,7 +164,7 @@ pub fn fit(data: &Dataset, cfg: &FitConfig) -> Result<(LearnedDynamics, FitRepor
     let out_scale = 0.05;
     let sizes = [&[IN_DIM][..], &cfg.hidden, &[OUT_DIM]].concat();
     let mut mlp = Mlp::new(&sizes);
-    crate::init::init_mlp(&mut mlp, std::f32::consts::SQRT_2, 1.0, &mut rng);
+    learn::init::init_mlp(&mut mlp, std::f32::consts::SQRT_2, 1.0, &mut rng);
     let mut model = LearnedDynamics {
         mlp,
         in_mean,

@@ -57,33 +57,6 @@ pub fn random_walk(r: &random_walk::Report, dir: &Path) -> Result<(), String> {
     .map_err(|e| e.0)
 }
 
-/// The training curve (mean episode return against timesteps) from a trainer's `curve.csv`.
-pub fn training_curve(csv: &Path, png: &Path, agent: &str) -> Result<(), String> {
-    let text =
-        std::fs::read_to_string(csv).map_err(|e| format!("cannot read {}: {e}", csv.display()))?;
-    let pts: Vec<(f64, f64)> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| {
-            let mut f = l.split(',');
-            let t = f.next()?.parse().ok()?;
-            let _wall = f.next()?;
-            let r = f.next()?.parse().ok()?;
-            Some((t, r))
-        })
-        .collect();
-    chart(
-        png,
-        &Labels {
-            title: &format!("Training curve: {agent}"),
-            x: "timesteps",
-            y: "mean episode return",
-        },
-        &[Series::line(agent, pts)],
-    )
-    .map_err(|e| e.0)
-}
-
 /// fig. train_dists: the training disturbances over one cycle of the schedule.
 pub fn training_disturbances(png: &Path) -> Result<(), String> {
     let w = sim::Wind::paper_training();

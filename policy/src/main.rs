@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use flight::Profile;
-use policy::env::Agent;
+use learn::env::Agent;
 use policy::experiments::random_walk;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -374,13 +374,13 @@ fn main() -> ExitCode {
                     return ExitCode::from(1);
                 }
             };
-            let speed = |agent: policy::env::Agent, steps: u64| {
+            let speed = |agent: learn::env::Agent, steps: u64| {
                 (steps > 0)
                     .then(|| policy::bench::train_speed(agent, steps))
                     .transpose()
             };
-            let (mlp_train, lstm_train) = match speed(policy::env::Agent::DistErr, train)
-                .and_then(|m| Ok((m, speed(policy::env::Agent::Lstm, train_lstm)?)))
+            let (mlp_train, lstm_train) = match speed(learn::env::Agent::DistErr, train)
+                .and_then(|m| Ok((m, speed(learn::env::Agent::Lstm, train_lstm)?)))
             {
                 Ok(v) => v,
                 Err(e) => {

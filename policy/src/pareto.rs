@@ -8,11 +8,11 @@
 //! (hypervolume, ranks, the error objective, the section text) first; loading, flying and writing
 //! at the end.
 
-use crate::env::{Agent, Env, EnvConfig, QuadEnv, SER_ARRAY, SER_LAMBDA};
 use crate::experiments::eval::{self, Actor, Direction, Episode};
 use crate::output::write_json;
 use flight::net::Policy;
 use flight::Observer;
+use learn::env::{Agent, Env, EnvConfig, QuadEnv, SER_ARRAY, SER_LAMBDA};
 use marq_plot::{chart, chart_in, Labels, Series};
 use nalgebra::Vector3;
 use rayon::prelude::*;

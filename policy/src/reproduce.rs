@@ -4,13 +4,13 @@
 //! grid from (1, 0, 0), measures the error statistics, runs the random walk, and writes data,
 //! figures and `docs/results.md`. The I/O shell around `experiments` and `report`.
 
-use crate::env::Agent;
 use crate::experiments::eval::{self, Direction, Evaluation, Noise};
 use crate::experiments::random_walk;
 use crate::output::{write_csv, write_json};
 use crate::report::{self, AgentResults, Inputs, SavedCase, Training};
 use flight::net::Policy;
 use flight::Profile;
+use learn::env::Agent;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 

@@ -20,11 +20,11 @@
 //! ```
 
 use crate::agents::{self, Run};
-use crate::env::{Agent, EnvConfig, IdealModel, QuadEnv, RewardWeights};
-use crate::flight_task::FlightTask;
-use crate::ppo::PpoConfig;
-use crate::train::{Algo, TrainConfig, TrainReport};
 use flight::Profile;
+use learn::env::{Agent, EnvConfig, IdealModel, QuadEnv, RewardWeights};
+use learn::flight_task::FlightTask;
+use learn::ppo::PpoConfig;
+use learn::train::{Algo, TrainConfig, TrainReport};
 use nalgebra::Vector3;
 use serde_json::{Map, Value};
 use sim::{Wind, WindSpec};
@@ -541,10 +541,10 @@ impl Settings {
     /// Trains the run into the model directory `out` (`train::train_into`).
     pub fn train(&self, out: &Path, resume: bool, progress: bool) -> Result<TrainReport, String> {
         let ideal = self.ideal(out)?;
-        let mut cfg = self.train_config(crate::train::staging_dir(out), out);
+        let mut cfg = self.train_config(learn::train::staging_dir(out), out);
         cfg.resume = resume;
         cfg.progress = progress;
-        crate::train::train_into(&cfg, self.envs(ideal), out)
+        learn::train::train_into(&cfg, self.envs(ideal), out)
     }
 }
 
@@ -616,7 +616,7 @@ pub fn relative_to(path: &Path, dir: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ppo::Objectives;
+    use learn::ppo::Objectives;
     use serde_json::json;
 
     fn ppo(s: &Settings) -> &PpoConfig {

@@ -3,10 +3,10 @@
 //! (`sim::batch`, `flight::batch`): physics steps per second on one thread, closed-loop actions
 //! per second on one thread and on all of them.
 
-use crate::batch_plant::SimBatchPlant;
-use crate::env::{Agent, Env, EnvConfig, QuadEnv};
 use flight::batch::{BatchExecutor, PidBatch};
 use flight::Action;
+use learn::batch_plant::SimBatchPlant;
+use learn::env::{Agent, Env, EnvConfig, QuadEnv};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::hint::black_box;

@@ -5,7 +5,7 @@
 //! ran at the time.
 
 use crate::agents::{envs, train_config};
-use crate::env::Agent;
+use learn::env::Agent;
 use serde::{Deserialize, Serialize};
 
 /// Where `policy bench --train-ratio N --record` files the measurement for the report, under `data/`.
@@ -64,7 +64,7 @@ pub fn measure(steps: u64) -> Result<TrainCost, String> {
             false,
             false,
         );
-        let r = crate::train::train(
+        let r = learn::train::train(
             &cfg,
             envs(
                 &crate::agents::Run::new(agent, flight::Profile::Physical),

@@ -6,7 +6,7 @@ plus training runs and sweeps (this machine, Ray, Slurm) that write marq model d
     env = gym.make("marq/DistErr-v0", wind="0.05,x")
     envs = marq.make_vec("dist-err", num_envs=64)
 
-The env is marq's own training env (policy::env::QuadEnv: the autopilot's RL step, PID, executor and
+The env is marq's own training env (learn::env::QuadEnv: the autopilot's RL step, PID, executor and
 observer over the CF2X physics), not a re-implementation; see marq.env.
 """
 

@@ -1,6 +1,6 @@
 """Gymnasium environments over marq's training env.
 
-`MarqEnv` is one `policy::env::QuadEnv` and `MarqVectorEnv` N of them stepped in parallel in Rust
+`MarqEnv` is one `learn::env::QuadEnv` and `MarqVectorEnv` N of them stepped in parallel in Rust
 (Gymnasium's vector API, NEXT_STEP or SAME_STEP autoreset). An env is described by the same
 settings as a training run (`policy train --config`): agent, profile, wind, reward weights, λ,
 episode_steps, start, goal, the flight task, ideal_model, given as keyword arguments, a dict or a

@@ -1,16 +1,16 @@
 //! The `marq` Python package's native module, `marq._marq`: thin bindings over marq's public
-//! APIs. [`Env`] is one `policy::env::QuadEnv` (the training env: the autopilot's one RL step,
+//! APIs. [`Env`] is one `learn::env::QuadEnv` (the training env: the autopilot's one RL step,
 //! `flight::rl_step::Stepper`) built from a run file's settings (`policy::run_config`), and
 //! [`VecEnv`] N of them stepped in parallel on every core with Gymnasium's autoreset rules; the
 //! functions train a run (`Settings::train`) and read and run sweeps (`policy::sweep`). The GIL is
 //! released while Rust works. The Gymnasium classes around these are `marq/env.py`.
 
+use learn::env::{Agent, Env as _, QuadEnv};
 use numpy::ndarray::Array2;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
 use policy::agents;
-use policy::env::{Agent, Env as _, QuadEnv};
 use policy::run_config::{self, Settings};
 use policy::sweep::Sweep;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -468,7 +468,7 @@ fn train(py: Python<'_>, run: &str, out: &str, resume: bool, progress: bool) -> 
     Ok(report(&r).to_string())
 }
 
-fn report(r: &policy::train::TrainReport) -> serde_json::Value {
+fn report(r: &learn::train::TrainReport) -> serde_json::Value {
     serde_json::json!({
         "steps": r.steps,
         "wall_s": r.wall_s,
@@ -503,7 +503,7 @@ fn names() -> (Vec<String>, Vec<String>) {
     let agents = Agent::ALL
         .into_iter()
         .chain([Agent::Ser])
-        .chain(policy::env::SER_ARRAY.map(Agent::SerFixed))
+        .chain(learn::env::SER_ARRAY.map(Agent::SerFixed))
         .map(|a| a.name().to_string())
         .collect();
     let profiles = flight::Profile::ALL
@@ -524,6 +524,6 @@ fn _marq(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep_trials, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_trial, m)?)?;
     m.add_function(wrap_pyfunction!(names, m)?)?;
-    m.add("PROGRESS_FILE", policy::train::PROGRESS_FILE)?;
+    m.add("PROGRESS_FILE", learn::train::PROGRESS_FILE)?;
     Ok(())
 }

@@ -19,11 +19,11 @@ use autopilot::hilmsg;
 use flight::config::Config;
 use flight::planner::{carrot, Brain, NetBrain, PController, DEFAULT_CARROT_M};
 use flight::{Action, Estimate, Executor, Layout, Mode, Observer, Pid, Plant, PlantError, Profile};
+use learn::env::{Agent, Env, EnvConfig, QuadEnv};
+use learn::sim_plant::SimPlant;
 use marq_e2e::*;
 use mavlink::dialects::common::{MavMessage, MavResult};
 use nalgebra::Vector3;
-use policy::env::{Agent, Env, EnvConfig, QuadEnv};
-use policy::sim_plant::SimPlant;
 use sim::{Frame, Params, Wind, World};
 use std::time::{Duration, Instant};
 

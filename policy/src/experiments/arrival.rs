@@ -10,13 +10,13 @@
 //! and how the arrival splits between the planner and the hold (time and distance under each).
 
 use crate::experiments::eval::Direction;
-use crate::flight_task::FlightTask;
-use crate::sim_plant::SimPlant;
 use flight::fence::Fence;
 use flight::guided::{Guided, Tick};
 use flight::handover::{Handover, Phase};
 use flight::planner::{self, DEFAULT_CARROT_M};
 use flight::{Plant, Profile};
+use learn::flight_task::FlightTask;
+use learn::sim_plant::SimPlant;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;

@@ -11,10 +11,10 @@
 //! logging the observed positions; its notebook computed the metrics from those 100 positions
 //! ([`CodeMetrics`]). [`Evaluation::episode`] flies that rollout too when given the policy's noise.
 
-use crate::env::{Agent, Env, EnvConfig, IdealModel, QuadEnv};
 use crate::experiments::metrics;
 use crate::experiments::stats::Gaussian3;
 use flight::Profile;
+use learn::env::{Agent, Env, EnvConfig, IdealModel, QuadEnv};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -291,7 +291,7 @@ fn code_rollout(env: &mut QuadEnv, actor: &mut dyn Actor, noise: &Noise, salt: u
         }
         let mean = actor.act(&obs);
         let a: [f32; 4] = std::array::from_fn(|i| {
-            let e = crate::init::normal(&mut rng) as f64;
+            let e = learn::init::normal(&mut rng) as f64;
             let s = noise.std.get(i).copied().unwrap_or(0.0);
             (mean[i] as f64 + s * e).clamp(-1.0, 1.0) as f32
         });

@@ -11,9 +11,9 @@
 //! profile's), the same at 240 Hz, with the flight profile's integral, tilt limit, desaturating
 //! mixer and motor floor, and the flight configuration with each of those taken back out.
 
-use crate::sim_plant::SimPlant;
 use flight::config::Config;
 use flight::{Pid, Plant, Target};
+use learn::sim_plant::SimPlant;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;

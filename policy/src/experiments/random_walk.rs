@@ -5,9 +5,9 @@
 //! fitted Gaussian (eq. r_walk_mag_est) beside the empirical mean, and the magnitude error
 //! ‖action‖ − ‖executed‖ (fig. r_walk_err_mag).
 
-use crate::env::{Agent, EnvConfig, QuadEnv};
 use crate::experiments::stats::Gaussian3;
 use flight::Layout;
+use learn::env::{Agent, EnvConfig, QuadEnv};
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -103,7 +103,7 @@ pub fn run(cfg: &Config) -> Report {
     env_cfg.start = cfg.start;
     env_cfg.episode_steps = u32::MAX;
     let mut env = QuadEnv::new(env_cfg);
-    let mut obs = crate::env::Env::reset(&mut env);
+    let mut obs = learn::env::Env::reset(&mut env);
     // Settle into a hover before the walk so the first errors are not the take-off transient.
     for _ in 0..(2 * cfg.settle as usize) {
         obs = env.step_full(&[0.0, 0.0, 0.0, -1.0]).0.obs;

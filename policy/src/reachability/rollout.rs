@@ -5,8 +5,8 @@
 //! The flights are deterministic; the agreement counts are pure functions of (tube says, flight
 //! did) pairs.
 
-use crate::env::{Agent, EnvConfig, QuadEnv};
 use crate::experiments::eval::Actor;
+use learn::env::{Agent, EnvConfig, QuadEnv};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -72,7 +72,7 @@ pub fn fly(
     cfg.start = Vector3::from(start);
     let dt = cfg.physics.dt();
     let mut env = QuadEnv::new(cfg);
-    let mut obs = crate::env::Env::reset(&mut env);
+    let mut obs = learn::env::Env::reset(&mut env);
     actor.reset();
     let c = Vector3::from(*center);
     let mut best = (Vector3::from(start) - c).norm();

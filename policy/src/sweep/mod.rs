@@ -28,7 +28,7 @@ pub mod slurm;
 
 use crate::agents;
 use crate::run_config::{self, Settings};
-use crate::train::TrainReport;
+use learn::train::TrainReport;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use std::path::{Path, PathBuf};
@@ -264,8 +264,8 @@ pub fn run_trial(
     if !force && dir.join("card.json").exists() {
         return Ok(None);
     }
-    let resume = crate::train::staging_dir(&dir)
-        .join(crate::train::CHECKPOINT_STATE)
+    let resume = learn::train::staging_dir(&dir)
+        .join(learn::train::CHECKPOINT_STATE)
         .exists();
     t.settings.train(&dir, resume, progress).map(Some)
 }
@@ -308,7 +308,7 @@ mod tests {
         assert_eq!(t.settings.run.lambda, Some(30.0));
         assert_eq!(t.settings.reward.err, 15.0, "λ·w for the w = 0.5 member");
         match &t.settings.algo {
-            crate::train::Algo::Mlp(p) => assert_eq!(p.learning_rate, 3e-4),
+            learn::train::Algo::Mlp(p) => assert_eq!(p.learning_rate, 3e-4),
             _ => panic!("mlp"),
         }
         // No grid: one trial, the base run, straight under out.

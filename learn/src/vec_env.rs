@@ -11,7 +11,7 @@ use crate::env::{Env, Step};
 use rayon::prelude::*;
 use std::collections::VecDeque;
 
-pub(crate) struct Outcome {
+pub struct Outcome {
     pub reward: f32,
     pub objectives: [f32; 2],
     pub done: bool,
@@ -27,7 +27,7 @@ pub trait BatchEngine<E>: Send {
     fn step(&mut self, envs: &mut [E], actions: &[f32]) -> Option<Vec<Step>>;
 }
 
-pub(crate) struct VecEnv<E> {
+pub struct VecEnv<E> {
     pub envs: Vec<E>,
     /// The batch engine, when the env kind has one and it is not switched off.
     engine: Option<Box<dyn BatchEngine<E>>>,

@@ -12,9 +12,9 @@
 //!
 //! ```no_run
 //! use flight::net::{Arch, ModelCard, Policy};
-//! use policy::env::{Env, Step};
-//! use policy::ppo::{env_seed, PpoConfig};
-//! use policy::train::{train, Algo, TrainConfig};
+//! use learn::env::{Env, Step};
+//! use learn::ppo::{env_seed, PpoConfig};
+//! use learn::train::{train, Algo, TrainConfig};
 //!
 //! struct Hover(u64); // any `Env`; built per env from its seed
 //! impl Env for Hover {
@@ -321,7 +321,7 @@ pub fn train_into<E: Env>(
             staging.display()
         )
     })?;
-    if let Err(e) = crate::figures::training_curve(
+    if let Err(e) = crate::curve::training_curve(
         &staging.join(CURVE_FILE),
         &staging.join("curve.png"),
         &cfg.card.agent,

@@ -181,8 +181,8 @@ impl BatchEngine<QuadEnv> for BatchedQuadEnvs {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::agents::envs_from;
     use crate::env::{Agent, EnvConfig};
+    use crate::seeding::envs_from;
     use crate::vec_env::VecEnv;
 
     /// Seeded pseudo-random actions, some beyond [-1, 1].
