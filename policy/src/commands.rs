@@ -1,0 +1,364 @@
+//! What each `policy` subcommand does once its arguments are parsed: the thin shells that read
+//! models and data, call the library, print and write the results.
+
+use crate::TrainArgs;
+use policy::experiments::random_walk;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+pub(crate) fn report_result(r: Result<(), String>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+pub(crate) fn random_walk(steps: usize, seed: u64, out: &Path, json: bool) -> Result<(), String> {
+    if steps < 2 {
+        return Err("--steps must be at least 2 to estimate a covariance".into());
+    }
+    let r = random_walk::run(&random_walk::Config {
+        steps,
+        seed,
+        ..Default::default()
+    });
+    let data = out.join("data");
+    policy::output::write_json(&data.join("random-walk.json"), &r)?;
+    policy::output::write_csv(
+        &data.join("random-walk-errors.csv"),
+        &["step", "x_e", "y_e", "z_e", "magnitude_error"],
+        r.errors
+            .iter()
+            .zip(&r.magnitude_errors)
+            .enumerate()
+            .map(|(i, (e, m))| {
+                vec![
+                    i.to_string(),
+                    e.x.to_string(),
+                    e.y.to_string(),
+                    e.z.to_string(),
+                    m.to_string(),
+                ]
+            }),
+    )?;
+    policy::figures::random_walk(&r, &out.join("figures"))?;
+    if json {
+        println!("{}", serde_json::to_string(&r).map_err(|e| e.to_string())?);
+    } else {
+        let c = &r.stats.cov;
+        println!("random walk: {} actions, seed {}", r.steps, r.seed);
+        println!(
+            "mean e      [{:+.5} {:+.5} {:+.5}] m",
+            r.stats.mean[0], r.stats.mean[1], r.stats.mean[2]
+        );
+        for (i, row) in c.iter().enumerate() {
+            println!(
+                "cov {}      [{:.6} {:.6} {:.6}]",
+                ["x", "y", "z"][i],
+                row[0],
+                row[1],
+                row[2]
+            );
+        }
+        println!(
+            "E|e| (MC from N(mu, Sigma)) {:.5} m   (paper: 0.08168)",
+            r.expected_norm_mc
+        );
+        println!("mean |e| (empirical)        {:.5} m", r.mean_norm_empirical);
+        println!(
+            "mean |a|-|executed|         {:.5} m; max |e| {:.4} m",
+            r.mean_magnitude_error, r.max_norm
+        );
+        println!(
+            "wrote {}/data/random-walk.json, random-walk-errors.csv, figures/r_walk_*.png",
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+pub(crate) fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+    let p = policy::pareto::run(models)?;
+    policy::pareto::write(&p, out)?;
+    if json {
+        println!("{}", serde_json::to_string(&p).map_err(|e| e.to_string())?);
+    } else {
+        print!("{}", policy::pareto::section(&out.join("data"))?);
+    }
+    Ok(())
+}
+
+/// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
+/// or failed run never leaves a half-written model where the autopilot would load it.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn arrival(
+    policies: Vec<policy::experiments::arrival::Planner>,
+    random: usize,
+    gusty: usize,
+    seed: u64,
+    w: f64,
+    hold_radius: f64,
+    json: bool,
+    out: Option<&Path>,
+) -> Result<(), String> {
+    use policy::experiments::arrival;
+    let policies = if policies.is_empty() {
+        [
+            "models/default",
+            "models/dist-err",
+            "p-controller",
+            "p-controller@physical",
+        ]
+        .iter()
+        .map(|s| s.parse())
+        .collect::<Result<Vec<_>, _>>()?
+    } else {
+        policies
+    };
+    let mut cases = arrival::grid_cases();
+    cases.extend(arrival::random_cases(random, seed));
+    let gusty = arrival::gusty_cases(gusty, seed);
+    let report = arrival::report(&policies, &cases, &gusty, w, hold_radius, random, seed)?;
+    if let Some(path) = out {
+        policy::output::write_json(path, &report)?;
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&report.without_flights()).map_err(|e| e.to_string())?
+        );
+    } else {
+        print!("{}", report.table());
+    }
+    Ok(())
+}
+
+/// The run the flags describe: the run file, then `--set`, then the named flags.
+pub(crate) fn train_settings(a: &TrainArgs) -> Result<policy::run_config::Settings, String> {
+    use policy::run_config;
+    use serde_json::{json, Value};
+    let mut over = match &a.config {
+        Some(p) => run_config::read_file(p)?,
+        None => json!({}),
+    };
+    // A path typed on the command line is relative to where it was typed.
+    let here = Path::new("");
+    for s in &a.set {
+        run_config::set(&mut over, s, here)?;
+    }
+    let mut flags = serde_json::Map::new();
+    let mut flag = |k: &str, v: Option<Value>| {
+        if let Some(v) = v {
+            flags.insert(k.to_string(), v);
+        }
+    };
+    flag("agent", a.agent.map(|x| x.name().into()));
+    flag("profile", a.profile.map(|x| x.name().into()));
+    flag("steps", a.steps.map(Value::from));
+    flag("seed", a.seed.map(Value::from));
+    flag("envs", a.envs.map(Value::from));
+    flag("lambda", a.lambda.map(Value::from));
+    flag("wind", a.wind.clone().map(Value::from));
+    flag(
+        "ideal_model",
+        a.ideal_model
+            .as_ref()
+            .map(|p| p.to_string_lossy().into_owned().into()),
+    );
+    if let Some(p) = &a.task {
+        let text =
+            std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        let t: Value = serde_json::from_str(&text)
+            .map_err(|e| format!("bad flight task {}: {e}", p.display()))?;
+        flag("task", Some(t));
+    }
+    run_config::merge(&mut over, &Value::Object(flags));
+    run_config::Settings::resolve(&over)
+}
+
+pub(crate) fn train(a: TrainArgs) -> ExitCode {
+    let settings = match train_settings(&a) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let agent = settings.agent();
+    let mut settings = settings;
+    if a.out.is_none() && agent.learned_ideal() && settings.ideal_model.is_none() {
+        // A run directory has no dynamics model beside it: the shipped one, as before.
+        settings.ideal_model = Some(PathBuf::from("models").join("dynamics"));
+    }
+    let out = a.out.clone().unwrap_or_else(|| {
+        policy::output::run_dir("train").join(policy::agents::model_name(
+            agent,
+            settings.run.profile,
+            settings.seed,
+        ))
+    });
+    let report = match settings.train(&out, a.resume, !a.quiet) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    println!(
+        "trained {} for {} steps in {:.1} s ({:.0} steps/s); final mean return {}; model in {}",
+        agent.name(),
+        report.steps,
+        report.wall_s,
+        report.steps as f64 / report.wall_s.max(1e-9),
+        report
+            .final_mean_return
+            .map(|r| format!("{r:.3}"))
+            .unwrap_or_else(|| "n/a".into()),
+        out.display()
+    );
+    ExitCode::SUCCESS
+}
+
+pub(crate) fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+    let agents = policy::reproduce::evaluate(models)?;
+    if agents.is_empty() {
+        return Err(format!(
+            "no trained agents in {}; train one with `policy train --agent dist-err --out models/dist-err`",
+            models.display()
+        ));
+    }
+    policy::reproduce::write_eval(&agents, out)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&agents).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<11} {:<4} {:>7} {:>9} {:>9} {:>9} {:>8} {:>5}",
+        "agent", "dir", "N", "reward", "distance", "smooth", "ascent", "conv"
+    );
+    for a in &agents {
+        let run = &a.runs[0];
+        for e in run {
+            println!(
+                "{:<11} {:<4} {:>+7.3} {:>9.2} {:>9.3} {:>9.4} {:>8.3} {:>5}",
+                a.agent,
+                e.direction.name(),
+                e.magnitude,
+                e.reward,
+                e.distance_travelled,
+                e.smoothness,
+                e.ascent_step,
+                if e.converged { "yes" } else { "no" }
+            );
+        }
+    }
+    println!(
+        "(seed 0 shown; all seeds in {}/data/metrics.csv)",
+        out.display()
+    );
+    Ok(())
+}
+
+pub(crate) fn report(models: &Path, out: &Path) -> Result<(), String> {
+    let t0 = std::time::Instant::now();
+    policy::reproduce::report(models, out, vec![])?;
+    println!(
+        "wrote {}/results.md, data/ and figures/ in {:.1} s",
+        out.display(),
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+pub(crate) fn fit_model(
+    steps: usize,
+    seed: u64,
+    out: &Path,
+    json: bool,
+    against: Option<&Path>,
+) -> Result<(), String> {
+    use policy::dynamics::{self, DynamicsCard, FitConfig};
+    let t0 = std::time::Instant::now();
+    let data = dynamics::collect(steps, seed);
+    let cfg = FitConfig {
+        seed,
+        ..FitConfig::default()
+    };
+    let (model, fit) = dynamics::fit(&data, &cfg)?;
+    let mut inputs: Vec<String> = flight::Layout::Kinematic
+        .names()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    inputs.extend(["a_dx", "a_dy", "a_dz", "a_speed"].map(String::from));
+    let card = DynamicsCard {
+        kind: "ideal-dynamics".into(),
+        in_dim: dynamics::IN_DIM,
+        out_dim: dynamics::OUT_DIM,
+        inputs,
+        outputs: vec!["dx".into(), "dy".into(), "dz".into()],
+        hidden: cfg.hidden.clone(),
+        dataset: dynamics::DATASET.into(),
+        dataset_steps: steps,
+        seed,
+        fit: fit.clone(),
+        git_commit: policy::agents::git_commit(),
+    };
+    model.save(out, &card)?;
+    if let Some(dir) = against {
+        let other = dynamics::LearnedDynamics::load(dir)?;
+        let fresh = dynamics::collect((steps / 5).max(10), seed + 1);
+        let take_offs = fresh
+            .x
+            .chunks(dynamics::IN_DIM)
+            .zip(fresh.y.chunks(dynamics::OUT_DIM))
+            .filter(|(x, _)| x[2] < 0.1)
+            .fold(dynamics::Dataset::default(), |mut d, (x, y)| {
+                d.x.extend_from_slice(x);
+                d.y.extend_from_slice(y);
+                d
+            });
+        println!(
+            "on {} fresh transitions (seed {}): RMSE {:.4} m for the new fit, {:.4} m for {}; below 0.1 m ({} transitions): {:.4} m vs {:.4} m",
+            fresh.len(),
+            seed + 1,
+            dynamics::rmse(&model, &fresh),
+            dynamics::rmse(&other, &fresh),
+            dir.display(),
+            take_offs.len(),
+            dynamics::rmse(&model, &take_offs),
+            dynamics::rmse(&other, &take_offs)
+        );
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&card).map_err(|e| e.to_string())?
+        );
+    } else {
+        println!(
+            "fitted f(s, a) -> dp on {} windless transitions ({} train / {} test) in {:.1} s",
+            data.len(),
+            fit.n_train,
+            fit.n_test,
+            t0.elapsed().as_secs_f64()
+        );
+        println!(
+            "test RMSE {:.4} m (x {:.4}, y {:.4}, z {:.4}); the closed form 0.05*a: {:.4} m; train {:.4} m",
+            fit.test_rmse_m,
+            fit.test_rmse_axes_m[0],
+            fit.test_rmse_axes_m[1],
+            fit.test_rmse_axes_m[2],
+            fit.test_rmse_closed_form_m,
+            fit.train_rmse_m
+        );
+        println!("model in {}", out.display());
+    }
+    Ok(())
+}
