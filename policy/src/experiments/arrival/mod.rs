@@ -592,6 +592,32 @@ fn families(summaries: &[Summary]) -> Vec<(String, Vec<&Summary>)> {
     families
 }
 
+/// A family's cells both arrival tables share: arrival rate, median time to arrive, path over
+/// straight line, median action error (each mean ± sd over the seeds), and the fence breaches.
+fn common_cells(
+    seeds: &[&Summary],
+    spread: &dyn Fn(Vec<f64>, f64, usize) -> String,
+) -> [String; 5] {
+    [
+        spread(seeds.iter().map(|s| s.arrival_rate).collect(), 100.0, 1),
+        spread(
+            seeds
+                .iter()
+                .filter_map(|s| s.median_time_to_arrive_s)
+                .collect(),
+            1.0,
+            1,
+        ),
+        spread(seeds.iter().map(|s| s.median_path_ratio).collect(), 1.0, 2),
+        spread(
+            seeds.iter().map(|s| s.median_action_error_m).collect(),
+            1000.0,
+            1,
+        ),
+        seeds.iter().map(|s| s.breaches).sum::<usize>().to_string(),
+    ]
+}
+
 /// The gusty set's table: each family over winds that step and gust mid-flight.
 fn gusty_table(r: &Report, spread: &dyn Fn(Vec<f64>, f64, usize) -> String) -> String {
     let families = families(&r.gusty);
@@ -608,26 +634,10 @@ fn gusty_table(r: &Report, spread: &dyn Fn(Vec<f64>, f64, usize) -> String) -> S
         GUST_HORIZON_S
     );
     for (name, seeds) in &families {
+        let [rate, time, path, err, breaches] = common_cells(seeds, spread);
         md += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} |\n",
-            name,
-            seeds.len(),
-            spread(seeds.iter().map(|s| s.arrival_rate).collect(), 100.0, 1),
-            spread(
-                seeds
-                    .iter()
-                    .filter_map(|s| s.median_time_to_arrive_s)
-                    .collect(),
-                1.0,
-                1
-            ),
-            spread(seeds.iter().map(|s| s.median_path_ratio).collect(), 1.0, 2),
-            spread(
-                seeds.iter().map(|s| s.median_action_error_m).collect(),
-                1000.0,
-                1
-            ),
-            seeds.iter().map(|s| s.breaches).sum::<usize>(),
+            "| {name} | {} | {rate} | {time} | {path} | {err} | {breaches} |\n",
+            seeds.len()
         );
     }
     md
@@ -713,31 +723,21 @@ pub fn section(r: &Report) -> String {
     );
     md += "| planner | seeds | arrived [%] | grid arrived | median time to arrive [s] | median path / straight line | median action error [mm] | flights that left the fence | held error, xyz +0.075 [cm] |\n|---|---|---|---|---|---|---|---|---|\n";
     for (name, seeds) in &families {
+        let c = common_cells(seeds, &spread);
         md += &format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             name,
             seeds.len(),
-            spread(seeds.iter().map(|s| s.arrival_rate).collect(), 100.0, 1),
+            c[0],
             spread(
                 seeds.iter().map(|s| s.grid_arrived as f64).collect(),
                 1.0,
                 1
             ),
-            spread(
-                seeds
-                    .iter()
-                    .filter_map(|s| s.median_time_to_arrive_s)
-                    .collect(),
-                1.0,
-                1
-            ),
-            spread(seeds.iter().map(|s| s.median_path_ratio).collect(), 1.0, 2),
-            spread(
-                seeds.iter().map(|s| s.median_action_error_m).collect(),
-                1000.0,
-                1
-            ),
-            seeds.iter().map(|s| s.breaches).sum::<usize>(),
+            c[1],
+            c[2],
+            c[3],
+            c[4],
             spread(
                 seeds
                     .iter()
