@@ -264,9 +264,16 @@ class Console:
         self.p.stdin.write(cmd + "\n")
         self.p.stdin.flush()
 
-    def expect(self, pattern: str, timeout: float) -> str:
+    def expect(self, pattern: str, timeout: float, since: "int | None" = None) -> str:
+        """The next line matching `pattern`; with `since`, a line already seen from that index on
+        counts too (for lines whose order MAVProxy does not fix, as its once-a-second mode report
+        against the vehicle's messages)."""
         deadline = time.monotonic() + timeout
         rx = re.compile(pattern)
+        if since is not None:
+            for line in self.seen[since:]:
+                if rx.search(line):
+                    return line
         while time.monotonic() < deadline:
             try:
                 line = self.lines.get(timeout=0.1)
@@ -305,12 +312,14 @@ def test_mavproxy_loads_a_qgc_wpl_file_flies_auto_sets_a_parameter_and_mavlogdum
                "SER_W 0.7 in the parameter file")
     con.send("mode AUTO")
     con.expect(r"Got COMMAND_ACK: DO_SET_MODE: ACCEPTED", 10)
+    armed_at = len(con.seen)
     con.send("arm throttle")
-    # MAVProxy prints MISSION_CURRENT changes as "waypoint N" and STATUSTEXT as "AP: ...".
-    con.expect(r"Mode AUTO", 20)
-    con.expect(r"^waypoint 4$", 60)
-    con.expect(r"AP: mission: NAV_LAND", 60)
-    con.expect(r"^DISARMED$", 60)
+    # MAVProxy prints MISSION_CURRENT changes as "waypoint N" and STATUSTEXT as "AP: ..."; its
+    # "Mode AUTO" comes with its next heartbeat report, which a fast mission can outrun.
+    con.expect(r"Mode AUTO", 20, since=armed_at)
+    con.expect(r"^waypoint 4$", 60, since=armed_at)
+    con.expect(r"AP: mission: NAV_LAND", 60, since=armed_at)
+    con.expect(r"^DISARMED$", 60, since=armed_at)
     sil.check_alive()
     # mavlogdump.py (pymavlink's) reads the autopilot's tlog: the mission's progress is in it.
     time.sleep(0.8)  # the autopilot flushes its tlog twice a second
