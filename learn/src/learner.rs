@@ -125,6 +125,14 @@ impl Progress {
         st
     }
 
+    /// What a trained model's card records of the run: objectives, seed, envs, steps.
+    pub fn sign(&self, card: &mut ModelCard, cfg: &PpoConfig, n_objectives: usize) {
+        card.n_objectives = n_objectives;
+        card.seed = cfg.seed;
+        card.n_envs = cfg.n_envs;
+        card.steps = self.timesteps;
+    }
+
     /// The non-tensor part of a checkpoint.
     pub fn state<E: Env>(
         &self,

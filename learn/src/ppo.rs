@@ -414,10 +414,7 @@ impl<E: Env> Learner for Ppo<E> {
             &self.cfg.hidden,
             None,
         );
-        card.n_objectives = self.buf.n_obj;
-        card.seed = self.cfg.seed;
-        card.n_envs = self.cfg.n_envs;
-        card.steps = self.progress.timesteps;
+        self.progress.sign(&mut card, &self.cfg, self.buf.n_obj);
         (card, self.agent.tensors())
     }
 

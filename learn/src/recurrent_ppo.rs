@@ -382,10 +382,7 @@ impl<E: Env> Learner for RecurrentPpo<E> {
             &self.cfg.ppo.hidden,
             Some(self.cfg.lstm_hidden),
         );
-        card.n_objectives = self.buf.n_obj;
-        card.seed = self.cfg.ppo.seed;
-        card.n_envs = self.cfg.ppo.n_envs;
-        card.steps = self.progress.timesteps;
+        self.progress.sign(&mut card, &self.cfg.ppo, self.buf.n_obj);
         (card, self.agent.tensors())
     }
 

@@ -220,13 +220,13 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
 pub fn build(id: u32, s: &Snapshot) -> Option<MavMessage> {
     match id {
         HEARTBEAT_DATA::ID => Some(heartbeat(s)),
-        SYS_STATUS_DATA::ID => sys_status(s),
+        SYS_STATUS_DATA::ID => Some(sys_status(s)),
         ATTITUDE_DATA::ID => attitude(s),
         LOCAL_POSITION_NED_DATA::ID => local_position_ned(s),
         POSITION_TARGET_LOCAL_NED_DATA::ID => position_target_local_ned(s),
-        EXTENDED_SYS_STATE_DATA::ID => extended_sys_state(s),
+        EXTENDED_SYS_STATE_DATA::ID => Some(extended_sys_state(s)),
         GLOBAL_POSITION_INT_DATA::ID => global_position_int(s),
-        HOME_POSITION_DATA::ID => home_position(),
+        HOME_POSITION_DATA::ID => Some(home_position()),
         AUTOPILOT_VERSION_DATA::ID => Some(MavMessage::AUTOPILOT_VERSION(autopilot_version())),
         MISSION_CURRENT_DATA::ID => Some(MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
             seq: s.mission_seq,
@@ -235,7 +235,7 @@ pub fn build(id: u32, s: &Snapshot) -> Option<MavMessage> {
     }
 }
 
-fn sys_status(s: &Snapshot) -> Option<MavMessage> {
+fn sys_status(s: &Snapshot) -> MavMessage {
     let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_EXTERNAL_GROUND_TRUTH
@@ -246,7 +246,7 @@ fn sys_status(s: &Snapshot) -> Option<MavMessage> {
         MavSysStatusSensor::empty()
     };
     let total = s.gcs.accepted + s.gcs.dropped();
-    Some(MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+    MavMessage::SYS_STATUS(SYS_STATUS_DATA {
         onboard_control_sensors_present: sensors,
         onboard_control_sensors_enabled: sensors,
         onboard_control_sensors_health: health,
@@ -262,7 +262,7 @@ fn sys_status(s: &Snapshot) -> Option<MavMessage> {
         errors_count3: u16_sat(s.gcs.unsigned),
         errors_count4: u16_sat(s.gcs.bad_crc),
         battery_remaining: -1,
-    }))
+    })
 }
 
 fn attitude(s: &Snapshot) -> Option<MavMessage> {
@@ -317,8 +317,8 @@ fn position_target_local_ned(s: &Snapshot) -> Option<MavMessage> {
     ))
 }
 
-fn extended_sys_state(s: &Snapshot) -> Option<MavMessage> {
-    Some(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+fn extended_sys_state(s: &Snapshot) -> MavMessage {
+    MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
         vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
         landed_state: if s.landed {
             MavLandedState::MAV_LANDED_STATE_ON_GROUND
@@ -327,7 +327,7 @@ fn extended_sys_state(s: &Snapshot) -> Option<MavMessage> {
         } else {
             MavLandedState::MAV_LANDED_STATE_IN_AIR
         },
-    }))
+    })
 }
 
 fn global_position_int(s: &Snapshot) -> Option<MavMessage> {
@@ -350,8 +350,8 @@ fn global_position_int(s: &Snapshot) -> Option<MavMessage> {
     }))
 }
 
-fn home_position() -> Option<MavMessage> {
-    Some(MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+fn home_position() -> MavMessage {
+    MavMessage::HOME_POSITION(HOME_POSITION_DATA {
         latitude: (HOME_LAT_DEG * 1e7).round() as i32,
         longitude: (HOME_LON_DEG * 1e7).round() as i32,
         altitude: (HOME_ALT_M * 1000.0) as i32,
@@ -362,7 +362,7 @@ fn home_position() -> Option<MavMessage> {
         approach_x: 0.0,
         approach_y: 0.0,
         approach_z: 0.0,
-    }))
+    })
 }
 
 /// A streamed message as it goes on the wire: MISSION_CURRENT carries its MAVLink 2 extensions
