@@ -121,9 +121,17 @@ def main():
     ap.add_argument("--gpd-commit", default="?", help="the gym-pybullet-drones commit (for the record)")
     ap.add_argument("--seconds", type=float, default=5.0, help="seconds per peer figure")
     ap.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    ap.add_argument("--readme", metavar="FILE",
+                    help="also write the table into FILE between its peer-benchmark markers (README.md)")
     a = ap.parse_args()
     if a.seconds <= 0:
         ap.error(f"--seconds {a.seconds}: give a positive duration, e.g. 5")
+    if a.readme:
+        try:
+            with open(a.readme) as f:
+                splice(f.read(), "")
+        except (OSError, ValueError) as e:
+            ap.error(f"--readme {a.readme}: {e}")
 
     load_before = os.getloadavg()
     with stdout_to_stderr():
@@ -161,12 +169,24 @@ def main():
     if a.json:
         print(json.dumps(report, indent=2))
         return
-    m = report["machine"]
-    print(f"peer benchmark, {report['date']}, {m['cpu']} ({m['cores']} cores), one thread per "
-          f"figure unless stated; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after")
-    print()
-    print("| what | marq | peer | marq / peer |")
-    print("|---|---|---|---|")
+    text = "\n".join(table(report, load_before, load_after))
+    print(text)
+    if a.readme:
+        with open(a.readme) as f:
+            old = f.read()
+        with open(a.readme, "w") as f:
+            f.write(splice(old, text))
+        print(f"wrote the table into {a.readme}", file=sys.stderr)
+
+
+def table(report, load_before, load_after):
+    """The report as markdown lines: a header line, the table, the per-action times."""
+    m, marq, peers = report["machine"], report["marq"], report["peers"]
+    out = [f"peer benchmark, {report['date']}, {m['cpu']} ({m['cores']} cores), one thread per "
+           f"figure unless stated; load average {load_before[0]:.2f} before, {load_after[0]:.2f} after",
+           "",
+           "| what | marq | peer | marq / peer |",
+           "|---|---|---|---|"]
     rows = [
         ("physics steps/s: marq scalar vs gym-pybullet-drones PYB (env.step)",
          marq["physics_steps_per_s"], peers["pyb_env_steps_per_s"]),
@@ -184,11 +204,23 @@ def main():
          marq["batch_actions_per_s"], peers["pyb_dsl_pid_actions_per_s"]),
     ]
     for what, mine, theirs in rows:
-        print(f"| {what} | {mine:,.0f} | {theirs:,.1f} | {mine / theirs:,.0f}× |")
-    print()
-    print(f"one PyBullet + DSL PID action: {peers['pyb_dsl_pid_action_ms']:.1f} ms; "
-          f"one marq action: {1e6 / marq['actions_per_s_full']:.0f} µs scalar, "
-          f"{1e6 / marq['batch_actions_per_s_1_thread']:.1f} µs batched")
+        out.append(f"| {what} | {mine:,.0f} | {theirs:,.1f} | {mine / theirs:,.0f}× |")
+    out.append("")
+    out.append(f"one PyBullet + DSL PID action: {peers['pyb_dsl_pid_action_ms']:.1f} ms; "
+               f"one marq action: {1e6 / marq['actions_per_s_full']:.0f} µs scalar, "
+               f"{1e6 / marq['batch_actions_per_s_1_thread']:.1f} µs batched")
+    return out
+
+
+START, END = "<!-- peer-benchmark:start -->", "<!-- peer-benchmark:end -->"
+
+
+def splice(text, block):
+    """`text` with what lies between the peer-benchmark markers replaced by `block`."""
+    i, j = text.find(START), text.find(END)
+    if i < 0 or j < i:
+        raise ValueError(f"no {START} … {END} block to write the table into")
+    return text[:i + len(START)] + "\n" + block + "\n" + text[j:]
 
 
 if __name__ == "__main__":

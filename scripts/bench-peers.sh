@@ -9,7 +9,8 @@
 # scripts/bench-peers-requirements.txt) from its git repository at the commit below, or taken from
 # a checkout given as GPD_SRC=/path (offline machines).
 #
-# Usage: bash scripts/bench-peers.sh [--seconds S] [--json]
+# Usage: bash scripts/bench-peers.sh [--seconds S] [--json] [--readme README.md]
+# (--readme writes the table into the README between its peer-benchmark markers)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${PEERS_VENV:-target/peers-venv}

@@ -20,7 +20,9 @@ pub struct SimBatchPlant {
     pub steps: Vec<u64>,
     pub steps_per_control: u32,
     pub trig: Trig,
-    force: [Vec<f64>; 3],
+    /// External forces: one set per physics step of a control period where a drone's wind
+    /// changes within it, else one set.
+    force: Vec<[Vec<f64>; 3]>,
 }
 
 impl SimBatchPlant {
@@ -46,7 +48,7 @@ impl SimBatchPlant {
             steps: vec![0; n],
             steps_per_control: ratio.round() as u32,
             trig: Trig::Poly,
-            force: std::array::from_fn(|_| vec![0.0; padded]),
+            force: vec![std::array::from_fn(|_| vec![0.0; padded])],
         }
     }
 
@@ -83,30 +85,39 @@ impl BatchPlant for SimBatchPlant {
     }
 
     fn actuate(&mut self, rpm: &[Vec<f64>; 4], active: &[bool]) -> Result<(), PlantError> {
+        let consts = batch::StepConsts::new(&self.params, self.params.dt(), self.trig);
+        let substeps = self.steps_per_control as usize;
+        // Only the time-driven schedules change within an RL step: they get a force per physics
+        // step (what World::step would read at each), the others one per control period.
+        let per_step = self
+            .winds
+            .iter()
+            .any(|w| matches!(w, Wind::Random { .. } | Wind::Piecewise { .. }));
+        let sets = if per_step { substeps } else { 1 };
+        let padded = self.force[0][0].len();
+        self.force
+            .resize_with(sets, || std::array::from_fn(|_| vec![0.0; padded]));
         let dt = self.params.dt();
-        for k in 0..self.steps_per_control {
+        for (k, set) in self.force.iter_mut().enumerate() {
             for i in 0..self.batch.len() {
-                // Only the time-driven schedules change within an RL step; the others are looked
-                // up once per control period (the same value World::step would get each step).
-                if k == 0 || matches!(self.winds[i], Wind::Random { .. } | Wind::Piecewise { .. }) {
-                    let f = self.winds[i].force(self.time(i), self.rl_steps[i]);
-                    for a in 0..3 {
-                        self.force[a][i] = f[a];
-                    }
+                // A drone sitting out does not advance its clock.
+                let t = (self.steps[i] + if active[i] { k as u64 } else { 0 }) as f64 * dt;
+                let f = self.winds[i].force(t, self.rl_steps[i]);
+                for a in 0..3 {
+                    set[a][i] = f[a];
                 }
             }
-            batch::step(
-                &self.params,
-                &mut self.batch,
-                rpm,
-                &self.force,
-                active,
-                dt,
-                self.trig,
-            );
-            for (s, &a) in self.steps.iter_mut().zip(active) {
-                *s += u64::from(a);
-            }
+        }
+        batch::step_n(
+            &consts,
+            &mut self.batch,
+            rpm,
+            &self.force[..sets],
+            active,
+            substeps,
+        );
+        for (s, &a) in self.steps.iter_mut().zip(active) {
+            *s += if a { substeps as u64 } else { 0 };
         }
         Ok(())
     }

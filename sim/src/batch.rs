@@ -121,6 +121,37 @@ struct Consts {
     trig: Trig,
 }
 
+/// What every drone of a step shares, derived from the [`Params`] once (a square root and a
+/// division a step otherwise): build it per control period and give it to [`step_n`].
+#[derive(Clone, Copy)]
+pub struct StepConsts(Consts);
+
+impl StepConsts {
+    pub fn new(p: &Params, dt: f64, trig: Trig) -> StepConsts {
+        assert!(
+            p.bullet_damping.is_none(),
+            "the batched physics does not model Bullet's damping (Params::cf2x_pybullet): step those drones with physics::step"
+        );
+        StepConsts(Consts {
+            kf: p.kf,
+            km: p.km,
+            d: p.rotor_offset(),
+            clip: p.ground_effect_clip(),
+            prop_radius: p.prop_radius,
+            gec: p.gnd_eff_coeff,
+            ground_effect: p.ground_effect,
+            drag: p.drag,
+            drag_coeff: p.drag_coeff,
+            mass: p.mass,
+            weight: p.weight(),
+            inertia: p.inertia,
+            lag: p.motor_tau.map(|tau| 1.0 - (-dt / tau).exp()),
+            dt,
+            trig,
+        })
+    }
+}
+
 /// Advance every active drone by one step of `dt` under commanded rotor speeds `rpm_cmd[motor][i]`
 /// and external world-frame forces `f_ext[axis][i]` (at least the padded length); drones whose
 /// `active[i]` is false keep their state (`active` has one flag per drone).
@@ -133,42 +164,47 @@ pub fn step(
     dt: f64,
     trig: Trig,
 ) {
-    let c = Consts {
-        kf: p.kf,
-        km: p.km,
-        d: p.rotor_offset(),
-        clip: p.ground_effect_clip(),
-        prop_radius: p.prop_radius,
-        gec: p.gnd_eff_coeff,
-        ground_effect: p.ground_effect,
-        drag: p.drag,
-        drag_coeff: p.drag_coeff,
-        mass: p.mass,
-        weight: p.weight(),
-        inertia: p.inertia,
-        lag: p.motor_tau.map(|tau| 1.0 - (-dt / tau).exp()),
-        dt,
-        trig,
-    };
+    step_n(
+        &StepConsts::new(p, dt, trig),
+        b,
+        rpm_cmd,
+        std::slice::from_ref(f_ext),
+        active,
+        1,
+    );
+}
+
+/// `steps` consecutive [`step`]s with the rotor commands held, each drone's state kept in
+/// registers between them: the same operations, so the same bits, as `steps` calls of [`step`].
+/// `f_ext` is one set of forces per step, or a single set for all of them.
+pub fn step_n(
+    c: &StepConsts,
+    b: &mut Batch,
+    rpm_cmd: &[Vec<f64>; 4],
+    f_ext: &[[Vec<f64>; 3]],
+    active: &[bool],
+    steps: usize,
+) {
+    let c = &c.0;
     assert!(active.len() >= b.n, "one active flag per drone");
     assert!(
-        p.bullet_damping.is_none(),
-        "the batched physics does not model Bullet's damping (Params::cf2x_pybullet): step those drones with physics::step"
+        f_ext.len() == 1 || f_ext.len() >= steps,
+        "one set of forces, or one per step"
     );
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU has AVX-512F, checked just above.
-            unsafe { step_avx512(&c, b, rpm_cmd, f_ext, active) };
+            unsafe { step_avx512(c, b, rpm_cmd, f_ext, active, steps) };
             return;
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { step_avx2(&c, b, rpm_cmd, f_ext, active) };
+            unsafe { step_avx2(c, b, rpm_cmd, f_ext, active, steps) };
             return;
         }
     }
-    step_any(&c, b, rpm_cmd, f_ext, active)
+    step_any(c, b, rpm_cmd, f_ext, active, steps)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -177,10 +213,11 @@ fn step_avx512(
     c: &Consts,
     b: &mut Batch,
     rpm_cmd: &[Vec<f64>; 4],
-    f_ext: &[Vec<f64>; 3],
+    f_ext: &[[Vec<f64>; 3]],
     active: &[bool],
+    steps: usize,
 ) {
-    step_any(c, b, rpm_cmd, f_ext, active)
+    step_any(c, b, rpm_cmd, f_ext, active, steps)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -189,10 +226,11 @@ fn step_avx2(
     c: &Consts,
     b: &mut Batch,
     rpm_cmd: &[Vec<f64>; 4],
-    f_ext: &[Vec<f64>; 3],
+    f_ext: &[[Vec<f64>; 3]],
     active: &[bool],
+    steps: usize,
 ) {
-    step_any(c, b, rpm_cmd, f_ext, active)
+    step_any(c, b, rpm_cmd, f_ext, active, steps)
 }
 
 /// `step_all` at the chunk width for the batch's size.
@@ -201,13 +239,14 @@ fn step_any(
     c: &Consts,
     b: &mut Batch,
     rpm_cmd: &[Vec<f64>; 4],
-    f_ext: &[Vec<f64>; 3],
+    f_ext: &[[Vec<f64>; 3]],
     active: &[bool],
+    steps: usize,
 ) {
     match width(b.n) {
-        4 => step_all::<4>(c, b, rpm_cmd, f_ext, active),
-        8 => step_all::<8>(c, b, rpm_cmd, f_ext, active),
-        _ => step_all::<LANES>(c, b, rpm_cmd, f_ext, active),
+        4 => step_all::<4>(c, b, rpm_cmd, f_ext, active, steps),
+        8 => step_all::<8>(c, b, rpm_cmd, f_ext, active, steps),
+        _ => step_all::<LANES>(c, b, rpm_cmd, f_ext, active, steps),
     }
 }
 
@@ -216,8 +255,9 @@ fn step_all<const W: usize>(
     c: &Consts,
     b: &mut Batch,
     rpm_cmd: &[Vec<f64>; 4],
-    f_ext: &[Vec<f64>; 3],
+    f_ext: &[[Vec<f64>; 3]],
     active: &[bool],
+    steps: usize,
 ) {
     for at in (0..b.n).step_by(W) {
         let keep: [bool; W] = std::array::from_fn(|l| at + l < b.n && active[at + l]);
@@ -229,35 +269,38 @@ fn step_all<const W: usize>(
         let mut vel = load(&b.vel, at);
         let mut w = load(&b.rates, at);
         let mut rpm = load(&b.rpm, at);
-        let before = pos;
-        chunk(
-            c,
-            &mut pos,
-            &mut q,
-            &mut vel,
-            &mut w,
-            &mut rpm,
-            &load(rpm_cmd, at),
-            &load(f_ext, at),
-            &keep,
-        );
-        for l in 0..W {
-            if keep[l] && pos[2][l] < 0.0 {
-                // Resting on the floor (rare: the scalar path's code, lane by lane).
-                let att = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
-                    q[3][l], q[0][l], q[1][l], q[2][l],
-                ));
-                let (_, _, yaw) = att.euler_angles();
-                let att = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
-                pos[0][l] = before[0][l];
-                pos[1][l] = before[1][l];
-                pos[2][l] = 0.0;
-                for a in 0..3 {
-                    vel[a][l] = 0.0;
-                    w[a][l] = 0.0;
-                }
-                for a in 0..4 {
-                    q[a][l] = att.coords[a];
+        let cmd = load(rpm_cmd, at);
+        for s in 0..steps {
+            let before = pos;
+            chunk(
+                c,
+                &mut pos,
+                &mut q,
+                &mut vel,
+                &mut w,
+                &mut rpm,
+                &cmd,
+                &load(&f_ext[if f_ext.len() == 1 { 0 } else { s }], at),
+                &keep,
+            );
+            for l in 0..W {
+                if keep[l] && pos[2][l] < 0.0 {
+                    // Resting on the floor (rare: the scalar path's code, lane by lane).
+                    let att = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
+                        q[3][l], q[0][l], q[1][l], q[2][l],
+                    ));
+                    let (_, _, yaw) = att.euler_angles();
+                    let att = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+                    pos[0][l] = before[0][l];
+                    pos[1][l] = before[1][l];
+                    pos[2][l] = 0.0;
+                    for a in 0..3 {
+                        vel[a][l] = 0.0;
+                        w[a][l] = 0.0;
+                    }
+                    for a in 0..4 {
+                        q[a][l] = att.coords[a];
+                    }
                 }
             }
         }
@@ -491,6 +534,64 @@ mod tests {
         v.extend(s.body_rates.iter());
         v.extend(s.rpm);
         v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Several steps in one call (the control period of the batched plant) are that many calls
+    /// of `step`, bit for bit: with one force per step and with one for all, some drones sitting
+    /// out, both trigonometries, 4-lane, 8-lane and full chunks.
+    #[test]
+    fn step_n_is_repeated_step() {
+        let p = Params::cf2x();
+        for (n, trig) in [
+            (3, Trig::Libm),
+            (7, Trig::Poly),
+            (37, Trig::Poly),
+            (37, Trig::Libm),
+        ] {
+            let fleet_b = |b: &mut Batch| {
+                for (i, s) in fleet(n).iter().enumerate() {
+                    b.set(i, s);
+                }
+            };
+            let (mut one, mut many) = (Batch::new(n), Batch::new(n));
+            fleet_b(&mut one);
+            fleet_b(&mut many);
+            let padded = padded(n);
+            let active: Vec<bool> = (0..n).map(|i| i % 5 != 1).collect();
+            let consts = StepConsts::new(&p, p.dt(), trig);
+            for period in 0..40 {
+                let mut cmd: [Vec<f64>; 4] = std::array::from_fn(|_| vec![0.0; padded]);
+                let forces: Vec<[Vec<f64>; 3]> = (0..5)
+                    .map(|k| {
+                        let mut f: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; padded]);
+                        for i in 0..n {
+                            let (rpm, force) = inputs(&p, i, period * 5 + k);
+                            for m in 0..4 {
+                                cmd[m][i] = rpm[m];
+                            }
+                            for a in 0..3 {
+                                f[a][i] = force[a];
+                            }
+                        }
+                        f
+                    })
+                    .collect();
+                let per_step = period % 2 == 0;
+                for k in 0..5 {
+                    let f = if per_step { &forces[k] } else { &forces[0] };
+                    step(&p, &mut one, &cmd, f, &active, p.dt(), trig);
+                }
+                let sets = if per_step { &forces[..] } else { &forces[..1] };
+                step_n(&consts, &mut many, &cmd, sets, &active, 5);
+            }
+            for i in 0..n {
+                assert_eq!(
+                    bits(&one.get(i)),
+                    bits(&many.get(i)),
+                    "{n} drones, drone {i}"
+                );
+            }
+        }
     }
 
     /// With libm's sin and cos the batch is the scalar path, bit for bit: every effect on

@@ -26,9 +26,10 @@ pub fn physics_steps_per_second(steps: u64) -> f64 {
     steps as f64 / t0.elapsed().as_secs_f64()
 }
 
-/// The same hover as [`physics_steps_per_second`] for `drones` drones stepped together by
-/// [`crate::batch::step`] (`trig` picks its sin/cos), `steps` steps each; returns drone-steps per
-/// second on this thread.
+/// The same hover as [`physics_steps_per_second`] for `drones` drones stepped together as the
+/// batched plant steps them, a control period (5 steps, the rotor commands held) per
+/// [`crate::batch::step_n`] (`trig` picks its sin/cos), `steps` steps each (rounded up to whole
+/// periods); returns drone-steps per second on this thread.
 pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::batch::Trig) -> f64 {
     use crate::batch::{self, Batch};
     let p = Params::cf2x();
@@ -42,14 +43,24 @@ pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::ba
     let wind: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.075; padded]);
     let mut rpm: [Vec<f64>; 4] = std::array::from_fn(|_| vec![h; padded]);
     let active = vec![true; drones];
-    let dt = p.dt();
+    const PERIOD: u64 = 5;
+    let consts = batch::StepConsts::new(&p, p.dt(), trig);
+    let periods = steps.div_ceil(PERIOD);
     let t0 = Instant::now();
-    for i in 0..steps {
+    for i in 0..periods {
         let wobble = ((i & 15) as f64 - 7.5) * 2.0;
         for (m, r) in rpm.iter_mut().enumerate() {
             r.fill(if m % 2 == 0 { h + wobble } else { h - wobble });
         }
-        batch::step(&p, black_box(&mut b), &rpm, &wind, &active, dt, trig);
+        let forces = std::slice::from_ref(&wind);
+        batch::step_n(
+            &consts,
+            black_box(&mut b),
+            &rpm,
+            forces,
+            &active,
+            PERIOD as usize,
+        );
         if b.pos[2][0] > 2.0 {
             for k in 0..drones {
                 b.set(k, &rest);
@@ -57,5 +68,5 @@ pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::ba
         }
     }
     black_box(&b);
-    (steps * drones as u64) as f64 / t0.elapsed().as_secs_f64()
+    (periods * PERIOD * drones as u64) as f64 / t0.elapsed().as_secs_f64()
 }

@@ -39,6 +39,8 @@ pub struct LstmSeqWork {
     /// Outputs h_t: `[R×H]`.
     hs: Vec<f32>,
     dgates: Vec<f32>,
+    /// The recurrent weights laid out for the per-step products.
+    w_hh: ops::DotPanels,
     dh: Vec<f32>,
     dc: Vec<f32>,
     h: Vec<f32>,
@@ -250,6 +252,7 @@ impl Lstm {
         }
         ops::matmul_abt(xs, &self.params[ih..hh], gates, rows, self.input, g, true);
         let w_hh = &self.params[hh..bih];
+        ws.w_hh.prepare(w_hh, g, hd);
         for t in 0..batch_sizes.len() {
             let (r0, r1) = (ws.offsets[t], ws.offsets[t + 1]);
             let a = r1 - r0;
@@ -263,7 +266,7 @@ impl Lstm {
             ws.h_prev[sl.clone()].copy_from_slice(&ws.h[..a * hd]);
             ws.c_prev[sl.clone()].copy_from_slice(&ws.c[..a * hd]);
             let gt = &mut ws.gates[r0 * g..r1 * g];
-            ops::matmul_abt(&ws.h_prev[sl.clone()], w_hh, gt, a, hd, g, true);
+            ops::matmul_abt_prepared(&ws.h_prev[sl.clone()], w_hh, &ws.w_hh, gt, a, hd, g, true);
             Self::cell(
                 hd,
                 gt,

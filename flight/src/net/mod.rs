@@ -13,10 +13,13 @@
 
 pub mod card;
 pub mod dynamics;
+pub mod gemm;
 pub mod io;
 pub mod lstm;
 pub mod mlp;
 pub mod ops;
+#[cfg(target_arch = "x86_64")]
+mod ops_avx512;
 
 pub use card::{ActionScaling, Arch, ModelCard, RewardWeights};
 pub use io::Tensors;

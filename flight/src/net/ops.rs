@@ -1,11 +1,13 @@
-//! Dense f32 kernels shared by the MLP and the LSTM: row-major matrix products (sgemm from
-//! `matrixmultiply` for real batches, hand-written row kernels for the 1–8-row products of a
-//! recurrent step, where sgemm's packing of the weight matrix would cost more than the product)
-//! and the activations. Every kernel's summation order depends only on the shapes, so results are
+//! Dense f32 kernels shared by the MLP and the LSTM: row-major matrix products (for real batches
+//! [`super::gemm`], sgemm's arithmetic without its packing; for the 1–8-row products of a
+//! recurrent step hand-written row kernels, long dot products that stream the weights once) and
+//! the activations. Every kernel's summation order depends only on the shapes, so results are
 //! bit-for-bit reproducible whatever thread calls them and whichever SIMD width the CPU has.
 
-/// Below this many rows (and from this inner size up) a product is a handful of long dot products
-/// and packing the weights for sgemm would cost more than the product itself.
+use super::gemm::{gemm, View};
+
+/// Below this many rows (and from this inner size up) a product is a handful of long dot products,
+/// best done streaming the weights once.
 const SMALL_M: usize = 8;
 const SMALL_M_MIN_K: usize = 32;
 
@@ -16,25 +18,54 @@ pub fn matmul_abt(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: 
         rows_dot(x, w, out, m, k, n, acc);
         return;
     }
-    // SAFETY: the slices cover the strided ranges asserted above; sgemm only reads a/b, writes c.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            x.as_ptr(),
-            k as isize,
-            1,
-            w.as_ptr(),
-            1,
-            k as isize,
-            if acc { 1.0 } else { 0.0 },
-            out.as_mut_ptr(),
-            n as isize,
-            1,
-        );
+    gemm(m, k, n, View::new(x, k, 1), View::new(w, 1, k), out, acc);
+}
+
+/// A weight matrix `w[n×k]` laid out once for many [`matmul_abt_prepared`] products (the
+/// recurrent weights over a whole sequence): on AVX-512 the row kernel then runs 16 outputs per
+/// register with no horizontal reduction; elsewhere nothing is kept and `w` is used as it is.
+#[derive(Clone, Debug, Default)]
+pub struct DotPanels {
+    panels: Vec<f32>,
+    shape: Option<(usize, usize)>,
+}
+
+impl DotPanels {
+    /// Lay out `w[n×k]`; call again whenever `w` changes.
+    pub fn prepare(&mut self, w: &[f32], n: usize, k: usize) {
+        self.shape = None;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("fma")
+        {
+            super::ops_avx512::pack_dot_panels(&w[..n * k], n, k, &mut self.panels);
+            self.shape = Some((n, k));
+        }
     }
+}
+
+/// [`matmul_abt`] with `w` prepared in `panels` (for the same `w`, `n` and `k`): the same bits.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_abt_prepared(
+    x: &[f32],
+    w: &[f32],
+    panels: &DotPanels,
+    out: &mut [f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    acc: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if m <= SMALL_M && k >= SMALL_M_MIN_K && panels.shape == Some((n, k)) {
+        assert!(x.len() >= m * k && out.len() >= m * n);
+        // SAFETY: `shape` is set only where the CPU has AVX-512F and FMA, by packing an n×k
+        // matrix; the sizes of x and out are asserted above.
+        unsafe { super::ops_avx512::rows_dot_packed(x, &panels.panels, out, m, k, n, acc) };
+        return;
+    }
+    let _ = panels;
+    matmul_abt(x, w, out, m, k, n, acc)
 }
 
 /// `out[m×n] (+)= a[m×k] · b[k×n]` — back-propagation of a delta through a layer's weights.
@@ -44,49 +75,13 @@ pub fn matmul_ab(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: u
         rows_axpy(a, b, out, m, k, n, acc);
         return;
     }
-    // SAFETY: as in `matmul_abt`.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            k as isize,
-            1,
-            b.as_ptr(),
-            n as isize,
-            1,
-            if acc { 1.0 } else { 0.0 },
-            out.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
+    gemm(m, k, n, View::new(a, k, 1), View::new(b, n, 1), out, acc);
 }
 
 /// `out[m×n] (+)= a[k×m]ᵀ · b[k×n]` — a weight gradient, dW = δᵀ·input, summed over the batch `k`.
 pub fn matmul_atb(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
     debug_assert!(a.len() >= k * m && b.len() >= k * n && out.len() >= m * n);
-    // SAFETY: as in `matmul_abt`.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            1,
-            m as isize,
-            b.as_ptr(),
-            n as isize,
-            1,
-            if acc { 1.0 } else { 0.0 },
-            out.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
+    gemm(m, k, n, View::new(a, 1, m), View::new(b, n, 1), out, acc);
 }
 
 /// Σ x² in f64 with eight independent lanes (the order depends only on the length).
@@ -246,10 +241,17 @@ fn reduce8(s: &[f32; 8]) -> f32 {
 fn rows_axpy(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
     assert!(a.len() >= m * k && b.len() >= k * n && out.len() >= m * n);
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
-        unsafe { simd::rows_axpy(a, b, out, m, k, n, acc) };
-        return;
+    if std::arch::is_x86_feature_detected!("fma") {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F and FMA (checked just above); bounds asserted above.
+            unsafe { super::ops_avx512::rows_axpy(a, b, out, m, k, n, acc) };
+            return;
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
+            unsafe { simd::rows_axpy(a, b, out, m, k, n, acc) };
+            return;
+        }
     }
     if !acc {
         out[..m * n].fill(0.0);
@@ -267,7 +269,7 @@ fn rows_axpy(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize
 /// Register-blocked AVX2/FMA versions of the two small-m kernels. Blocking only changes which
 /// products share registers, never the order of the operations on one output element.
 #[cfg(target_arch = "x86_64")]
-mod simd {
+pub(super) mod simd {
     use super::reduce8;
     use std::arch::x86_64::*;
 
@@ -382,9 +384,46 @@ mod simd {
         }
     }
 
-    /// `IB` output rows × 8·`Q` columns held in registers over the whole k loop.
+    /// A SIMD register of f32 lanes, as far as the axpy kernel needs one (AVX2's here,
+    /// AVX-512's in `ops_avx512`): one kernel body for both widths.
+    pub(in crate::net) trait Lanes: Copy {
+        const N: usize;
+        unsafe fn zero() -> Self;
+        unsafe fn load(p: *const f32) -> Self;
+        unsafe fn store(self, p: *mut f32);
+        unsafe fn splat(x: f32) -> Self;
+        /// a·b + self, rounded once.
+        unsafe fn fma(self, a: Self, b: Self) -> Self;
+    }
+
+    impl Lanes for __m256 {
+        const N: usize = 8;
+        #[inline(always)]
+        unsafe fn zero() -> Self {
+            _mm256_setzero_ps()
+        }
+        #[inline(always)]
+        unsafe fn load(p: *const f32) -> Self {
+            _mm256_loadu_ps(p)
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f32) {
+            _mm256_storeu_ps(p, self)
+        }
+        #[inline(always)]
+        unsafe fn splat(x: f32) -> Self {
+            _mm256_set1_ps(x)
+        }
+        #[inline(always)]
+        unsafe fn fma(self, a: Self, b: Self) -> Self {
+            _mm256_fmadd_ps(a, b, self)
+        }
+    }
+
+    /// `IB` output rows × `Q` registers of columns held over the whole k loop: each element the
+    /// chain of fused multiply-adds over k in order, from its old value or zero.
     #[inline(always)]
-    unsafe fn axpy_block<const IB: usize, const Q: usize>(
+    pub(in crate::net) unsafe fn axpy_block<V: Lanes, const IB: usize, const Q: usize>(
         a: *const f32,
         b: *const f32,
         o: *mut f32,
@@ -392,30 +431,50 @@ mod simd {
         n: usize,
         acc: bool,
     ) {
-        let mut r = [[_mm256_setzero_ps(); Q]; IB];
+        let mut r = [[V::zero(); Q]; IB];
         if acc {
             for ii in 0..IB {
                 for q in 0..Q {
-                    r[ii][q] = _mm256_loadu_ps(o.add(ii * n + 8 * q));
+                    r[ii][q] = V::load(o.add(ii * n + V::N * q));
                 }
             }
         }
         for p in 0..k {
             let bp = b.add(p * n);
-            let mut bv = [_mm256_setzero_ps(); Q];
-            for q in 0..Q {
-                bv[q] = _mm256_loadu_ps(bp.add(8 * q));
-            }
+            let bv: [V; Q] = std::array::from_fn(|q| V::load(bp.add(V::N * q)));
             for ii in 0..IB {
-                let s = _mm256_set1_ps(*a.add(ii * k + p));
+                let s = V::splat(*a.add(ii * k + p));
                 for q in 0..Q {
-                    r[ii][q] = _mm256_fmadd_ps(s, bv[q], r[ii][q]);
+                    r[ii][q] = r[ii][q].fma(s, bv[q]);
                 }
             }
         }
         for ii in 0..IB {
             for q in 0..Q {
-                _mm256_storeu_ps(o.add(ii * n + 8 * q), r[ii][q]);
+                r[ii][q].store(o.add(ii * n + V::N * q));
+            }
+        }
+    }
+
+    /// Columns `from..n` of output rows `rows`, one element at a time (the ragged right edge).
+    #[allow(clippy::too_many_arguments)]
+    pub(in crate::net) fn axpy_columns(
+        a: &[f32],
+        b: &[f32],
+        out: &mut [f32],
+        rows: std::ops::Range<usize>,
+        from: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
+        for ii in rows {
+            for c in from..n {
+                let mut t = if acc { out[ii * n + c] } else { 0.0 };
+                for p in 0..k {
+                    t = a[ii * k + p].mul_add(b[p * n + c], t);
+                }
+                out[ii * n + c] = t;
             }
         }
     }
@@ -443,25 +502,17 @@ mod simd {
                     out.as_mut_ptr().add(i * n + c),
                 );
                 if ib == 2 {
-                    axpy_block::<2, 4>(ap, bp, op, k, n, acc);
+                    axpy_block::<__m256, 2, 4>(ap, bp, op, k, n, acc);
                     c += 32;
                 } else if c + 64 <= n32 {
-                    axpy_block::<1, 8>(ap, bp, op, k, n, acc);
+                    axpy_block::<__m256, 1, 8>(ap, bp, op, k, n, acc);
                     c += 64;
                 } else {
-                    axpy_block::<1, 4>(ap, bp, op, k, n, acc);
+                    axpy_block::<__m256, 1, 4>(ap, bp, op, k, n, acc);
                     c += 32;
                 }
             }
-            for ii in i..i + ib {
-                for c in n32..n {
-                    let mut t = if acc { out[ii * n + c] } else { 0.0 };
-                    for p in 0..k {
-                        t = a[ii * k + p].mul_add(b[p * n + c], t);
-                    }
-                    out[ii * n + c] = t;
-                }
-            }
+            axpy_columns(a, b, out, i..i + ib, n32, k, n, acc);
             i += ib;
         }
     }
@@ -545,15 +596,34 @@ mod tests {
         assert_eq!(v, r);
     }
 
+    /// Every build of the two row kernels the CPU can run (portable, AVX2, AVX-512, the packed
+    /// AVX-512 dot) gives the same bits.
     #[test]
     fn simd_kernels_give_the_portable_bits() {
+        type Kernel = unsafe fn(&[f32], &[f32], &mut [f32], usize, usize, usize, bool);
+        let mut axpys: Vec<(&str, Kernel)> = vec![("dispatch", |a, b, o, m, k, n, acc| {
+            rows_axpy(a, b, o, m, k, n, acc)
+        })];
+        #[cfg(target_arch = "x86_64")]
+        {
+            let fma = std::arch::is_x86_feature_detected!("fma");
+            if fma && std::arch::is_x86_feature_detected!("avx2") {
+                axpys.push(("avx2", simd::rows_axpy));
+            }
+            if fma && std::arch::is_x86_feature_detected!("avx512f") {
+                axpys.push(("avx512", super::super::ops_avx512::rows_axpy));
+            }
+        }
         for &(m, k, n) in &[
             (1, 256, 1024),
             (3, 13, 7),
             (5, 64, 35),
             (8, 9, 33),
             (2, 1024, 256),
+            (3, 1024, 256),
+            (4, 1024, 256),
             (7, 40, 70),
+            (6, 17, 200),
         ] {
             let a = data(m * k, 3);
             let bd = data(n * k, 4);
@@ -562,12 +632,23 @@ mod tests {
             rows_dot(&a, &bd, &mut o1, m, k, n, true);
             portable(true, &a, &bd, &mut o2, m, k, n, true);
             assert_eq!(o1, o2, "dot {m}x{k}x{n}");
-            rows_axpy(&a, &bd, &mut o1, m, k, n, false);
-            portable(false, &a, &bd, &mut o2, m, k, n, false);
-            assert_eq!(o1, o2, "axpy {m}x{k}x{n}");
-            rows_axpy(&a, &bd, &mut o1, m, k, n, true);
-            portable(false, &a, &bd, &mut o2, m, k, n, true);
-            assert_eq!(o1, o2, "axpy acc {m}x{k}x{n}");
+            let mut panels = DotPanels::default();
+            panels.prepare(&bd, n, k);
+            for acc in [false, true] {
+                let (mut o1, mut o2) = (data(m * n, 7), data(m * n, 7));
+                matmul_abt_prepared(&a, &bd, &panels, &mut o1, m, k, n, acc);
+                matmul_abt(&a, &bd, &mut o2, m, k, n, acc);
+                assert_eq!(o1, o2, "prepared dot {m}x{k}x{n} acc {acc}");
+            }
+            for (name, axpy) in &axpys {
+                for acc in [false, true] {
+                    let (mut o1, mut o2) = (data(m * n, 6), data(m * n, 6));
+                    // SAFETY: the CPU has the kernel's features (checked above); sizes match.
+                    unsafe { axpy(&a, &bd, &mut o1, m, k, n, acc) };
+                    portable(false, &a, &bd, &mut o2, m, k, n, acc);
+                    assert_eq!(o1, o2, "axpy {name} {m}x{k}x{n} acc {acc}");
+                }
+            }
         }
     }
 
