@@ -1,7 +1,7 @@
 //! What each `policy` subcommand does once its arguments are parsed: the thin shells that read
 //! models and data, call the library, print and write the results.
 
-use crate::TrainArgs;
+use crate::{BenchArgs, TrainArgs};
 use policy::experiments::random_walk;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -361,4 +361,171 @@ pub(crate) fn fit_model(
         println!("model in {}", out.display());
     }
     Ok(())
+}
+
+/// `policy inner-loop`: the battery, as JSON or a table.
+pub(crate) fn inner_loop(winds: usize, seed: u64, json: bool) -> ExitCode {
+    let v = policy::experiments::inner_loop::run(winds, seed);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string(&v).expect("plain numbers serialise")
+        );
+        return ExitCode::SUCCESS;
+    }
+    println!(
+        "{:<34} {:>6} {:>8} {:>9} {:>10} {:>10} {:>9} {:>9} {:>12}",
+        "configuration",
+        "Hz",
+        "tumbled",
+        "off 15 s",
+        "median exc",
+        "worst exc",
+        "settle",
+        "chatter",
+        "updraft left"
+    );
+    for x in &v {
+        println!(
+            "{:<34} {:>6} {:>4}/{:<3} {:>5}/{:<3} {:>8.2} m {:>8.2} m {:>9} {:>5.2} r/s {:>10.2} m",
+            x.name,
+            x.control_hz,
+            x.tumbled,
+            x.flights,
+            x.off_after_15_s,
+            x.flights,
+            x.median_excursion_m,
+            x.worst_excursion_m,
+            x.median_settle_s
+                .map_or("-".into(), |s| format!("{s:.1} s")),
+            x.chatter_rad_s,
+            x.updraft_descent_left_m
+        );
+    }
+    ExitCode::SUCCESS
+}
+
+/// What one `policy bench` measured: the throughput always, the rest when asked for.
+struct BenchFigures {
+    throughput: policy::throughput::Throughput,
+    learner: Option<policy::bench::LearnerCost>,
+    cost: Option<policy::train_cost::TrainCost>,
+    mlp_train: Option<policy::bench::TrainSpeed>,
+    lstm_train: Option<policy::bench::TrainSpeed>,
+}
+
+/// `policy bench`: measure, record the training-cost file when asked, print JSON or lines.
+pub(crate) fn bench(a: &BenchArgs) -> ExitCode {
+    if a.train_ratio.is_some_and(|s| s < 2048) {
+        eprintln!("error: --train-ratio needs at least 2048 steps (one rollout); try 200000");
+        return ExitCode::from(2);
+    }
+    let f = match measure_bench(a) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let (Some(path), Some(c)) = (&a.record, &f.cost) {
+        if let Err(e) = policy::output::write_json(path, c) {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    }
+    if a.json {
+        println!("{}", bench_json(&f));
+    } else {
+        print_bench(&f);
+    }
+    ExitCode::SUCCESS
+}
+
+fn measure_bench(a: &BenchArgs) -> Result<BenchFigures, String> {
+    let throughput = policy::throughput::measure(a.actions);
+    let learner = a.learner.then(policy::bench::learner_cost);
+    let cost = a.train_ratio.map(policy::train_cost::measure).transpose()?;
+    let speed = |agent: learn::env::Agent, steps: u64| {
+        (steps > 0)
+            .then(|| policy::bench::train_speed(agent, steps))
+            .transpose()
+    };
+    Ok(BenchFigures {
+        throughput,
+        learner,
+        cost,
+        mlp_train: speed(learn::env::Agent::DistErr, a.train)?,
+        lstm_train: speed(learn::env::Agent::Lstm, a.train_lstm)?,
+    })
+}
+
+fn bench_json(f: &BenchFigures) -> serde_json::Value {
+    fn value<T: serde::Serialize>(x: &T) -> serde_json::Value {
+        serde_json::to_value(x).expect("plain numbers serialise")
+    }
+    let mut v = value(&f.throughput);
+    for (key, part) in [
+        ("train_ratio", f.cost.as_ref().map(value)),
+        ("learner", f.learner.as_ref().map(value)),
+        ("train_dist_err", f.mlp_train.as_ref().map(value)),
+        ("train_lstm", f.lstm_train.as_ref().map(value)),
+    ] {
+        if let Some(p) = part {
+            v[key] = p;
+        }
+    }
+    v
+}
+
+fn print_bench(f: &BenchFigures) {
+    let t = &f.throughput;
+    println!("physics            {:>12.0} steps/s", t.physics_steps_per_s);
+    println!("actions (2 s)      {:>12.0} /s", t.actions_per_s_full);
+    println!(
+        "actions (1 cm exit){:>12.0} /s ({:.1} control steps each)",
+        t.actions_per_s_early_exit, t.early_exit_mean_control_steps
+    );
+    println!("env steps          {:>12.0} /s", t.env_steps_per_s);
+    println!("flight env steps   {:>12.0} /s", t.flight_env_steps_per_s);
+    println!(
+        "batched ({} drones): physics {:.0} steps/s (1 thread), actions (2 s) {:.0} /s (1 thread), {:.0} /s ({} threads)",
+        t.batch_drones,
+        t.batch_physics_steps_per_s,
+        t.batch_actions_per_s_1_thread,
+        t.batch_actions_per_s,
+        t.threads
+    );
+    if let Some(l) = &f.learner {
+        println!(
+            "learner: MLP minibatch {:.1} µs ({:.1} ms per 2048-step rollout, {:.1} s per 1M steps); LSTM minibatch {:.2} ms ({:.0} s per 1M steps); {} threads",
+            l.mlp_minibatch_us,
+            l.mlp_update_s_per_rollout * 1e3,
+            l.mlp_update_s_per_1m,
+            l.lstm_update_ms,
+            l.lstm_update_s_per_1m,
+            l.threads
+        );
+    }
+    for (name, m) in [("dist-err", &f.mlp_train), ("lstm", &f.lstm_train)] {
+        if let Some(m) = m {
+            println!(
+                "{name} PPO ({} steps, {} threads), s per 1M steps: scalar envs {:.1} (rollout {:.1}, update {:.1}), batched {:.1} (rollout {:.1}, update {:.1}): {:.2}×",
+                m.steps,
+                m.threads,
+                m.scalar.wall_s_per_1m,
+                m.scalar.rollout_s_per_1m,
+                m.scalar.update_s_per_1m,
+                m.batched.wall_s_per_1m,
+                m.batched.rollout_s_per_1m,
+                m.batched.update_s_per_1m,
+                m.speedup
+            );
+        }
+    }
+    if let Some(c) = &f.cost {
+        println!(
+            "training: {} {} steps {:.1} s, ser {} steps {:.1} s: ratio {:.2} (bar ≤ 3)",
+            c.single_agent, c.single_steps, c.single_wall_s, c.ser_steps, c.ser_wall_s, c.ratio
+        );
+    }
 }

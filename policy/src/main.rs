@@ -86,33 +86,7 @@ enum Command {
     },
     /// Measure throughput: physics steps/s, closed-loop actions/s, env steps/s (one thread each),
     /// and the batched physics and closed loop (one thread and all threads).
-    Bench {
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-        /// RL actions per measurement.
-        #[arg(long, default_value_t = 20_000)]
-        actions: u64,
-        /// Also time the learner's update step alone: MLP and LSTM PPO minibatches (a few seconds).
-        #[arg(long)]
-        learner: bool,
-        /// Also train dist-err for STEPS and the SER-conditioned policy for 2.5 × STEPS back to
-        /// back and report the wall-time ratio (the multi-objective bar: ≤ 3). Takes ~1 min per 200,000.
-        #[arg(long, value_name = "STEPS")]
-        train_ratio: Option<u64>,
-        /// With --train-ratio: also write the measurement to this JSON file (the report reads
-        /// docs/data/train-cost.json).
-        #[arg(long, value_name = "FILE", requires = "train_ratio")]
-        record: Option<PathBuf>,
-        /// Train dist-err PPO (8 envs) for STEPS through the scalar envs and through the batch
-        /// engine, back to back, and report both wall times per 1M steps (0: skip; 1000000 for
-        /// the full run, ~1 min).
-        #[arg(long, value_name = "STEPS", default_value_t = 204_800)]
-        train: u64,
-        /// The same for recurrent PPO (the lstm agent); its update dominates (0: skip).
-        #[arg(long, value_name = "STEPS", default_value_t = 10_240)]
-        train_lstm: u64,
-    },
+    Bench(BenchArgs),
     /// Multi-objective: the SER-conditioned policy (models/ser) swept over w = 0, 0.1, …, 1
     /// and the fixed-weight array (models/ser-array/wW) on the evaluation grid: fronts, hypervolume,
     /// metrics per w, the SER_W change mid-flight. Writes data/pareto.json, figures/pareto.png and
@@ -235,6 +209,36 @@ struct TrainArgs {
     ideal_model: Option<PathBuf>,
 }
 
+/// `policy bench`'s options.
+#[derive(clap::Args, Debug)]
+pub(crate) struct BenchArgs {
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// RL actions per measurement.
+    #[arg(long, default_value_t = 20_000)]
+    pub actions: u64,
+    /// Also time the learner's update step alone: MLP and LSTM PPO minibatches (a few seconds).
+    #[arg(long)]
+    pub learner: bool,
+    /// Also train dist-err for STEPS and the SER-conditioned policy for 2.5 × STEPS back to
+    /// back and report the wall-time ratio (the multi-objective bar: ≤ 3). Takes ~1 min per 200,000.
+    #[arg(long, value_name = "STEPS")]
+    pub train_ratio: Option<u64>,
+    /// With --train-ratio: also write the measurement to this JSON file (the report reads
+    /// docs/data/train-cost.json).
+    #[arg(long, value_name = "FILE", requires = "train_ratio")]
+    pub record: Option<PathBuf>,
+    /// Train dist-err PPO (8 envs) for STEPS through the scalar envs and through the batch
+    /// engine, back to back, and report both wall times per 1M steps (0: skip; 1000000 for
+    /// the full run, ~1 min).
+    #[arg(long, value_name = "STEPS", default_value_t = 204_800)]
+    pub train: u64,
+    /// The same for recurrent PPO (the lstm agent); its update dominates (0: skip).
+    #[arg(long, value_name = "STEPS", default_value_t = 10_240)]
+    pub train_lstm: u64,
+}
+
 fn parse_positive(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
@@ -274,45 +278,7 @@ fn main() -> ExitCode {
             &out.unwrap_or_else(|| policy::output::run_dir("eval")),
             json,
         )),
-        Command::InnerLoop { winds, seed, json } => {
-            let v = policy::experiments::inner_loop::run(winds, seed);
-            if json {
-                println!(
-                    "{}",
-                    serde_json::to_string(&v).expect("plain numbers serialise")
-                );
-            } else {
-                println!(
-                    "{:<34} {:>6} {:>8} {:>9} {:>10} {:>10} {:>9} {:>9} {:>12}",
-                    "configuration",
-                    "Hz",
-                    "tumbled",
-                    "off 15 s",
-                    "median exc",
-                    "worst exc",
-                    "settle",
-                    "chatter",
-                    "updraft left"
-                );
-                for x in &v {
-                    println!(
-                        "{:<34} {:>6} {:>4}/{:<3} {:>5}/{:<3} {:>8.2} m {:>8.2} m {:>9} {:>5.2} r/s {:>10.2} m",
-                        x.name,
-                        x.control_hz,
-                        x.tumbled,
-                        x.flights,
-                        x.off_after_15_s,
-                        x.flights,
-                        x.median_excursion_m,
-                        x.worst_excursion_m,
-                        x.median_settle_s.map_or("-".into(), |s| format!("{s:.1} s")),
-                        x.chatter_rad_s,
-                        x.updraft_descent_left_m
-                    );
-                }
-            }
-            ExitCode::SUCCESS
-        }
+        Command::InnerLoop { winds, seed, json } => inner_loop(winds, seed, json),
         Command::Arrival {
             policies,
             random,
@@ -352,123 +318,7 @@ fn main() -> ExitCode {
             &out.unwrap_or_else(|| policy::output::run_dir("random-walk")),
             json,
         )),
-        Command::Bench {
-            json,
-            actions,
-            learner,
-            train_ratio,
-            record,
-            train,
-            train_lstm,
-        } => {
-            if train_ratio.is_some_and(|s| s < 2048) {
-                eprintln!(
-                    "error: --train-ratio needs at least 2048 steps (one rollout); try 200000"
-                );
-                return ExitCode::from(2);
-            }
-            let t = policy::throughput::measure(actions);
-            let learner = learner.then(policy::bench::learner_cost);
-            let cost = match train_ratio.map(policy::train_cost::measure).transpose() {
-                Ok(c) => c,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(1);
-                }
-            };
-            let speed = |agent: learn::env::Agent, steps: u64| {
-                (steps > 0)
-                    .then(|| policy::bench::train_speed(agent, steps))
-                    .transpose()
-            };
-            let (mlp_train, lstm_train) = match speed(learn::env::Agent::DistErr, train)
-                .and_then(|m| Ok((m, speed(learn::env::Agent::Lstm, train_lstm)?)))
-            {
-                Ok(v) => v,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(1);
-                }
-            };
-            if let (Some(path), Some(c)) = (&record, &cost) {
-                if let Err(e) = policy::output::write_json(path, c) {
-                    eprintln!("error: {e}");
-                    return ExitCode::from(1);
-                }
-            }
-            if json {
-                let mut v = serde_json::to_value(&t).expect("plain numbers serialise");
-                if let Some(c) = &cost {
-                    v["train_ratio"] = serde_json::to_value(c).expect("plain numbers serialise");
-                }
-                if let Some(l) = &learner {
-                    v["learner"] = serde_json::to_value(l).expect("plain numbers serialise");
-                }
-                if let Some(m) = &mlp_train {
-                    v["train_dist_err"] = serde_json::to_value(m).expect("plain numbers serialise");
-                }
-                if let Some(m) = &lstm_train {
-                    v["train_lstm"] = serde_json::to_value(m).expect("plain numbers serialise");
-                }
-                println!("{v}");
-            } else {
-                println!("physics            {:>12.0} steps/s", t.physics_steps_per_s);
-                println!("actions (2 s)      {:>12.0} /s", t.actions_per_s_full);
-                println!(
-                    "actions (1 cm exit){:>12.0} /s ({:.1} control steps each)",
-                    t.actions_per_s_early_exit, t.early_exit_mean_control_steps
-                );
-                println!("env steps          {:>12.0} /s", t.env_steps_per_s);
-                println!("flight env steps   {:>12.0} /s", t.flight_env_steps_per_s);
-                println!(
-                    "batched ({} drones): physics {:.0} steps/s (1 thread), actions (2 s) {:.0} /s (1 thread), {:.0} /s ({} threads)",
-                    t.batch_drones,
-                    t.batch_physics_steps_per_s,
-                    t.batch_actions_per_s_1_thread,
-                    t.batch_actions_per_s,
-                    t.threads
-                );
-                if let Some(l) = &learner {
-                    println!(
-                        "learner: MLP minibatch {:.1} µs ({:.1} ms per 2048-step rollout, {:.1} s per 1M steps); LSTM minibatch {:.2} ms ({:.0} s per 1M steps); {} threads",
-                        l.mlp_minibatch_us,
-                        l.mlp_update_s_per_rollout * 1e3,
-                        l.mlp_update_s_per_1m,
-                        l.lstm_update_ms,
-                        l.lstm_update_s_per_1m,
-                        l.threads
-                    );
-                }
-                for (name, m) in [("dist-err", &mlp_train), ("lstm", &lstm_train)] {
-                    if let Some(m) = m {
-                        println!(
-                            "{name} PPO ({} steps, {} threads), s per 1M steps: scalar envs {:.1} (rollout {:.1}, update {:.1}), batched {:.1} (rollout {:.1}, update {:.1}): {:.2}×",
-                            m.steps,
-                            m.threads,
-                            m.scalar.wall_s_per_1m,
-                            m.scalar.rollout_s_per_1m,
-                            m.scalar.update_s_per_1m,
-                            m.batched.wall_s_per_1m,
-                            m.batched.rollout_s_per_1m,
-                            m.batched.update_s_per_1m,
-                            m.speedup
-                        );
-                    }
-                }
-                if let Some(c) = &cost {
-                    println!(
-                        "training: {} {} steps {:.1} s, ser {} steps {:.1} s: ratio {:.2} (bar ≤ 3)",
-                        c.single_agent,
-                        c.single_steps,
-                        c.single_wall_s,
-                        c.ser_steps,
-                        c.ser_wall_s,
-                        c.ratio
-                    );
-                }
-            }
-            ExitCode::SUCCESS
-        }
+        Command::Bench(args) => bench(&args),
         Command::Pareto { models, out, json } => match pareto(
             &models,
             &out.unwrap_or_else(|| policy::output::run_dir("pareto")),
