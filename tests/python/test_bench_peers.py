@@ -40,7 +40,11 @@ def test_a_readme_without_the_markers_is_refused():
         bench_peers.splice("no markers here", "table")
 
 
-def test_the_shipped_readme_has_the_block():
+def test_the_shipped_readme_holds_a_table_the_script_wrote():
     text = (ROOT / "README.md").read_text()
     assert text.count(bench_peers.START) == 1 and text.count(bench_peers.END) == 1
-    assert "| what | marq | peer | marq / peer |" in bench_peers.splice(text, "| what | marq | peer | marq / peer |")
+    block = text[text.index(bench_peers.START) + len(bench_peers.START):text.index(bench_peers.END)]
+    lines = block.strip().splitlines()
+    assert lines[0].startswith("peer benchmark, 20"), "the first line names the date and machine"
+    assert "| what | marq | peer | marq / peer |" in lines
+    assert len([l for l in lines if l.startswith("| ") and l.endswith("× |")]) == 7

@@ -37,14 +37,20 @@ impl<'a> View<'a> {
     }
 }
 
-/// One product's sizes: `out[m×n] (+)= a[m×k]·b[k×n]`, b packed to rows of `np` columns.
+/// One product's sizes: `out[m×n] (+)= a[m×k]·b[k×n]`.
 #[derive(Clone, Copy)]
 struct Shape {
     m: usize,
     k: usize,
     n: usize,
-    np: usize,
     acc: bool,
+}
+
+impl Shape {
+    /// The packed rows' width: `n` rounded up to whole 16-lane registers.
+    fn np(&self) -> usize {
+        self.n.div_ceil(16) * 16
+    }
 }
 
 thread_local! {
@@ -68,8 +74,8 @@ pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, out: &mut [f32], acc
             && (k - 1) * b.rs + (n - 1) * b.cs < b.data.len(),
         "operand too short"
     );
-    let np = n.div_ceil(16) * 16;
-    let shape = Shape { m, k, n, np, acc };
+    let shape = Shape { m, k, n, acc };
+    let np = shape.np();
     PACKED.with_borrow_mut(|buf| {
         // Rows of 16-column multiples: the caller's own when they already are, else a copy.
         let bp: &[f32] = if b.cs == 1 && b.rs == n && n == np {
@@ -153,7 +159,8 @@ fn tile_width(left: usize) -> usize {
 /// Every tile of the output: [`MR`] rows (then single rows) by 64, 32 or 16 packed columns.
 #[inline(always)]
 fn tiles(shape: Shape, a: View, bp: &[f32], out: &mut [f32]) {
-    let Shape { m, k, n, np, acc } = shape;
+    let Shape { m, k, n, acc } = shape;
+    let np = shape.np();
     let mut j0 = 0;
     while j0 < n {
         let w = tile_width(np - j0);
@@ -241,7 +248,8 @@ mod avx512 {
 
     #[target_feature(enable = "avx512f,fma")]
     pub(super) unsafe fn tiles(shape: Shape, a: View, bp: &[f32], out: &mut [f32]) {
-        let Shape { m, k, n, np, acc } = shape;
+        let Shape { m, k, n, acc } = shape;
+        let np = shape.np();
         let (ap, bptr, op) = (a.data.as_ptr(), bp.as_ptr(), out.as_mut_ptr());
         let mut j0 = 0;
         while j0 < n {

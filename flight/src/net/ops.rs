@@ -423,7 +423,7 @@ pub(super) mod simd {
     /// `IB` output rows × `Q` registers of columns held over the whole k loop: each element the
     /// chain of fused multiply-adds over k in order, from its old value or zero.
     #[inline(always)]
-    pub(in crate::net) unsafe fn axpy_block<V: Lanes, const IB: usize, const Q: usize>(
+    unsafe fn axpy_block<V: Lanes, const IB: usize, const Q: usize>(
         a: *const f32,
         b: *const f32,
         o: *mut f32,
@@ -456,29 +456,70 @@ pub(super) mod simd {
         }
     }
 
-    /// Columns `from..n` of output rows `rows`, one element at a time (the ragged right edge).
+    /// `out[m×n] (+)= a[m×k] · b[k×n]` with `V` registers: up to `MAX_IB` rows at a time
+    /// against as many registers of columns as keep at most `ACC` accumulators (so each pass
+    /// over b feeds several independent chains), the ragged right edge one element at a time.
+    /// Which elements share a block never changes the operations on one element.
+    ///
+    /// # Safety
+    /// The CPU must have `V`'s features and FMA; `a`, `b`, `out` must hold m×k, k×n, m×n.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(in crate::net) fn axpy_columns(
+    pub(in crate::net) unsafe fn rows_axpy_with<V: Lanes, const MAX_IB: usize, const ACC: usize>(
         a: &[f32],
         b: &[f32],
         out: &mut [f32],
-        rows: std::ops::Range<usize>,
-        from: usize,
+        m: usize,
         k: usize,
         n: usize,
         acc: bool,
     ) {
-        for ii in rows {
-            for c in from..n {
-                let mut t = if acc { out[ii * n + c] } else { 0.0 };
-                for p in 0..k {
-                    t = a[ii * k + p].mul_add(b[p * n + c], t);
+        let full = n / V::N * V::N;
+        let mut i = 0;
+        while i < m {
+            let ib = (m - i).min(MAX_IB);
+            let mut c = 0;
+            while c < full {
+                let left = (full - c) / V::N;
+                let q = [8, 4, 2, 1]
+                    .into_iter()
+                    .find(|&q| q <= left && (ib * q <= ACC || q == 1))
+                    .unwrap_or(1);
+                let (ap, bp, op) = (
+                    a.as_ptr().add(i * k),
+                    b.as_ptr().add(c),
+                    out.as_mut_ptr().add(i * n + c),
+                );
+                macro_rules! go {
+                    ($($ib:literal),*) => {
+                        match (ib, q) {
+                            $(
+                                ($ib, 8) => axpy_block::<V, $ib, 8>(ap, bp, op, k, n, acc),
+                                ($ib, 4) => axpy_block::<V, $ib, 4>(ap, bp, op, k, n, acc),
+                                ($ib, 2) => axpy_block::<V, $ib, 2>(ap, bp, op, k, n, acc),
+                                ($ib, _) => axpy_block::<V, $ib, 1>(ap, bp, op, k, n, acc),
+                            )*
+                            _ => unreachable!("at most 4 rows per block"),
+                        }
+                    };
                 }
-                out[ii * n + c] = t;
+                go!(1, 2, 3, 4);
+                c += V::N * q;
             }
+            for ii in i..i + ib {
+                for c in full..n {
+                    let mut t = if acc { out[ii * n + c] } else { 0.0 };
+                    for p in 0..k {
+                        t = a[ii * k + p].mul_add(b[p * n + c], t);
+                    }
+                    out[ii * n + c] = t;
+                }
+            }
+            i += ib;
         }
     }
 
+    /// Two rows × 32 columns or one row × 64: eight accumulators, half the 16 ymm registers.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn rows_axpy(
         a: &[f32],
@@ -489,32 +530,7 @@ pub(super) mod simd {
         n: usize,
         acc: bool,
     ) {
-        let n32 = n / 32 * 32;
-        let mut i = 0;
-        while i < m {
-            let ib = (m - i).min(2);
-            // Eight accumulator chains either way: 2 rows × 32 columns or 1 row × 64.
-            let mut c = 0;
-            while c < n32 {
-                let (ap, bp, op) = (
-                    a.as_ptr().add(i * k),
-                    b.as_ptr().add(c),
-                    out.as_mut_ptr().add(i * n + c),
-                );
-                if ib == 2 {
-                    axpy_block::<__m256, 2, 4>(ap, bp, op, k, n, acc);
-                    c += 32;
-                } else if c + 64 <= n32 {
-                    axpy_block::<__m256, 1, 8>(ap, bp, op, k, n, acc);
-                    c += 64;
-                } else {
-                    axpy_block::<__m256, 1, 4>(ap, bp, op, k, n, acc);
-                    c += 32;
-                }
-            }
-            axpy_columns(a, b, out, i..i + ib, n32, k, n, acc);
-            i += ib;
-        }
+        rows_axpy_with::<__m256, 2, 8>(a, b, out, m, k, n, acc)
     }
 }
 

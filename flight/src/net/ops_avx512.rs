@@ -3,7 +3,7 @@
 //! in the same order as in the AVX2 and portable kernels, so the bits do not depend on which of
 //! them the CPU runs (tested in `ops`); wider registers only let more elements share a load.
 
-use super::ops::simd::{axpy_block, axpy_columns, Lanes};
+use super::ops::simd::{rows_axpy_with, Lanes};
 use std::arch::x86_64::*;
 
 impl Lanes for __m512 {
@@ -31,7 +31,7 @@ impl Lanes for __m512 {
 }
 
 /// `out[m×n] (+)= a[m×k] · b[k×n]`: up to 4 rows at a time against 64 columns (1–2 rows against
-/// 128), so every pass over b feeds at least 8 accumulator chains where the shape allows.
+/// 128), at most 16 accumulators of the 32 zmm registers.
 ///
 /// # Safety
 /// The CPU must have AVX-512F and FMA; `a`, `b`, `out` must hold m×k, k×n, m×n elements.
@@ -45,46 +45,7 @@ pub unsafe fn rows_axpy(
     n: usize,
     acc: bool,
 ) {
-    let n16 = n / 16 * 16;
-    let mut i = 0;
-    while i < m {
-        let ib = (m - i).min(4);
-        let mut c = 0;
-        while c < n16 {
-            let left = (n16 - c) / 16;
-            let q = if ib <= 2 && left >= 8 {
-                8
-            } else if left >= 4 {
-                4
-            } else if left >= 2 {
-                2
-            } else {
-                1
-            };
-            let (ap, bp, op) = (
-                a.as_ptr().add(i * k),
-                b.as_ptr().add(c),
-                out.as_mut_ptr().add(i * n + c),
-            );
-            macro_rules! go {
-                ($($ib:literal),*) => {
-                    match (ib, q) {
-                        $(
-                            ($ib, 8) => axpy_block::<__m512, $ib, 8>(ap, bp, op, k, n, acc),
-                            ($ib, 4) => axpy_block::<__m512, $ib, 4>(ap, bp, op, k, n, acc),
-                            ($ib, 2) => axpy_block::<__m512, $ib, 2>(ap, bp, op, k, n, acc),
-                            ($ib, _) => axpy_block::<__m512, $ib, 1>(ap, bp, op, k, n, acc),
-                        )*
-                        _ => unreachable!("at most 4 rows per block"),
-                    }
-                };
-            }
-            go!(1, 2, 3, 4);
-            c += 16 * q;
-        }
-        axpy_columns(a, b, out, i..i + ib, n16, k, n, acc);
-        i += ib;
-    }
+    rows_axpy_with::<__m512, 4, 16>(a, b, out, m, k, n, acc)
 }
 
 /// Lays the weights `w[n×k]` out for [`rows_dot_packed`]: for each block of 16 outputs, a panel

@@ -1,0 +1,105 @@
+//! The nets' kernels timed at the shapes training runs them at (`cargo bench -p marq-flight
+//! --bench kernels`): the minibatch products through `net::gemm` beside `matrixmultiply`'s sgemm
+//! (whose bits they reproduce), and the recurrent step's row kernels against the 1024 × 256 LSTM
+//! weights, with the weight bytes streamed per second. Prints µs per call, best of 5 rounds.
+
+use flight::net::gemm::{gemm, View};
+use flight::net::ops::{matmul_ab, matmul_abt, matmul_abt_prepared, DotPanels};
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Best µs per call of `f` over 5 rounds of `iters`.
+fn best_us(iters: usize, mut f: impl FnMut()) -> f64 {
+    f();
+    (0..5)
+        .map(|_| {
+            let t = Instant::now();
+            for _ in 0..iters {
+                f();
+            }
+            t.elapsed().as_secs_f64() * 1e6 / iters as f64
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn data(len: usize, scale: f32) -> Vec<f32> {
+    (0..len).map(|i| (i as f32 * scale).sin()).collect()
+}
+
+fn main() {
+    println!("minibatch products, out (+)= a·b (layout: a·bᵀ with b as [n×k], a·b, aᵀ·b)");
+    let names = ["a·bᵀ", "a·b", "aᵀ·b"];
+    for &(m, k, n, l) in &[
+        (64usize, 15usize, 64usize, 0usize),
+        (64, 64, 64, 0),
+        (64, 64, 4, 0),
+        (64, 64, 64, 1),
+        (64, 64, 64, 2),
+        (64, 64, 15, 2),
+        (128, 15, 1024, 0),
+        (1024, 128, 256, 2),
+    ] {
+        let (x, y) = (data(m * k, 0.37), data(k * n, 0.11));
+        let (a, b) = match l {
+            0 => (View::new(&x, k, 1), View::new(&y, 1, k)),
+            1 => (View::new(&x, k, 1), View::new(&y, n, 1)),
+            _ => (View::new(&x, 1, m), View::new(&y, n, 1)),
+        };
+        let mut out = vec![0.0f32; m * n];
+        let iters = (20_000_000 / (m * k * n)).max(10);
+        let ours = best_us(iters, || gemm(m, k, n, a, b, black_box(&mut out), true));
+        let sgemm = best_us(iters, || {
+            // SAFETY: the views cover m×k and k×n elements at their strides; out holds m×n.
+            unsafe {
+                matrixmultiply::sgemm(
+                    m,
+                    k,
+                    n,
+                    1.0,
+                    a.data.as_ptr(),
+                    a.rs as isize,
+                    a.cs as isize,
+                    b.data.as_ptr(),
+                    b.rs as isize,
+                    b.cs as isize,
+                    1.0,
+                    black_box(&mut out).as_mut_ptr(),
+                    n as isize,
+                    1,
+                )
+            }
+        });
+        println!(
+            "  {m}×{k}×{n} {:<5} net::gemm {ours:7.2} µs   sgemm {sgemm:7.2} µs",
+            names[l]
+        );
+    }
+    println!("recurrent step, rows × the 1024 × 256 weights (1 MiB)");
+    let (k, n) = (256, 1024);
+    let w = data(k * n, 0.11);
+    let mut panels = DotPanels::default();
+    let prepare = best_us(20, || panels.prepare(&w, n, k));
+    println!("  laying the weights out as panels: {prepare:.1} µs");
+    for m in 1..=3 {
+        let x = data(m * k, 0.37);
+        let mut out = vec![0.0f32; m * n];
+        let gbs = |us: f64| (k * n * 4) as f64 / us / 1e3;
+        let dot = best_us(5000, || {
+            matmul_abt(&x, &w, black_box(&mut out), m, k, n, true)
+        });
+        let packed = best_us(5000, || {
+            matmul_abt_prepared(&x, &w, &panels, black_box(&mut out), m, k, n, true)
+        });
+        let xb = data(m * n, 0.37);
+        let mut ob = vec![0.0f32; m * k];
+        let axpy = best_us(5000, || {
+            matmul_ab(&xb, &w, black_box(&mut ob), m, n, k, false)
+        });
+        println!(
+            "  {m} row(s): dot {dot:6.2} µs ({:4.1} GB/s), prepared dot {packed:6.2} µs ({:4.1} GB/s), axpy {axpy:6.2} µs ({:4.1} GB/s)",
+            gbs(dot),
+            gbs(packed),
+            gbs(axpy)
+        );
+    }
+}
