@@ -7,7 +7,9 @@
 //! its order (nalgebra's quaternion, rotation-matrix and dot-product formulas written out), with no
 //! FMA contraction, so with [`Trig::Libm`] a batch step is bit-identical to N scalar steps (tested).
 //! The one thing a vector cannot do is call libm: the quaternion exponential's sin and cos of half
-//! the rotation angle per step. [`Trig::Poly`] (what the batched plant uses) evaluates them as Taylor polynomials,
+//! the rotation angle per step. [`Trig::Libm`] computes libm's own bits in the lanes where this
+//! platform's libm is glibc's ([`crate::trig`]) and calls libm per lane elsewhere.
+//! [`Trig::Poly`] (what the batched plant uses by default) evaluates them as Taylor polynomials,
 //! accurate to an ulp or so for the angles a step turns through (|ω|·dt/2 ≤ 0.25 rad, |ω| ≤ 120
 //! rad/s at 240 Hz; larger angles go to libm lane by lane). Its results differ from the scalar
 //! path's by round-off in the attitude, which the closed loop can amplify but not by much within
@@ -20,6 +22,7 @@
 
 use crate::params::{Params, ROTOR_LAYOUT};
 use crate::physics::State;
+use crate::trig;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use marq_lanes::{load, rotation, store, width};
@@ -28,7 +31,8 @@ pub use marq_lanes::{padded, LANES};
 /// How the quaternion exponential's sin and cos are evaluated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Trig {
-    /// libm, lane by lane: bit-identical to the scalar path, slower.
+    /// libm's bits: bit-identical to the scalar path (written out in the lanes where libm is
+    /// glibc's, [`crate::trig`]; a call per lane elsewhere).
     Libm,
     /// Polynomials, vectorised: within round-off of the scalar path.
     Poly,
@@ -119,6 +123,8 @@ struct Consts {
     lag: Option<f64>,
     dt: f64,
     trig: Trig,
+    /// [`Trig::Libm`] may use [`trig::sin_cos_small`]: this platform's libm is that arithmetic.
+    libm_written_out: bool,
 }
 
 /// What every drone of a step shares, derived from the [`Params`] once (a square root and a
@@ -148,6 +154,7 @@ impl StepConsts {
             lag: p.motor_tau.map(|tau| 1.0 - (-dt / tau).exp()),
             dt,
             trig,
+            libm_written_out: trig == Trig::Libm && trig::matches_libm(),
         })
     }
 }
@@ -198,8 +205,9 @@ pub fn step_n(
             unsafe { step_avx512(c, b, rpm_cmd, f_ext, active, steps) };
             return;
         }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: the CPU has AVX2 and FMA, checked just above.
             unsafe { step_avx2(c, b, rpm_cmd, f_ext, active, steps) };
             return;
         }
@@ -221,7 +229,8 @@ fn step_avx512(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+// FMA for `trig::sin_cos_small`'s fused steps (Rust fuses nothing it is not told to).
+#[target_feature(enable = "avx2,fma")]
 fn step_avx2(
     c: &Consts,
     b: &mut Batch,
@@ -316,7 +325,7 @@ fn step_all<const W: usize>(
 /// there), written as x + x·x²·P(x²) and 1 + x²·Q(x²) so the rounding of the small tail barely
 /// touches the result.
 #[inline(always)]
-fn sin_cos_small(x: f64) -> (f64, f64) {
+fn taylor_sin_cos(x: f64) -> (f64, f64) {
     let x2 = x * x;
     let p = -1.0 / 6.0
         + x2 * (1.0 / 120.0
@@ -416,15 +425,27 @@ fn chunk<const W: usize>(
     for l in 0..W {
         n[l] = nn[l].sqrt();
     }
-    let poly = c.trig == Trig::Poly;
-    if poly {
-        for l in 0..W {
-            (sin[l], cos[l]) = sin_cos_small(n[l]);
+    // Each lane's angle goes to the vector formula (the Taylor polynomials, or libm's own
+    // arithmetic written out where this platform's libm is glibc's) when it is small enough for
+    // it, else to libm; libm only where the result is kept: padding and drones sitting out are
+    // discarded.
+    let (vector, limit) = match c.trig {
+        Trig::Poly => (true, POLY_MAX),
+        Trig::Libm => (c.libm_written_out, trig::SMALL),
+    };
+    if vector {
+        let x: [f64; W] = std::array::from_fn(|l| if n[l] < limit { n[l] } else { 0.0 });
+        match c.trig {
+            Trig::Poly => {
+                for l in 0..W {
+                    (sin[l], cos[l]) = taylor_sin_cos(x[l]);
+                }
+            }
+            Trig::Libm => (sin, cos) = trig::sin_cos_small_lanes(x),
         }
     }
     for l in 0..W {
-        // libm only where the result is kept: padding and drones sitting out are discarded.
-        if keep[l] && (!poly || n[l] > POLY_MAX) {
+        if keep[l] && !(vector && n[l] < limit) {
             (sin[l], cos[l]) = (n[l].sin(), n[l].cos());
         }
     }
@@ -651,7 +672,7 @@ mod tests {
         let (mut worst_s, mut worst_c) = (0.0f64, 0.0f64);
         for k in 1..=100_000 {
             let x = POLY_MAX * k as f64 / 100_000.0;
-            let (s, c) = sin_cos_small(x);
+            let (s, c) = taylor_sin_cos(x);
             worst_s = worst_s.max(((s - x.sin()) / x.sin()).abs());
             worst_c = worst_c.max((c - x.cos()).abs());
         }

@@ -9,6 +9,7 @@ pub mod bench;
 pub mod gcs;
 pub mod params;
 pub mod physics;
+pub mod trig;
 pub mod wind;
 pub mod world;
 

@@ -154,7 +154,25 @@ enum Command {
         /// Physics steps to time.
         #[arg(long, default_value_t = 20_000_000)]
         steps: u64,
+        /// Also time the batched physics (`sim::batch`) for 4, 8, 16 and 256 drones, with libm's
+        /// sin and cos (the bits of the scalar path) and with the polynomial ones.
+        #[arg(long)]
+        batch: bool,
     },
+}
+
+/// Drone-steps per second of the batched physics on one thread: (drones, trig, rate).
+fn batch_rates(steps: u64) -> Vec<(usize, &'static str, f64)> {
+    use sim::batch::Trig;
+    let mut out = Vec::new();
+    for drones in [4, 8, 16, 256] {
+        for (name, trig) in [("libm", Trig::Libm), ("poly", Trig::Poly)] {
+            let per_drone = (steps / drones as u64).max(1000);
+            let rate = sim::bench::batch_physics_steps_per_second(drones, per_drone, trig);
+            out.push((drones, name, rate));
+        }
+    }
+    out
 }
 
 fn main() -> ExitCode {
@@ -164,22 +182,47 @@ fn main() -> ExitCode {
         Err(e) => return marq_cli::exit(e, "sim"),
     };
     match cli.command {
-        Some(Command::Bench { json, steps }) => {
+        Some(Command::Bench { json, steps, batch }) => {
             let rate = sim::bench::physics_steps_per_second(steps);
+            let batched = if batch {
+                batch_rates(steps)
+            } else {
+                Vec::new()
+            };
             if json {
-                println!(
-                    "{}",
-                    serde_json::json!({
-                        "physics_steps_per_s": rate.round(),
-                        "steps": steps,
-                        "threads": 1,
-                        "drag": true,
-                        "ground_effect": true,
-                        "physics_hz": Params::cf2x().physics_hz,
-                    })
-                );
+                let mut v = serde_json::json!({
+                    "physics_steps_per_s": rate.round(),
+                    "steps": steps,
+                    "threads": 1,
+                    "drag": true,
+                    "ground_effect": true,
+                    "physics_hz": Params::cf2x().physics_hz,
+                });
+                if batch {
+                    v["batched"] = batched
+                        .iter()
+                        .map(|(drones, trig, r)| {
+                            serde_json::json!({"drones": drones, "trig": trig, "drone_steps_per_s": r.round()})
+                        })
+                        .collect();
+                    v["libm_written_out"] = sim::trig::matches_libm().into();
+                }
+                println!("{v}");
             } else {
                 println!("physics: {:.0} steps/s on one thread ({steps} steps)", rate);
+                for (drones, trig, r) in &batched {
+                    println!("batched, {drones:>3} drones, {trig} sin/cos: {r:.0} drone-steps/s on one thread");
+                }
+                if batch {
+                    println!(
+                        "libm's sin and cos {} in the lanes (sim::trig)",
+                        if sim::trig::matches_libm() {
+                            "written out"
+                        } else {
+                            "called per drone"
+                        }
+                    );
+                }
             }
             ExitCode::SUCCESS
         }

@@ -34,3 +34,31 @@ fn a_control_rate_that_does_not_divide_the_chosen_physics_is_refused_in_one_line
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert!(err.contains("the 50 Hz physics"), "{err}");
 }
+
+#[test]
+fn the_physics_bench_reports_every_batch_width_and_which_trig_it_ran() {
+    let out = Command::new(bin("sim"))
+        .args(["bench", "--batch", "--json", "--steps", "20000"])
+        .output()
+        .expect("run");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let rows = v["batched"].as_array().expect("a batched table");
+    let cases: Vec<(u64, &str)> = rows
+        .iter()
+        .map(|r| (r["drones"].as_u64().unwrap(), r["trig"].as_str().unwrap()))
+        .collect();
+    for drones in [4, 8, 16, 256] {
+        for trig in ["libm", "poly"] {
+            assert!(cases.contains(&(drones, trig)), "{drones} {trig}: {v}");
+        }
+    }
+    assert!(rows
+        .iter()
+        .all(|r| r["drone_steps_per_s"].as_f64().unwrap() > 0.0));
+    assert!(v["libm_written_out"].is_boolean(), "{v}");
+}
