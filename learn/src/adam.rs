@@ -44,22 +44,60 @@ impl Adam {
     pub fn step_scaled(&mut self, params: &mut [&mut [f32]], grads: &[&[f32]], grad_scale: f32) {
         assert_eq!(params.len(), self.m.len());
         assert_eq!(grads.len(), self.m.len());
-        self.t += 1;
-        let t = self.t as f64;
-        let bc1 = 1.0 - (self.beta1 as f64).powf(t);
-        let bc2 = 1.0 - (self.beta2 as f64).powf(t);
-        let step_size = (self.lr as f64 / bc1) as f32;
-        let bc2_sqrt = bc2.sqrt() as f32;
-        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
+        let sc = self.begin();
         params
             .par_iter_mut()
             .zip(grads.par_iter())
             .zip(self.m.par_iter_mut().zip(self.v.par_iter_mut()))
-            .for_each(|((p, g), (m, v))| {
-                let n = p.len();
-                assert!(g.len() == n && m.len() == n && v.len() == n);
-                update(p, g, grad_scale, m, v, b1, b2, eps, step_size, bc2_sqrt);
-            });
+            .for_each(|((p, g), (m, v))| sc.update(p, g, grad_scale, m, v));
+    }
+
+    /// Counts one step and returns what its group updates share; then [`StepScalars::update`]
+    /// every group once, in any order and on any thread (a caller that already has each group's
+    /// gradients on its own thread updates them there, where they are in cache).
+    pub fn begin(&mut self) -> StepScalars {
+        self.t += 1;
+        let t = self.t as f64;
+        let bc1 = 1.0 - (self.beta1 as f64).powf(t);
+        let bc2 = 1.0 - (self.beta2 as f64).powf(t);
+        StepScalars {
+            b1: self.beta1,
+            b2: self.beta2,
+            eps: self.eps,
+            step_size: (self.lr as f64 / bc1) as f32,
+            bc2_sqrt: bc2.sqrt() as f32,
+        }
+    }
+}
+
+/// One Adam step's scalars ([`Adam::begin`]).
+#[derive(Clone, Copy, Debug)]
+pub struct StepScalars {
+    b1: f32,
+    b2: f32,
+    eps: f32,
+    step_size: f32,
+    bc2_sqrt: f32,
+}
+
+impl StepScalars {
+    /// The update of one group: parameters `p`, gradients `g` times `grad_scale`, the group's
+    /// moments `m` and `v` (`Adam::m[i]`, `Adam::v[i]`).
+    pub fn update(&self, p: &mut [f32], g: &[f32], grad_scale: f32, m: &mut [f32], v: &mut [f32]) {
+        let n = p.len();
+        assert!(g.len() == n && m.len() == n && v.len() == n);
+        update(
+            p,
+            g,
+            grad_scale,
+            m,
+            v,
+            self.b1,
+            self.b2,
+            self.eps,
+            self.step_size,
+            self.bc2_sqrt,
+        );
     }
 }
 
@@ -137,6 +175,12 @@ pub fn clip_coefficient(grads: &[&[f32]], max_norm: f32) -> (f32, f32) {
         .par_iter()
         .map(|g| flight::net::ops::sum_sq(g))
         .collect();
+    clip_from_sums(&sums, max_norm)
+}
+
+/// [`clip_coefficient`] from each group's sum of squared gradients (`flight::net::ops::sum_sq`),
+/// in group order: for callers that summed each group where it was computed.
+pub fn clip_from_sums(sums: &[f64], max_norm: f32) -> (f32, f32) {
     let norm = sums.iter().sum::<f64>().sqrt() as f32;
     let coef = max_norm / (norm + 1e-6);
     (norm, coef.min(1.0))
@@ -200,5 +244,31 @@ mod tests {
         let mut c = vec![0.1f32];
         clip_grad_norm(&mut [&mut c], 1.0);
         assert_eq!(c[0], 0.1);
+    }
+
+    #[test]
+    fn groups_updated_apart_equal_one_step_of_all() {
+        let grads = [
+            vec![3.0f32, -1.5, 0.25, 7.0],
+            vec![-0.75f32],
+            vec![0.1f32; 9],
+        ];
+        let (mut a, mut b) = (Adam::new(&[4, 1, 9], 0.01), Adam::new(&[4, 1, 9], 0.01));
+        let mut pa: Vec<Vec<f32>> = vec![vec![0.5, 0.1, -0.2, 0.0], vec![1.0], vec![-0.3; 9]];
+        let mut pb = pa.clone();
+        for _ in 0..4 {
+            let g: Vec<&[f32]> = grads.iter().map(|g| &g[..]).collect();
+            let (_, coef) = clip_coefficient(&g, 0.5);
+            let sums: Vec<f64> = g.iter().map(|g| flight::net::ops::sum_sq(g)).collect();
+            assert_eq!(clip_from_sums(&sums, 0.5), clip_coefficient(&g, 0.5));
+            let mut pa_refs: Vec<&mut [f32]> = pa.iter_mut().map(|p| &mut p[..]).collect();
+            a.step_scaled(&mut pa_refs, &g, coef);
+            let sc = b.begin();
+            for i in [2, 0, 1] {
+                sc.update(&mut pb[i], g[i], coef, &mut b.m[i], &mut b.v[i]);
+            }
+        }
+        assert_eq!(a, b);
+        assert_eq!(pa, pb);
     }
 }

@@ -4,11 +4,11 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_coefficient, Adam};
+use crate::adam::{clip_from_sums, Adam};
 use crate::init;
 use crate::ppo::PpoConfig;
 use crate::ppo_loss::{policy_loss_grad, value_loss_grad, Minibatch, MinibatchStats};
-use flight::net::{self, io, Mlp, MlpWork, Tensors};
+use flight::net::{self, io, ops, Mlp, MlpWork, Tensors};
 use rand_chacha::ChaCha8Rng;
 
 pub struct MlpAgent {
@@ -95,7 +95,9 @@ impl MlpAgent {
             dmean,
             dvalue,
         } = self;
-        let (pg, value_loss) = rayon::join(
+        // Each network's gradient, its sum of squares and, once the global norm is known, its
+        // Adam update on one thread, so its parameters and moments stay in that core's cache.
+        let ((pg, sum_actor, sum_log_std), (value_loss, sum_critic)) = rayon::join(
             || {
                 g_actor.fill(0.0);
                 g_log_std.fill(0.0);
@@ -111,7 +113,7 @@ impl MlpAgent {
                     g_log_std,
                 );
                 actor.backward(&mb.obs, actor_ws, dmean, g_actor, None);
-                pg
+                (pg, ops::sum_sq(g_actor), ops::sum_sq(g_log_std))
             },
             || {
                 g_critic.fill(0.0);
@@ -119,14 +121,22 @@ impl MlpAgent {
                 dvalue.resize(values.len(), 0.0);
                 let vl = value_loss_grad(values, &mb.returns, cfg.vf_coef, dvalue);
                 critic.backward(&mb.obs, critic_ws, dvalue, g_critic, None);
-                vl
+                (vl, ops::sum_sq(g_critic))
             },
         );
-        let (_, coef) = clip_coefficient(&[g_actor, g_log_std, g_critic], cfg.max_grad_norm);
-        adam.step_scaled(
-            &mut [actor.params_mut(), log_std, critic.params_mut()],
-            &[g_actor, g_log_std, g_critic],
-            coef,
+        let (_, coef) = clip_from_sums(&[sum_actor, sum_log_std, sum_critic], cfg.max_grad_norm);
+        let sc = adam.begin();
+        let ([m_actor, m_log_std, m_critic], [v_actor, v_log_std, v_critic]) =
+            (&mut adam.m[..], &mut adam.v[..])
+        else {
+            unreachable!("the agent's Adam has its three groups (MLP_GROUPS)")
+        };
+        rayon::join(
+            || {
+                sc.update(actor.params_mut(), g_actor, coef, m_actor, v_actor);
+                sc.update(log_std, g_log_std, coef, m_log_std, v_log_std);
+            },
+            || sc.update(critic.params_mut(), g_critic, coef, m_critic, v_critic),
         );
         MinibatchStats { pg, value_loss }
     }
