@@ -6,10 +6,11 @@
 //! The arithmetic is glibc's `__sincos` for |x| < [`SMALL`] (sysdeps/ieee754/dbl-64/s_sincos.c
 //! and s_sin.c, unchanged from 2.35 to 2.43): sin by `TAYLOR_SIN`, cos by `do_cos` from the
 //! `__sincostab` row of the nearest multiple of 1/128, with the multiply-adds fused where the
-//! x86-64 FMA build (`__sincos_fma`, which glibc picks on every CPU with FMA) fuses them. Whether
-//! the platform's libm is that code is decided once, at run time ([`matches_libm`]); where it
-//! is not (musl, macOS, a CPU without FMA, where glibc runs its SSE2 build) callers keep calling
-//! libm, so the batched physics stays the scalar physics bit for bit on every platform.
+//! x86-64 FMA build (`__sincos_fma`, which glibc picks on every CPU with FMA since 2.36) fuses
+//! them. Whether the platform's libm is that code is decided once, at run time
+//! ([`matches_libm`]); where it is not (musl, macOS; glibc before 2.36, or on a CPU without FMA,
+//! where it runs its SSE2 build) callers keep calling libm, so the batched physics stays the
+//! scalar physics bit for bit on every platform.
 
 // Lane loops index several arrays in lockstep.
 #![allow(clippy::needless_range_loop)]
