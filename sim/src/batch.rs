@@ -8,7 +8,8 @@
 //! FMA contraction, so with [`Trig::Libm`] a batch step is bit-identical to N scalar steps (tested).
 //! The one thing a vector cannot do is call libm: the quaternion exponential's sin and cos of half
 //! the rotation angle per step. [`Trig::Libm`] computes libm's own bits in the lanes where this
-//! platform's libm is glibc's ([`crate::trig`]) and calls libm per lane elsewhere.
+//! platform's libm is glibc's ([`crate::trig`]) and is [`Trig::LibmCalls`], a call per lane,
+//! elsewhere.
 //! [`Trig::Poly`] (what the batched plant uses by default) evaluates them as Taylor polynomials,
 //! accurate to an ulp or so for the angles a step turns through (|ω|·dt/2 ≤ 0.25 rad, |ω| ≤ 120
 //! rad/s at 240 Hz; larger angles go to libm lane by lane). Its results differ from the scalar
@@ -31,9 +32,12 @@ pub use marq_lanes::{padded, LANES};
 /// How the quaternion exponential's sin and cos are evaluated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Trig {
-    /// libm's bits: bit-identical to the scalar path (written out in the lanes where libm is
-    /// glibc's, [`crate::trig`]; a call per lane elsewhere).
+    /// libm's bits: bit-identical to the scalar path. Written out in the lanes where this
+    /// platform's libm is glibc's ([`crate::trig`]), [`Trig::LibmCalls`] elsewhere.
     Libm,
+    /// libm called lane by lane: the same bits as [`Trig::Libm`], one call per drone and step
+    /// (what it falls back to; `sim bench --batch` times the two side by side).
+    LibmCalls,
     /// Polynomials, vectorised: within round-off of the scalar path.
     Poly,
 }
@@ -122,9 +126,9 @@ struct Consts {
     inertia: [f64; 3],
     lag: Option<f64>,
     dt: f64,
+    /// As asked, except that [`Trig::Libm`] is [`Trig::LibmCalls`] where this platform's libm is
+    /// not what [`trig`] writes out.
     trig: Trig,
-    /// [`Trig::Libm`] may use [`trig::sin_cos_small`]: this platform's libm is that arithmetic.
-    libm_written_out: bool,
 }
 
 /// What every drone of a step shares, derived from the [`Params`] once (a square root and a
@@ -153,8 +157,10 @@ impl StepConsts {
             inertia: p.inertia,
             lag: p.motor_tau.map(|tau| 1.0 - (-dt / tau).exp()),
             dt,
-            trig,
-            libm_written_out: trig == Trig::Libm && trig::matches_libm(),
+            trig: match trig {
+                Trig::Libm if !trig::matches_libm() => Trig::LibmCalls,
+                asked => asked,
+            },
         })
     }
 }
@@ -426,26 +432,26 @@ fn chunk<const W: usize>(
         n[l] = nn[l].sqrt();
     }
     // Each lane's angle goes to the vector formula (the Taylor polynomials, or libm's own
-    // arithmetic written out where this platform's libm is glibc's) when it is small enough for
-    // it, else to libm; libm only where the result is kept: padding and drones sitting out are
-    // discarded.
-    let (vector, limit) = match c.trig {
-        Trig::Poly => (true, POLY_MAX),
-        Trig::Libm => (c.libm_written_out, trig::SMALL),
+    // arithmetic written out) when it is below the formula's limit, else to libm; libm only where
+    // the result is kept: padding and drones sitting out are discarded.
+    let limit = match c.trig {
+        Trig::Poly => POLY_MAX,
+        Trig::Libm => trig::SMALL,
+        Trig::LibmCalls => 0.0,
     };
-    if vector {
-        let x: [f64; W] = std::array::from_fn(|l| if n[l] < limit { n[l] } else { 0.0 });
-        match c.trig {
-            Trig::Poly => {
-                for l in 0..W {
-                    (sin[l], cos[l]) = taylor_sin_cos(x[l]);
-                }
+    let small: [bool; W] = std::array::from_fn(|l| n[l] < limit);
+    let x: [f64; W] = std::array::from_fn(|l| if small[l] { n[l] } else { 0.0 });
+    match c.trig {
+        Trig::Poly => {
+            for l in 0..W {
+                (sin[l], cos[l]) = taylor_sin_cos(x[l]);
             }
-            Trig::Libm => (sin, cos) = trig::sin_cos_small_lanes(x),
         }
+        Trig::Libm => (sin, cos) = trig::sin_cos_small_lanes(x),
+        Trig::LibmCalls => {}
     }
     for l in 0..W {
-        if keep[l] && !(vector && n[l] < limit) {
+        if keep[l] && !small[l] {
             (sin[l], cos[l]) = (n[l].sin(), n[l].cos());
         }
     }
@@ -617,36 +623,39 @@ mod tests {
 
     /// With libm's sin and cos the batch is the scalar path, bit for bit: every effect on
     /// (drag, ground effect, the floor, motor lag, wind), 37 drones (a ragged last vector),
-    /// 2000 steps, and batches of 3 and 7 (4- and 8-lane chunks), 300 steps.
+    /// 2000 steps, and batches of 3 and 7 (4- and 8-lane chunks), 300 steps; libm's bits written
+    /// out in the lanes and libm called per lane alike.
     #[test]
     fn libm_batch_is_bit_identical_to_the_scalar_step() {
-        for p in [
-            Params::cf2x(),
-            Params::cf2x_ideal(),
-            Params {
-                motor_tau: Some(0.03),
-                ..Params::cf2x()
-            },
-        ] {
-            // 37 at full width; 3 and 7 at the narrow chunk widths small batches run at.
-            for n in [3, 7] {
-                let (scalar, b) = run(&p, n, 300, Trig::Libm);
-                for (i, s) in scalar.iter().enumerate() {
-                    assert_eq!(bits(s), bits(&b.get(i)), "{n} drones, drone {i}");
+        for trig in [Trig::Libm, Trig::LibmCalls] {
+            for p in [
+                Params::cf2x(),
+                Params::cf2x_ideal(),
+                Params {
+                    motor_tau: Some(0.03),
+                    ..Params::cf2x()
+                },
+            ] {
+                // 37 at full width; 3 and 7 at the narrow chunk widths small batches run at.
+                for n in [3, 7] {
+                    let (scalar, b) = run(&p, n, 300, trig);
+                    for (i, s) in scalar.iter().enumerate() {
+                        assert_eq!(bits(s), bits(&b.get(i)), "{trig:?}, {n} drones, drone {i}");
+                    }
                 }
+                let (scalar, b) = run(&p, 37, 2000, trig);
+                for (i, s) in scalar.iter().enumerate() {
+                    assert_eq!(
+                        bits(s),
+                        bits(&b.get(i)),
+                        "{trig:?}, drone {i}: {s:?} vs {:?}",
+                        b.get(i)
+                    );
+                }
+                // Some came to rest on the floor, some flew (with ground effect, it lifts them).
+                assert!(scalar.iter().any(|s| s.pos.z == 0.0));
+                assert!(!p.ground_effect || scalar.iter().any(|s| s.pos.z > 0.5));
             }
-            let (scalar, b) = run(&p, 37, 2000, Trig::Libm);
-            for (i, s) in scalar.iter().enumerate() {
-                assert_eq!(
-                    bits(s),
-                    bits(&b.get(i)),
-                    "drone {i}: {s:?} vs {:?}",
-                    b.get(i)
-                );
-            }
-            // Some came to rest on the floor, some flew (with ground effect, it lifts them).
-            assert!(scalar.iter().any(|s| s.pos.z == 0.0));
-            assert!(!p.ground_effect || scalar.iter().any(|s| s.pos.z > 0.5));
         }
     }
 

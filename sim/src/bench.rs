@@ -70,3 +70,35 @@ pub fn batch_physics_steps_per_second(drones: usize, steps: u64, trig: crate::ba
     black_box(&b);
     (periods * PERIOD * drones as u64) as f64 / t0.elapsed().as_secs_f64()
 }
+
+/// One row of [`batch_rates`].
+#[derive(Clone, Copy, Debug)]
+pub struct BatchRate {
+    pub drones: usize,
+    /// `libm` (its bits written out where this libm is glibc's), `libm-calls` (a call per drone
+    /// and step, the same bits) or `poly`.
+    pub trig: &'static str,
+    pub drone_steps_per_s: f64,
+}
+
+/// [`batch_physics_steps_per_second`] for 4, 8, 16 and 256 drones with each way of taking sin
+/// and cos, `steps` drone-steps each (at least 1000 per drone): `sim bench --batch`.
+pub fn batch_rates(steps: u64) -> Vec<BatchRate> {
+    use crate::batch::Trig;
+    let mut out = Vec::new();
+    for drones in [4, 8, 16, 256] {
+        for (trig, t) in [
+            ("libm", Trig::Libm),
+            ("libm-calls", Trig::LibmCalls),
+            ("poly", Trig::Poly),
+        ] {
+            let per_drone = (steps / drones as u64).max(1000);
+            out.push(BatchRate {
+                drones,
+                trig,
+                drone_steps_per_s: batch_physics_steps_per_second(drones, per_drone, t),
+            });
+        }
+    }
+    out
+}

@@ -155,24 +155,11 @@ enum Command {
         #[arg(long, default_value_t = 20_000_000)]
         steps: u64,
         /// Also time the batched physics (`sim::batch`) for 4, 8, 16 and 256 drones, with libm's
-        /// sin and cos (the bits of the scalar path) and with the polynomial ones.
+        /// sin and cos (the bits of the scalar path) written out and called per drone, and with
+        /// the polynomial ones.
         #[arg(long)]
         batch: bool,
     },
-}
-
-/// Drone-steps per second of the batched physics on one thread: (drones, trig, rate).
-fn batch_rates(steps: u64) -> Vec<(usize, &'static str, f64)> {
-    use sim::batch::Trig;
-    let mut out = Vec::new();
-    for drones in [4, 8, 16, 256] {
-        for (name, trig) in [("libm", Trig::Libm), ("poly", Trig::Poly)] {
-            let per_drone = (steps / drones as u64).max(1000);
-            let rate = sim::bench::batch_physics_steps_per_second(drones, per_drone, trig);
-            out.push((drones, name, rate));
-        }
-    }
-    out
 }
 
 fn main() -> ExitCode {
@@ -185,7 +172,7 @@ fn main() -> ExitCode {
         Some(Command::Bench { json, steps, batch }) => {
             let rate = sim::bench::physics_steps_per_second(steps);
             let batched = if batch {
-                batch_rates(steps)
+                sim::bench::batch_rates(steps)
             } else {
                 Vec::new()
             };
@@ -201,8 +188,8 @@ fn main() -> ExitCode {
                 if batch {
                     v["batched"] = batched
                         .iter()
-                        .map(|(drones, trig, r)| {
-                            serde_json::json!({"drones": drones, "trig": trig, "drone_steps_per_s": r.round()})
+                        .map(|r| {
+                            serde_json::json!({"drones": r.drones, "trig": r.trig, "drone_steps_per_s": r.drone_steps_per_s.round()})
                         })
                         .collect();
                     v["libm_written_out"] = sim::trig::matches_libm().into();
@@ -210,8 +197,11 @@ fn main() -> ExitCode {
                 println!("{v}");
             } else {
                 println!("physics: {:.0} steps/s on one thread ({steps} steps)", rate);
-                for (drones, trig, r) in &batched {
-                    println!("batched, {drones:>3} drones, {trig} sin/cos: {r:.0} drone-steps/s on one thread");
+                for r in &batched {
+                    println!(
+                        "batched, {:>3} drones, {} sin/cos: {:.0} drone-steps/s on one thread",
+                        r.drones, r.trig, r.drone_steps_per_s
+                    );
                 }
                 if batch {
                     println!(

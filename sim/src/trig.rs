@@ -245,11 +245,14 @@ pub fn disagreements(n: usize) -> (usize, usize) {
     })
 }
 
+/// Spread angles [`matches_libm`] tries besides the edge cases.
+const PROBES: usize = 4096;
+
 /// Whether this platform's libm is glibc's small-angle sin and cos, decided once per process on
-/// 4096 probe angles and the edge cases (about 0.1 ms).
+/// [`PROBES`] spread angles and the edge cases (about 0.1 ms).
 pub fn matches_libm() -> bool {
     static MATCHES: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *MATCHES.get_or_init(|| disagreements(4096) == (0, 0))
+    *MATCHES.get_or_init(|| disagreements(PROBES) == (0, 0))
 }
 
 #[cfg(test)]
@@ -271,9 +274,9 @@ mod tests {
 
     #[test]
     fn a_different_sine_is_caught() {
-        // The probe must be able to fail: the unfused Horner step of sin (a plausible slip when
-        // writing glibc's formula out) disagrees with libm on some probe angles.
-        let unfused = probes(20_000).filter(|&x| {
+        // The run-time probe must be able to fail: with the last step of sin fused (a plausible
+        // slip when writing glibc's formula out) some of its angles come out different.
+        let differing = probes(PROBES).filter(|&x| {
             let xx = x * x;
             let p = S5
                 .mul_add(xx, S4)
@@ -283,7 +286,7 @@ mod tests {
             let fused = (p * x).mul_add(xx, x);
             x.abs() >= TINY && fused.to_bits() != sin_cos_small(x).0.to_bits()
         });
-        assert!(unfused.count() > 0);
+        assert!(differing.count() > 0);
     }
 
     #[test]

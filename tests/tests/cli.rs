@@ -53,7 +53,7 @@ fn the_physics_bench_reports_every_batch_width_and_which_trig_it_ran() {
         .map(|r| (r["drones"].as_u64().unwrap(), r["trig"].as_str().unwrap()))
         .collect();
     for drones in [4, 8, 16, 256] {
-        for trig in ["libm", "poly"] {
+        for trig in ["libm", "libm-calls", "poly"] {
             assert!(cases.contains(&(drones, trig)), "{drones} {trig}: {v}");
         }
     }
