@@ -1,17 +1,10 @@
-//! The autopilot process loop, single-threaded: the HIL link, the GCS endpoint and the mode machine
-//! around the very flight code the training env runs. Per control period it services the GCS
-//! (commands, failsafes, telemetry) and then commands the motors for what the mode asks:
-//!
-//! - off: zero RPM, and in lockstep paced to the wall clock, so an idle SIL does not burn two cores;
-//! - hold (LOITER, takeoff): the PID toward a point;
-//! - land: the PID toward a point sinking at LAND_SPEED, disarm on touchdown;
-//! - GUIDED: the planner flies one RL step through `rl_step::Stepper`, the very function the
-//!   training env calls (observe, act, scale, fence, execute, record), with the PID, observer and
-//!   planner reset at the start of a flight as `QuadEnv::reset` does; within `PLN_HOLD_RAD` of the
-//!   goal (and slow) the PID holds the goal itself until the vehicle is pushed out again
-//!   (`handover`). The executor flies through `FlightPlant`, which services the GCS between control
-//!   periods and aborts the action when the mode changes, so a flight over UDP reproduces an
-//!   in-process episode and still obeys the GCS.
+//! The autopilot process: sockets and clocks around the one flight loop (`flight::flight_loop`),
+//! single-threaded. Per control period it services the ground station (commands, the GCS-loss
+//! failsafe on the wall clock, notices, telemetry), runs the flight loop on the HIL link's latest
+//! estimate — supervision, what the mode asks, the planner's RL step or the PID, exactly the code
+//! `policy arrival` and the flight profile's training env run in-process — and sends the motor
+//! command to the sim. With the motors off it follows the wall clock in lockstep, so an idle SIL
+//! does not burn two cores; `--speed` caps a lockstep flight at a multiple of real time.
 //!
 //! Telemetry `time_boot_ms` is the simulation clock (as in PX4 lockstep SITL); telemetry rates and
 //! the GCS failsafe run on the wall clock, which is what a person at a GCS lives by.
@@ -21,15 +14,12 @@ use crate::hil::{HilError, HilLink};
 use crate::param_file::ParamFile;
 use crate::tlog::TlogWriter;
 use flight::config::Config;
-use flight::fence::Fence;
-use flight::fsm::{Activity, Fsm, Severity};
-use flight::guided::{Guided, Tick};
-use flight::handover::Handover;
-use flight::params::DEFAULT_HOLD_RAD_M;
+use flight::flight_loop::{Control, FlightLoop};
+use flight::fsm::{Activity, Severity};
 use flight::params::{self, Params};
-use flight::planner;
+use flight::planner::{self, Brain};
 use flight::profile::Profile;
-use flight::{Action, Estimate, Plant, PlantError, Target};
+use flight::{Action, Estimate};
 use nalgebra::Vector3;
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -147,11 +137,9 @@ impl Recorder {
     }
 }
 
-/// What the GCS side of the loop owns (everything `FlightPlant` needs besides the HIL link).
+/// What the GCS side of the loop owns (everything but the HIL link and the flight loop).
 struct Io {
     gcs: GcsLink,
-    fsm: Fsm,
-    params: Params,
     rates: Rates,
     boot: Instant,
     recorder: Option<Recorder>,
@@ -165,24 +153,24 @@ struct Io {
 }
 
 impl Io {
-    fn snapshot(&self, est: Option<Estimate>, hil: &HilLink) -> Snapshot {
+    fn snapshot(&self, fl: &FlightLoop, est: Option<Estimate>, hil: &HilLink) -> Snapshot {
         let boot_ms = est.map_or(0, |e| (e.time * 1000.0) as u32);
-        let mut s = Snapshot::from_fsm(&self.fsm, est, boot_ms);
+        let mut s = Snapshot::from_fsm(&fl.fsm, est, boot_ms);
         s.gcs = self.gcs.decoder.counters;
         s.hil = hil.counters();
         s
     }
 
     /// Commands, failsafes, notices and telemetry; waits up to `wait` for the GCS when given.
-    fn service(&mut self, hil: &HilLink, wait: Option<Duration>) {
+    fn service(&mut self, hil: &HilLink, fl: &mut FlightLoop, wait: Option<Duration>) {
         let now = self.boot.elapsed().as_secs_f64();
         let est = hil.estimate();
         let frames = self.gcs.poll(wait);
         if !frames.is_empty() {
-            let snap = self.snapshot(est, hil);
+            let snap = self.snapshot(fl, est, hil);
             let mut ctx = Ctx {
-                fsm: &mut self.fsm,
-                params: &mut self.params,
+                fsm: &mut fl.fsm,
+                params: &mut fl.params,
                 rates: &mut self.rates,
                 snapshot: &snap,
                 now,
@@ -193,18 +181,19 @@ impl Io {
             for r in std::mem::take(&mut self.replies) {
                 self.gcs.send_reply(&r);
             }
-            self.save_params();
+            self.save_params(&mut fl.params);
         }
         if let Some(e) = est {
-            self.fsm.check_gcs(now, &e.pos, &self.params);
+            // The GCS-loss failsafe runs on the wall clock a person at a ground station lives by.
+            fl.fsm.check_gcs(now, &e.pos, &fl.params);
         }
-        self.send_notices();
-        for r in gcs::mission_events(&mut self.fsm, &self.params, now) {
+        self.send_notices(fl);
+        for r in gcs::mission_events(&mut fl.fsm, &fl.params, now) {
             self.gcs.send_reply(&r);
         }
         let due = self.rates.due(now);
         if !due.is_empty() {
-            let snap = self.snapshot(est, hil);
+            let snap = self.snapshot(fl, est, hil);
             for id in due {
                 if let Some(r) = gcs::telemetry(id, &snap) {
                     self.gcs.send_reply(&r);
@@ -216,10 +205,10 @@ impl Io {
     }
 
     /// A ground station set a parameter: rewrite the parameter file.
-    fn save_params(&mut self) {
+    fn save_params(&mut self, params: &mut Params) {
         let Some(file) = &self.param_file else { return };
-        if self.params.take_dirty() {
-            if let Err(e) = file.save(&self.params) {
+        if params.take_dirty() {
+            if let Err(e) = file.save(params) {
                 eprintln!("autopilot: {e}");
                 self.gcs.send_notice(&flight::fsm::Notice {
                     severity: Severity::Warning,
@@ -229,8 +218,8 @@ impl Io {
         }
     }
 
-    fn send_notices(&mut self) {
-        for n in std::mem::take(&mut self.fsm.notices) {
+    fn send_notices(&mut self, fl: &mut FlightLoop) {
+        for n in fl.take_notices() {
             eprintln!("autopilot: {}", n.text);
             self.gcs.send_notice(&n);
         }
@@ -256,115 +245,15 @@ impl Io {
     }
 }
 
-/// The HIL link as the executor's `Plant`, servicing the GCS between control periods.
-struct FlightPlant<'a> {
-    hil: &'a mut HilLink,
-    io: &'a mut Io,
-    epoch: u64,
-    dt: f64,
-    /// The motors' floor [RPM] (the land detector watches for it).
-    min_rpm: f64,
-    fail: Option<HilError>,
-}
-
-impl FlightPlant<'_> {
-    /// Send `rpm` for one control period (shared by the executor path and the PID-only modes).
-    fn period(&mut self, rpm: &[f64; 4]) -> Result<(), PlantError> {
-        self.period_with(rpm, false)
-    }
-
-    /// One control period with `rpm`, or with no applied force at all when `force_free`.
-    fn period_with(&mut self, rpm: &[f64; 4], force_free: bool) -> Result<(), PlantError> {
-        self.io.service(self.hil, None);
-        if self.io.fsm.epoch != self.epoch || !self.io.fsm.sim_ok {
-            return Err(PlantError("interrupted by a mode change".into()));
-        }
-        self.hil.armed = self.io.fsm.armed;
-        self.hil.custom_mode = self.io.fsm.mode.custom_mode();
-        let timeout = Duration::from_secs_f64(self.io.params.get(params::FS_SIM_TMO));
-        let stepped = if force_free {
-            self.hil.step_force_free(timeout)
-        } else {
-            self.hil.step(rpm, timeout)
-        };
-        if let Err(e) = stepped {
-            self.fail = Some(e);
-            return Err(PlantError(format!("HIL link: {e:?}")));
-        }
-        if let Some(e) = self.hil.estimate() {
-            if !force_free {
-                self.io.fsm.motors_at_floor = rpm.iter().all(|r| *r <= self.min_rpm + 1.0);
-            }
-            self.io.fsm.update(&e.pos, &e.vel, self.dt);
-            self.io.fsm.check_fence(e.time, &e.pos, &self.io.params);
-            self.io.fsm.auto_step(&e.pos, e.time, &mut self.io.params);
-            if self.io.fsm.armed {
-                let (mode, armed) = (self.io.fsm.mode.custom_mode(), self.io.fsm.armed);
-                if let Some(r) = &mut self.io.recorder {
-                    r.period(&e, mode, armed);
-                }
-            }
-            self.pace(e.time);
-        }
-        Ok(())
-    }
-
-    /// The `--speed` limit: wait (serving the GCS) until the wall clock has caught up.
-    fn pace(&mut self, sim_t: f64) {
-        let Some(speed) = self.io.speed else { return };
-        let now = Instant::now();
-        let (wall0, sim0) = *self.io.pace_anchor.get_or_insert((now, sim_t));
-        let due = wall0 + Duration::from_secs_f64(((sim_t - sim0) / speed).max(0.0));
-        if sim_t < sim0 || now.saturating_duration_since(due) > Duration::from_secs(1) {
-            // Restarted sim or far behind: count from here instead of rushing to catch up.
-            self.io.pace_anchor = Some((now, sim_t));
-            return;
-        }
-        while let Some(left) = due.checked_duration_since(Instant::now()) {
-            if left.is_zero() || self.io.fsm.epoch != self.epoch {
-                break;
-            }
-            self.io.service(self.hil, Some(left));
-        }
-    }
-}
-
-impl Plant for FlightPlant<'_> {
-    fn estimate(&self) -> Estimate {
-        self.hil.estimate().unwrap_or(Estimate {
-            pos: Vector3::zeros(),
-            att: Default::default(),
-            vel: Vector3::zeros(),
-            body_rates: Vector3::zeros(),
-            time: 0.0,
-        })
-    }
-
-    fn actuate(&mut self, rpm: &[f64; 4], trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
-        self.period(rpm)?;
-        trace.push(self.estimate().pos);
-        Ok(())
-    }
-
-    fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
-        self.period_with(&[0.0; 4], true)?;
-        trace.push(self.estimate().pos);
-        Ok(())
-    }
-}
-
-/// The flight stack around one HIL link and one GCS endpoint.
+/// The flight stack around one HIL link and one GCS endpoint: sockets and clocks around the one
+/// flight loop (`flight::flight_loop`).
 pub struct Autopilot {
     hil: HilLink,
     io: Io,
-    /// The planner, the RL step shared with the training env (PID, executor, observer), and the
-    /// hold near the goal.
-    guided: Guided,
-    min_rpm: f64,
+    /// The mode machine, the parameters and the flight code shared with the training env.
+    fl: FlightLoop,
+    brain: Box<dyn Brain>,
     dt: f64,
-    /// The epoch whose activity is running (to notice a new one).
-    seen_epoch: Option<u64>,
-    land_target: Vector3<f64>,
     next_idle: Instant,
     /// Why the autopilot must stop flying (a sim at another control rate).
     fatal: Option<String>,
@@ -411,7 +300,6 @@ impl Autopilot {
                     o.gcs_listen
                 )
             })?;
-        let dt = 1.0 / cfg.executor.control_hz;
         eprintln!(
             "autopilot: sim {}, GCS port {} → {}, policy {} ({} profile, control {hz} Hz){}{}",
             o.sim,
@@ -434,15 +322,11 @@ impl Autopilot {
                 .unwrap_or_default(),
         );
         let stepper = choice.stepper(Vector3::zeros());
-        let guided = Guided::new(stepper, choice.brain, Handover::within(DEFAULT_HOLD_RAD_M));
-        let v = &cfg.vehicle;
-        let min_rpm = v.pwm2rpm_scale * v.min_pwm + v.pwm2rpm_const;
+        let fl = FlightLoop::new(&cfg, stepper, o.params);
         Ok(Autopilot {
             hil,
             io: Io {
                 gcs,
-                fsm: Fsm::default(),
-                params: o.params,
                 rates: Rates::default(),
                 boot: Instant::now(),
                 recorder,
@@ -453,11 +337,9 @@ impl Autopilot {
                 pace_anchor: None,
                 param_file: o.param_file,
             },
-            guided,
-            min_rpm,
-            dt,
-            seen_epoch: None,
-            land_target: Vector3::zeros(),
+            dt: fl.dt(),
+            fl,
+            brain: choice.brain,
             next_idle: Instant::now(),
             fatal: None,
         })
@@ -472,7 +354,7 @@ impl Autopilot {
     /// error says why and how to fix it).
     pub fn run(&mut self, stop: &AtomicBool) -> Result<(), String> {
         while !stop.load(Ordering::Relaxed) && self.fatal.is_none() {
-            if !self.io.fsm.sim_ok {
+            if !self.fl.fsm.sim_ok {
                 self.reconnect(stop);
                 continue;
             }
@@ -489,30 +371,31 @@ impl Autopilot {
 
     fn reconnect(&mut self, stop: &AtomicBool) {
         while !stop.load(Ordering::Relaxed) {
-            self.io.service(&self.hil, Some(Duration::from_millis(20)));
+            self.io
+                .service(&self.hil, &mut self.fl, Some(Duration::from_millis(20)));
             match self.hil.wait_sample(Duration::from_millis(50)) {
                 Ok(()) => {
                     if self.hil.samples == 1 {
                         eprintln!("autopilot: sim link up");
                     }
-                    self.io.fsm.sim_back(false);
+                    self.fl.fsm.sim_back(false);
                     break;
                 }
                 Err(HilError::Restarted) => {
-                    self.io.fsm.sim_back(true);
+                    self.fl.fsm.sim_back(true);
                     break;
                 }
                 Err(HilError::Lost | HilError::Period(_)) => {}
             }
         }
-        self.io.send_notices();
+        self.io.send_notices(&mut self.fl);
         self.next_idle = Instant::now();
     }
 
     fn fail(&mut self, e: HilError) {
         match e {
-            HilError::Lost => self.io.fsm.sim_lost(),
-            HilError::Restarted => self.io.fsm.sim_back(true),
+            HilError::Lost => self.fl.fsm.sim_lost(),
+            HilError::Restarted => self.fl.fsm.sim_back(true),
             HilError::Period(us) => {
                 let hz = 1.0 / self.dt;
                 let text = format!(
@@ -525,121 +408,102 @@ impl Autopilot {
                     "sim control rate mismatch: not flying",
                 ));
                 self.fatal = Some(text);
-                self.io.fsm.sim_lost();
+                self.fl.fsm.sim_lost();
             }
         }
-        self.io.send_notices();
+        self.io.send_notices(&mut self.fl);
     }
 
+    /// One control period: the ground station first (a command applies to this period), the
+    /// flight loop, the motor command to the sim, the records and the pacing.
     fn control_period(&mut self) {
+        self.io.service(&self.hil, &mut self.fl, None);
         let Some(est) = self.hil.estimate() else {
-            self.io.fsm.sim_lost();
+            self.fl.fsm.sim_lost();
             return;
         };
-        let activity = self.io.fsm.activity();
-        if self.seen_epoch != Some(self.io.fsm.epoch) {
-            self.seen_epoch = Some(self.io.fsm.epoch);
-            self.land_target = est.pos;
+        let idle = self.fl.fsm.activity() == Activity::Off;
+        if idle {
+            self.idle_wait();
         }
-        if activity != Activity::Off && self.io.fsm.take_flight_start() {
-            self.guided.start_flight();
+        let control = self.fl.fly(&est, self.brain.as_mut());
+        self.io.send_notices(&mut self.fl);
+        if let Some(rec) = self.fl.take_step() {
+            let t1 = est.time;
+            if let Some(r) = &mut self.io.recorder {
+                let ser_w = self.fl.params.get(params::SER_W);
+                r.rl_step(
+                    t1 - rec.outcome.duration_s,
+                    t1,
+                    &self.fl.stepper.goal(),
+                    &rec.raw,
+                    &rec.action,
+                    &rec.outcome,
+                    &rec.error_state,
+                    ser_w,
+                );
+            }
         }
-        let epoch = self.io.fsm.epoch;
-        let mut plant = FlightPlant {
-            hil: &mut self.hil,
-            io: &mut self.io,
-            epoch,
-            dt: self.dt,
-            min_rpm: self.min_rpm,
-            fail: None,
+        self.hil.armed = self.fl.fsm.armed;
+        self.hil.custom_mode = self.fl.fsm.mode.custom_mode();
+        let timeout = Duration::from_secs_f64(self.fl.params.get(params::FS_SIM_TMO));
+        let stepped = match control {
+            Control::Coast => self.hil.step_force_free(timeout),
+            Control::Motors(rpm) => self.hil.step(&rpm, timeout),
+            Control::Decide => unreachable!("FlightLoop::fly decides"),
         };
-        match activity {
-            Activity::Off => {
-                // Motors stopped. In lockstep nothing else paces the pair, so follow the wall clock
-                // (and answer the GCS at once while waiting).
-                let period = Duration::from_secs_f64(self.dt);
-                loop {
-                    let left = self.next_idle.saturating_duration_since(Instant::now());
-                    if left.is_zero() || plant.io.fsm.epoch != epoch {
-                        break;
-                    }
-                    plant.io.service(plant.hil, Some(left));
+        if let Err(e) = stepped {
+            self.fail(e);
+            return;
+        }
+        if let Some(e) = self.hil.estimate() {
+            if self.fl.fsm.armed {
+                let (mode, armed) = (self.fl.fsm.mode.custom_mode(), self.fl.fsm.armed);
+                if let Some(r) = &mut self.io.recorder {
+                    r.period(&e, mode, armed);
                 }
-                self.next_idle = (self.next_idle + period).max(Instant::now());
-                plant.io.pace_anchor = None;
-                let _ = plant.period(&[0.0; 4]);
-                plant.io.pace_anchor = None;
             }
-            Activity::Hold(p) => {
-                let rpm = self.guided.stepper.pid.control(&est, &Target::hold(p));
-                let _ = plant.period(&rpm);
-            }
-            Activity::Land => {
-                let speed = plant.io.params.get(params::LAND_SPEED);
-                self.land_target.z = (self.land_target.z - speed * self.dt).max(-0.2);
-                let target = Target {
-                    pos: self.land_target,
-                    vel: Vector3::new(0.0, 0.0, -speed),
-                    yaw: 0.0,
-                };
-                let rpm = self.guided.stepper.pid.control(&est, &target);
-                let _ = plant.period(&rpm);
-            }
-            Activity::Guided(goal) => {
-                let io = &mut *plant.io;
-                let g = &mut self.guided;
-                if io.fsm.take_new_goal() {
-                    g.new_goal(goal);
-                }
-                // Parameters apply at once, as the training env's settings do.
-                let p = &io.params;
-                let ser_w = p.get(params::SER_W);
-                let arrival = p.get(params::ARR_TOL);
-                g.handover.radius_m = p.get(params::PLN_HOLD_RAD);
-                g.stepper.set_goal(goal);
-                g.stepper.carrot_m = Some(p.get(params::PLN_CARROT));
-                g.stepper.fence = Some(Fence {
-                    radius_m: p.get(params::FENCE_RAD),
-                    alt_m: p.get(params::FENCE_ALT),
-                });
-                g.stepper.observer.preference = ser_w;
-                g.stepper.executor.cfg.v_max = p.get(params::V_MAX);
-                // An interrupted or failed tick records nothing; `plant.fail` says why.
-                match g.tick(&mut plant) {
-                    Ok(Tick::Held) => {
-                        if let Some(e) = plant.hil.estimate() {
-                            let err = (e.pos - goal).norm();
-                            if err <= arrival {
-                                plant.io.fsm.arrived(err);
-                            }
-                        }
-                    }
-                    Ok(Tick::Stepped(rec)) => {
-                        let io = &mut *plant.io;
-                        let t1 = plant.hil.estimate().map_or(0.0, |e| e.time);
-                        if let Some(r) = &mut io.recorder {
-                            r.rl_step(
-                                est.time,
-                                t1,
-                                &goal,
-                                &rec.raw,
-                                &rec.action,
-                                &rec.outcome,
-                                &rec.error_state,
-                                ser_w,
-                            );
-                        }
-                        let err = (rec.outcome.end - goal).norm();
-                        if err <= arrival {
-                            io.fsm.arrived(err);
-                        }
-                    }
-                    Err(_) => {}
-                }
+            if idle {
+                self.io.pace_anchor = None;
+            } else {
+                self.pace(e.time);
             }
         }
-        if let Some(e) = plant.fail {
-            self.fail(e);
+    }
+
+    /// Motors stopped: in lockstep nothing else paces the pair, so follow the wall clock (and
+    /// answer the GCS at once while waiting).
+    fn idle_wait(&mut self) {
+        let period = Duration::from_secs_f64(self.dt);
+        let epoch = self.fl.fsm.epoch;
+        loop {
+            let left = self.next_idle.saturating_duration_since(Instant::now());
+            if left.is_zero() || self.fl.fsm.epoch != epoch {
+                break;
+            }
+            self.io.service(&self.hil, &mut self.fl, Some(left));
+        }
+        self.next_idle = (self.next_idle + period).max(Instant::now());
+        self.io.pace_anchor = None;
+    }
+
+    /// The `--speed` limit: wait (serving the GCS) until the wall clock has caught up.
+    fn pace(&mut self, sim_t: f64) {
+        let Some(speed) = self.io.speed else { return };
+        let now = Instant::now();
+        let (wall0, sim0) = *self.io.pace_anchor.get_or_insert((now, sim_t));
+        let due = wall0 + Duration::from_secs_f64(((sim_t - sim0) / speed).max(0.0));
+        if sim_t < sim0 || now.saturating_duration_since(due) > Duration::from_secs(1) {
+            // Restarted sim or far behind: count from here instead of rushing to catch up.
+            self.io.pace_anchor = Some((now, sim_t));
+            return;
+        }
+        let epoch = self.fl.fsm.epoch;
+        while let Some(left) = due.checked_duration_since(Instant::now()) {
+            if left.is_zero() || self.fl.fsm.epoch != epoch {
+                break;
+            }
+            self.io.service(&self.hil, &mut self.fl, Some(left));
         }
     }
 }

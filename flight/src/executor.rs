@@ -13,7 +13,7 @@
 
 use crate::config::{ExecutorConfig, SpeedLaw};
 use crate::pid::{Pid, Target};
-use crate::plant::{Plant, PlantError};
+use crate::plant::{Estimate, Plant, PlantError};
 use nalgebra::Vector3;
 use std::str::FromStr;
 
@@ -106,21 +106,50 @@ impl FromStr for Mode {
     }
 }
 
-/// Runs actions on a plant with a PID.
+/// Runs actions with a PID, on a plant (`execute`) or one control period at a time (`begin`,
+/// `next`: what the flight loop calls, so an action can be flown between other duties of the
+/// period). Both are the same arithmetic in the same order.
 #[derive(Clone, Debug)]
 pub struct Executor {
     pub cfg: ExecutorConfig,
     pub mode: Mode,
+}
+
+/// An action being flown ([`Executor::begin`]).
+#[derive(Clone, Debug)]
+pub struct Flying {
+    target: Target,
+    start: Vector3<f64>,
+    start_time: f64,
+    steps: u32,
+    /// The open-loop variant's one PID evaluation, held.
+    held: Option<[f64; 4]>,
+    coasted: bool,
+    /// Positions at the control rate, from the start.
     trajectory: Vec<Vector3<f64>>,
+}
+
+impl Flying {
+    /// Where the PID is sent.
+    pub fn target(&self) -> &Target {
+        &self.target
+    }
+}
+
+/// What the executor wants for the next control period.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Next {
+    /// Hold these motor speeds [RPM] for the period.
+    Motors([f64; 4]),
+    /// A period with no applied force at all (`ExecutorConfig::force_free_step`).
+    Coast,
+    /// The action is over.
+    Done(Outcome),
 }
 
 impl Executor {
     pub fn new(cfg: ExecutorConfig, mode: Mode) -> Self {
-        Executor {
-            cfg,
-            mode,
-            trajectory: Vec::new(),
-        }
+        Executor { cfg, mode }
     }
 
     /// Control steps in the full duration (96 for 2 s at 48 Hz).
@@ -128,56 +157,80 @@ impl Executor {
         (self.cfg.max_duration_s * self.cfg.control_hz).round() as u32
     }
 
-    /// Execute one action from the plant's current state.
+    /// Start flying `action` from `start`: the PID is sent to p_t + Δ at the action's velocity,
+    /// facing `yaw`.
+    pub fn begin(&self, start: &Estimate, action: &Action, yaw: f64) -> Flying {
+        Flying {
+            target: Target {
+                pos: start.pos + action.delta,
+                vel: action.vel,
+                yaw,
+            },
+            start: start.pos,
+            start_time: start.time,
+            steps: 0,
+            held: None,
+            coasted: false,
+            trajectory: vec![start.pos],
+        }
+    }
+
+    /// The next control period of `f`, with the vehicle at `est` now.
+    pub fn next(&self, f: &mut Flying, pid: &mut Pid, est: &Estimate) -> Next {
+        if f.steps > 0 || f.coasted {
+            f.trajectory.push(est.pos);
+        }
+        let more = match self.mode {
+            Mode::ClosedLoop => {
+                let tol = self.cfg.arrival_tolerance_m;
+                let arrived = tol.is_some_and(|t| (est.pos - f.target.pos).norm() <= t);
+                f.steps < self.max_control_steps() && !(arrived && f.steps > 0)
+            }
+            Mode::OpenLoop => f.steps < self.cfg.open_loop_hold.max(1),
+        };
+        if more && !f.coasted {
+            let rpm = match self.mode {
+                Mode::ClosedLoop => pid.control(est, &f.target),
+                Mode::OpenLoop => *f.held.get_or_insert_with(|| pid.control(est, &f.target)),
+            };
+            f.steps += 1;
+            return Next::Motors(rpm);
+        }
+        if self.cfg.force_free_step && !f.coasted {
+            f.coasted = true;
+            return Next::Coast;
+        }
+        Next::Done(Outcome {
+            start: f.start,
+            target: f.target.pos,
+            end: est.pos,
+            duration_s: est.time - f.start_time,
+            control_steps: f.steps,
+            trajectory: std::mem::take(&mut f.trajectory),
+        })
+    }
+
+    /// Execute one action from the plant's current state, the trajectory at the physics rate as
+    /// far as the plant reports it.
     pub fn execute<P: Plant>(
         &mut self,
         plant: &mut P,
         pid: &mut Pid,
         action: &Action,
     ) -> Result<Outcome, PlantError> {
-        let start_est = plant.estimate();
-        let start = start_est.pos;
-        let target = Target {
-            pos: start + action.delta,
-            vel: action.vel,
-            yaw: 0.0,
-        };
-        self.trajectory.clear();
-        self.trajectory.push(start);
-        let mut steps = 0;
-        match self.mode {
-            Mode::ClosedLoop => {
-                let tol = self.cfg.arrival_tolerance_m;
-                for _ in 0..self.max_control_steps() {
-                    let est = plant.estimate();
-                    if tol.is_some_and(|t| (est.pos - target.pos).norm() <= t) && steps > 0 {
-                        break;
-                    }
-                    let rpm = pid.control(&est, &target);
-                    plant.actuate(&rpm, &mut self.trajectory)?;
-                    steps += 1;
-                }
-            }
-            Mode::OpenLoop => {
-                let rpm = pid.control(&start_est, &target);
-                for _ in 0..self.cfg.open_loop_hold.max(1) {
-                    plant.actuate(&rpm, &mut self.trajectory)?;
-                    steps += 1;
+        let start = plant.estimate();
+        let mut f = self.begin(&start, action, 0.0);
+        let mut trace = vec![start.pos];
+        loop {
+            match self.next(&mut f, pid, &plant.estimate()) {
+                Next::Motors(rpm) => plant.actuate(&rpm, &mut trace)?,
+                Next::Coast => plant.coast(&mut trace)?,
+                Next::Done(mut o) => {
+                    o.trajectory = trace;
+                    return Ok(o);
                 }
             }
         }
-        if self.cfg.force_free_step {
-            plant.coast(&mut self.trajectory)?;
-        }
-        let end_est = plant.estimate();
-        Ok(Outcome {
-            start,
-            target: target.pos,
-            end: end_est.pos,
-            duration_s: end_est.time - start_est.time,
-            control_steps: steps,
-            trajectory: self.trajectory.clone(),
-        })
     }
 }
 

@@ -1,8 +1,8 @@
 //! marq's flight core: everything the vehicle computes, as plain structs and functions with no
 //! sockets, clocks or threads — configuration and profiles, the DSL cascaded PID, the closed-loop
 //! action executor (one vehicle, and N at once in `batch`), the paper's observation and rewards,
-//! the one RL step training and flight both call (`rl_step`), GUIDED with the hand-over to the PID
-//! hold, the fence, the mode machine (`fsm`), missions, parameters, and the networks for inference.
+//! the one RL step training and flight both call (`rl_step`), the one flight loop every flight runs
+//! (`flight_loop`: supervision, modes, GUIDED with the hand-over to the PID hold), the fence, the mode machine (`fsm`), missions, parameters, and the networks for inference.
 //! Its one file access is reading a model directory (`net`), so training and flight read the same
 //! bytes. The `autopilot` crate is the process around it (HIL link, ground control, tlog, the
 //! loop); the training environment (`policy`) runs the very same code in-process.
@@ -12,8 +12,8 @@ pub mod batch;
 pub mod config;
 pub mod executor;
 pub mod fence;
+pub mod flight_loop;
 pub mod fsm;
-pub mod guided;
 pub mod handover;
 pub mod home;
 pub mod mission;

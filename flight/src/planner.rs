@@ -9,17 +9,41 @@ use crate::config::{Config, ExecutorConfig};
 use crate::net::dynamics::LearnedDynamics;
 use crate::net::Policy;
 use crate::observe::{Layout, TRAINED_GOAL};
+use crate::plant::Estimate;
 use crate::profile::Profile;
 use crate::rl_step::IdealModel;
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// An RL policy as the flight loop sees it. Deterministic: the same observations give the same
+/// What a planner knows when the flight loop asks it for the next action: the observation the
+/// trained policies read, and the state estimate and goals behind it (what a classical planner
+/// reads instead).
+#[derive(Clone, Copy, Debug)]
+pub struct Decision<'a> {
+    /// The observation, laid out as the brain's `layout()`.
+    pub obs: &'a [f32],
+    pub est: &'a Estimate,
+    /// The goal flown to (world frame) ...
+    pub goal: Vector3<f64>,
+    /// ... and the goal shown to the policy (the carrot on the line toward it when far).
+    pub shown_goal: Vector3<f64>,
+    /// How raw actions are scaled.
+    pub scaling: &'a ExecutorConfig,
+    /// The first decision of a flight or of a new goal.
+    pub episode_start: bool,
+}
+
+/// A planner as the flight loop sees it. Deterministic: the same observations give the same
 /// actions, which the HIL equivalence test relies on.
 pub trait Brain {
     /// The next raw action for an observation laid out as `layout()`.
     fn act(&mut self, obs: &[f32]) -> [f32; 4];
+    /// The next raw action for a decision of the flight loop (by default: `act` on its
+    /// observation; classical planners read the estimate instead).
+    fn decide(&mut self, d: &Decision) -> [f32; 4] {
+        self.act(d.obs)
+    }
     /// Start of an episode (clears recurrent state).
     fn reset(&mut self);
     /// The observation this brain takes.

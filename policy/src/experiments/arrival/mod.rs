@@ -1,5 +1,6 @@
-//! The arrival test of a planner as the product flies it: the whole GUIDED loop (`autopilot::
-//! guided`: the RL step, the handover to the PID hold, the fence-bounded targets) flown in-process
+//! The arrival test of a planner as the product flies it: the autopilot's one flight loop
+//! (`flight::flight_loop`: supervision with the fence failsafe and the land detector, GUIDED with
+//! the RL step, the handover to the PID hold, the fence-bounded targets) flown in-process
 //! on the `sim` world from a start to a goal under a constant wind, until the vehicle has been
 //! within ARR_TOL of the goal for 10 s or the time runs out. The case set is the paper's 15
 //! evaluation winds from (2, 0, 0) on the floor to (0, 0, 1), and a seeded random set: a wind vector
@@ -11,9 +12,11 @@
 
 use crate::experiments::eval::Direction;
 use flight::fence::Fence;
-use flight::guided::{Guided, Tick};
-use flight::handover::{Handover, Phase};
-use flight::planner::{self, DEFAULT_CARROT_M};
+use flight::flight_loop::{Control, FlightLoop};
+use flight::fsm::Verdict;
+use flight::handover::Phase;
+use flight::params;
+use flight::planner;
 use flight::{Plant, Profile};
 use learn::flight_task::FlightTask;
 use learn::sim_plant::SimPlant;
@@ -159,7 +162,10 @@ pub fn time_limit_s(start: &Vector3<f64>, goal: &Vector3<f64>) -> f64 {
 }
 
 /// Fly `case` with the planner `policy` (a model directory or `p-controller`) at preference `w`,
-/// handing over to the PID hold within `hold_radius_m` (the autopilot's PLN_HOLD_RAD).
+/// handing over to the PID hold within `hold_radius_m` (the autopilot's PLN_HOLD_RAD): the
+/// autopilot's own flight loop (`flight::flight_loop`), armed in GUIDED with the case's goal, on
+/// the in-process sim, with the autopilot's default parameters otherwise (fence, carrot, speed
+/// limit, arrival tolerance).
 pub fn fly(
     policy: &str,
     profile: Option<Profile>,
@@ -171,8 +177,8 @@ pub fn fly(
     let cfg = choice.config.clone();
     let start = Vector3::from(case.start);
     let goal = Vector3::from(case.goal);
-    let mut params = Params::cf2x();
-    params.physics_hz = choice.profile.physics_hz();
+    let mut physics = Params::cf2x();
+    physics.physics_hz = choice.profile.physics_hz();
     let wind = match &case.gusts {
         Some(segments) => Wind::Piecewise {
             segments: segments
@@ -182,15 +188,35 @@ pub fn fly(
         },
         None => Wind::Constant(Vector3::from(case.wind)),
     };
-    let world = World::new(params, start, wind);
+    let world = World::new(physics, start, wind);
     let mut plant = SimPlant::new(world, cfg.executor.control_hz);
-    let mut stepper = choice.stepper(goal);
-    stepper.carrot_m = Some(DEFAULT_CARROT_M);
-    stepper.fence = Some(FENCE);
-    stepper.observer.preference = w;
-    let mut g = Guided::new(stepper, choice.brain, Handover::within(hold_radius_m));
-    g.start_flight();
-    g.new_goal(goal);
+    let mut table = flight::params::Params::default();
+    let set = |t: &mut flight::params::Params, name, v: f64| {
+        t.set(name, v as f32)
+            .map(|_| ())
+            .map_err(|e| format!("{e} (flying {})", case.name))
+    };
+    set(&mut table, params::SER_W, w)?;
+    set(&mut table, params::PLN_HOLD_RAD, hold_radius_m)?;
+    let tol = table.get(params::ARR_TOL);
+    let fence = Fence {
+        radius_m: table.get(params::FENCE_RAD),
+        alt_m: table.get(params::FENCE_ALT),
+    };
+    let mut fl = FlightLoop::new(&cfg, choice.stepper(goal), table);
+    let mut brain = choice.brain;
+    fl.fsm.sim_back(false);
+    let here = plant.estimate().pos;
+    let armed = fl.fsm.arm() == Verdict::Accepted && fl.fsm.set_mode(4, &here) == Verdict::Accepted;
+    if !armed {
+        return Err(format!(
+            "{}: the autopilot would not arm in GUIDED",
+            case.name
+        ));
+    }
+    fl.fsm
+        .set_goal(&goal, &fl.params)
+        .map_err(|e| format!("{}: {e}", case.name))?;
 
     let limit = time_limit_s(&start, &goal);
     let mut f = Flight {
@@ -207,50 +233,51 @@ pub fn fly(
     // Hold time since the vehicle last came within ARR_TOL: it counts toward the arrival only if
     // the vehicle leaves again (the 10 s that make the arrival are not part of arriving).
     let mut hold_in_window = 0.0;
+    let mut trace = Vec::new();
     loop {
         let before = plant.estimate();
         if before.time >= limit || arrived_at.is_some_and(|t| before.time >= t + HOLD_S) {
             break;
         }
-        let phase_before = g.phase();
-        let tick = g.tick(&mut plant).map_err(|e| e.to_string())?;
+        let holding = fl.phase() == Phase::Hold && !fl.acting();
+        trace.clear();
+        match fl.fly(&before, brain.as_mut()) {
+            Control::Motors(rpm) => plant.actuate(&rpm, &mut trace),
+            Control::Coast => plant.coast(&mut trace),
+            Control::Decide => unreachable!("FlightLoop::fly decides"),
+        }
+        .map_err(|e| e.to_string())?;
+        fl.take_notices();
+        if let Some(rec) = fl.take_step() {
+            action_err += rec.outcome.error().norm();
+            f.rl_steps += 1;
+            if arrived_at.is_none() {
+                planner_closed +=
+                    (goal - rec.outcome.start).norm() - (goal - rec.outcome.end).norm();
+            }
+        }
         let est = plant.estimate();
-        let (d_before, d_after) = ((goal - before.pos).norm(), (goal - est.pos).norm());
-        let trace: Vec<Vector3<f64>> = match &tick {
-            Tick::Stepped(rec) => {
-                action_err += rec.outcome.error().norm();
-                f.rl_steps += 1;
-                if arrived_at.is_none() {
-                    planner_closed += d_before - d_after;
-                }
-                rec.outcome.trajectory[1..].to_vec()
-            }
-            Tick::Held => {
-                if arrived_at.is_none() && (phase_before == Phase::Hold || g.phase() == Phase::Hold)
-                {
-                    hold_in_window += est.time - before.time;
-                }
-                vec![est.pos]
-            }
-        };
-        for p in trace {
+        if arrived_at.is_none() && (holding || (fl.phase() == Phase::Hold && !fl.acting())) {
+            hold_in_window += est.time - before.time;
+        }
+        for p in &trace {
             if arrived_at.is_none() {
                 path += (p - last).norm();
             }
-            last = p;
-            if !FENCE.contains(&p) {
+            last = *p;
+            if !fence.contains(p) {
                 f.breach_periods += 1;
             }
         }
-        // Arrival: 10 s within ARR_TOL, judged at every tick's end.
-        let err = d_after;
+        // Arrival: 10 s within ARR_TOL, judged at every control period's end.
+        let err = (goal - est.pos).norm();
         window.push_back((est.time, err));
         while window.front().is_some_and(|(t, _)| est.time - t > HOLD_S) {
             window.pop_front();
         }
         if arrived_at.is_some() {
             held_max = held_max.max(err);
-        } else if err <= ARR_TOL_M {
+        } else if err <= tol {
             if within_since.is_none() {
                 f.hold_time_s += std::mem::take(&mut hold_in_window);
             }
