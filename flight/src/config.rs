@@ -206,11 +206,15 @@ impl Config {
     /// (4 × 28 mN at 20 000 PWM is 43 % of the weight); a 70° tilt limit and a desaturating mixer,
     /// without which take-offs into a strong updraft tumble (the idle floor clips the torques away)
     /// and strong steady winds blow a hovering vehicle off (the force direction passes the
-    /// horizon); and actions of 0.75 s instead of 2 s, so a flight of 2 m takes seconds, not
-    /// minutes, while the PID still completes most of each step (SER_W has an action error to
-    /// trade: at 0.5 s the PID's lag dominates it), with the speed spread over the axes in proportion
-    /// to the step (the paper's equation rather than its code). `policy inner-loop` measures each of these
-    /// against the DSL configuration (docs/paper-map.md, "Profiles").
+    /// horizon).
+    ///
+    /// Its actions are sized to the vehicle, not to the paper's 5 cm: up to 0.5 m per axis in 0.2 s
+    /// (a planner deciding at 5 Hz), a target speed of 0–3 m/s spread over the axes in proportion to
+    /// the step (the paper's equation v = v_target·|Δ_i| rather than its code's sign) and a 3 m/s
+    /// per-axis limit (V_MAX), so a planner can cruise at 2–2.5 m/s and ask for the accelerations
+    /// the PID reaches at its 70° tilt. `policy inner-loop` measures the PID changes against the
+    /// DSL configuration, `policy arrival --fronts` the action space with the classical planners
+    /// (docs/paper-map.md, "Profiles").
     pub fn flight() -> Config {
         Config {
             vehicle: Vehicle {
@@ -226,7 +230,11 @@ impl Config {
             },
             executor: ExecutorConfig {
                 control_hz: 240.0,
-                max_duration_s: 0.75,
+                delta_m: 0.5,
+                speed_scale: 1.5,
+                speed_offset: 1.0,
+                v_max: 3.0,
+                max_duration_s: 0.2,
                 speed_law: SpeedLaw::Proportional,
                 ..ExecutorConfig::default()
             },

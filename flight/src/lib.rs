@@ -9,6 +9,7 @@
 
 pub mod auto;
 pub mod batch;
+pub mod classical;
 pub mod config;
 pub mod executor;
 pub mod fence;
@@ -29,6 +30,7 @@ pub mod rl_step;
 
 pub use config::Config;
 pub use executor::{Action, Executor, Mode, Outcome};
+pub use flight_loop::FlightLoop;
 pub use observe::{Layout, Observer};
 pub use pid::{Pid, Target};
 pub use plant::{Estimate, Plant, PlantError};

@@ -57,6 +57,10 @@ pub const LAND_SPEED: &str = "LAND_SPEED";
 pub const PLN_CARROT: &str = "PLN_CARROT";
 pub const PLN_HOLD_RAD: &str = "PLN_HOLD_RAD";
 
+/// V_MAX's default [m/s]: the flight profile's per-axis limit (the paper's planners ask for at most
+/// 0.5 m/s, so it never binds them).
+pub const DEFAULT_V_MAX_MPS: f64 = 3.0;
+
 /// PLN_HOLD_RAD's default [m]: the paper's convergence radius.
 pub const DEFAULT_HOLD_RAD_M: f64 = 0.1;
 
@@ -87,9 +91,9 @@ impl Default for Params {
                 ),
                 p(
                     V_MAX,
-                    0.5,
+                    DEFAULT_V_MAX_MPS as f32,
                     0.05,
-                    2.0,
+                    5.0,
                     "per-axis speed limit of an action [m/s]",
                 ),
                 p(

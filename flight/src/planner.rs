@@ -265,8 +265,9 @@ impl Choice {
     }
 }
 
-/// Pick the planner from the `--policy` argument: `p-controller`, a model directory, or `auto`
-/// (the shipped `models/default`; the p-controller if no such directory is found). A model flies
+/// Pick the planner from the `--policy` argument: `p-controller`, a classical planner
+/// (`p-step:…`, `follower:…`, `classical`), a model directory, or `auto` (the shipped
+/// `models/default`; the p-controller if no such directory is found). A model flies
 /// with the autopilot its card records unless `config` overrides it; `profile` is the profile asked
 /// for (a model of another profile is refused; the p-controller flies it, the flight profile by
 /// default).
@@ -275,6 +276,18 @@ pub fn choose(
     profile: Option<Profile>,
     config: Option<Config>,
 ) -> Result<Choice, String> {
+    if arg.starts_with("p-step") || arg.starts_with("follower") {
+        let classical: crate::classical::Classical = arg.parse().map_err(|e| format!("{e}"))?;
+        let profile = profile.unwrap_or(Profile::Flight);
+        return Ok(Choice {
+            brain: classical.brain(),
+            profile,
+            config: config.unwrap_or_else(|| profile.autopilot()),
+            ideal: None,
+            residual: false,
+            dir: None,
+        });
+    }
     let dir = match arg {
         "p-controller" => None,
         "auto" => default_model_dir(),

@@ -254,16 +254,16 @@ mod tests {
 
     #[test]
     fn a_residual_planner_flies_the_p_controller_when_it_outputs_zero() {
-        let goal = Vector3::new(0.03, -1.0, 1.0);
+        let goal = Vector3::new(0.3, -2.0, 1.0);
         let mut s = Stepper::new(&Config::flight(), Layout::Flight, Mode::ClosedLoop, goal);
         s.residual = true;
         let mut plant = at(Vector3::new(0.0, 0.0, 1.0));
         let r = s.step(&mut plant, &[0.0; 4]).unwrap();
-        // The p-step: 3 cm of x (0.6 of the 5 cm scale), a full step toward y, speed 0.
+        // The p-step: 0.3 m of x (0.6 of the 0.5 m scale), a full step toward y, speed 0.
         assert!((r.applied[0] - 0.6).abs() < 1e-6 && r.applied[1] == -1.0 && r.applied[2] == 0.0);
         assert_eq!(r.applied[3], -1.0);
         assert!(
-            (r.action.delta - Vector3::new(0.03, -0.05, 0.0)).norm() < 1e-7,
+            (r.action.delta - Vector3::new(0.3, -0.5, 0.0)).norm() < 1e-6,
             "f32 actions"
         );
         assert_eq!(r.action.speed, 0.0);
@@ -304,7 +304,7 @@ mod tests {
         // Inside, nothing changes.
         let mut plant = at(Vector3::new(0.0, 0.0, 1.0));
         let r = s.step(&mut plant, &[1.0, 0.0, -1.0, -1.0]).unwrap();
-        assert!((r.action.delta - Vector3::new(0.05, 0.0, -0.05)).norm() < 1e-12);
+        assert!((r.action.delta - Vector3::new(0.5, 0.0, -0.5)).norm() < 1e-12);
     }
 
     #[test]

@@ -43,7 +43,8 @@ pub struct BatchedQuadEnvs {
 
 /// The profiles whose RL step is `QuadEnv::step_full` with nothing but what the batched path flies.
 fn supported(profile: Profile) -> bool {
-    matches!(profile, Profile::Physical | Profile::Flight)
+    // The flight profile's envs fly the autopilot's whole flight loop, one period at a time.
+    matches!(profile, Profile::Physical)
 }
 
 impl BatchedQuadEnvs {
@@ -60,6 +61,8 @@ impl BatchedQuadEnvs {
                 && c.autopilot.pid.rate_error == RateError::BodyRates
                 && !c.autopilot.executor.force_free_step
                 && c.physics.bullet_damping.is_none()
+                && c.physics.motor_gain.is_none()
+                && c.flight_loop.is_none()
                 && c.physics == f.physics
                 && c.mode == f.mode
                 && c.autopilot.vehicle == f.autopilot.vehicle
@@ -198,14 +201,16 @@ mod tests {
 
     /// Step the same envs through the batch engine and one by one: every observation, reward,
     /// objective and end is the same bit for bit, across episode ends and resets (the paper's
-    /// 102-step episodes with the training wind at seeded phases; the flight task, 240 Hz control,
-    /// drawn episodes, handover and fence), with a ragged split of 7 envs over the threads.
+    /// 102-step episodes with the training wind at seeded phases), with a ragged split of 7 envs
+    /// over the threads. The flight task's envs fly the whole flight loop and are declined.
     #[test]
     fn the_batch_engine_steps_exactly_as_the_envs_do_one_by_one() {
-        let cases = [
-            (Agent::DistErr, EnvConfig::training(Agent::DistErr), 7, 230),
-            (Agent::Ser, EnvConfig::flight(), 5, 60),
-        ];
+        let flight = envs_from(Agent::Ser, &EnvConfig::flight(), None, 3, 4);
+        assert!(
+            !VecEnv::new(flight).unwrap().batched(),
+            "the flight loop is flown one by one"
+        );
+        let cases = [(Agent::DistErr, EnvConfig::training(Agent::DistErr), 7, 230)];
         for (agent, cfg, n, steps) in cases {
             let make = || envs_from(agent, &cfg, None, 3, n);
             let mut scalar = VecEnv::new(make()).unwrap();

@@ -1,11 +1,15 @@
-//! The flight profile's training task: fly from anywhere to anywhere in the fence under any flyable
-//! wind, and hand the vehicle to the PID hold at the goal. Each episode draws, from the env's own
-//! seeded stream, a goal, a start (on the floor or hovering, near or beyond the carrot's reach) and
-//! a wind: a constant vector over the whole flyable range in the world or the body frame, with at
-//! times a step change and gusts on top. The reward keeps a gradient all the way in: progress toward
-//! the goal in metres (not −‖p* − p‖², flat within centimetres), a small cost per step, a bonus at
-//! the handover; the action-error objective R_err (eq. rew2) stays beside it for the SER utility
-//! u_w = R_nav + λ·w·R_err.
+//! The flight profile's training task: the arrival test itself — fly from anywhere to anywhere in
+//! the fence under any flyable wind, on a vehicle that is not quite the one the autopilot thinks it
+//! flies, and be within ARR_TOL of the goal for good as soon as possible. Each episode draws, from
+//! the env's own seeded stream, a goal, a start (on the floor or hovering, near or beyond the
+//! carrot's reach), a wind (a constant vector over the whole flyable range in the world or the body
+//! frame, with at times a step change and gusts on top) and a model error (mass and thrust off by up
+//! to 10 %, at times one motor at 90 %, a state estimate up to two control periods late). The
+//! episode runs the autopilot's flight loop, the hold near the goal included, until the vehicle has
+//! been within ARR_TOL for `settle_s` (a success), leaves the fence or flips (a failure), or the time
+//! runs out. R_nav pays the seconds spent outside ARR_TOL (what time to arrive measures), with
+//! progress toward the goal in metres as a gradient all the way in; the action-error objective R_err
+//! (eq. rew2) stays beside it for the SER utility u_w = R_nav + λ·w·R_err.
 
 use nalgebra::Vector3;
 use rand::Rng;
@@ -19,6 +23,41 @@ pub struct Draw {
     pub goal: Vector3<f64>,
     pub wind: Wind,
     pub frame: Frame,
+    pub model: ModelError,
+}
+
+/// How the simulated vehicle differs from the one the autopilot is configured for.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelError {
+    /// True mass over the configured one.
+    pub mass_scale: f64,
+    /// True thrust (and reaction-torque) coefficient over the configured one.
+    pub thrust_scale: f64,
+    /// Per-motor thrust shares (one weak motor), or all nominal.
+    pub motor_gain: Option<[f64; 4]>,
+    /// The state estimate is this many control periods old.
+    pub latency_periods: usize,
+}
+
+impl ModelError {
+    /// The vehicle exactly as configured.
+    pub const NONE: ModelError = ModelError {
+        mass_scale: 1.0,
+        thrust_scale: 1.0,
+        motor_gain: None,
+        latency_periods: 0,
+    };
+
+    /// The CF2X's physics with this error applied.
+    pub fn apply(&self, nominal: &sim::Params) -> sim::Params {
+        let mut p = nominal.clone();
+        p.mass *= self.mass_scale;
+        p.inertia = p.inertia.map(|i| i * self.mass_scale);
+        p.kf *= self.thrust_scale;
+        p.km *= self.thrust_scale;
+        p.motor_gain = self.motor_gain;
+        p
+    }
 }
 
 /// The task's distributions and reward scales (`policy train --task FILE` reads them as JSON;
@@ -43,9 +82,21 @@ pub struct FlightTask {
     pub gust_share: f64,
     /// Share of episodes whose wind is given in the body frame.
     pub body_frame_share: f64,
-    /// R_nav = progress_per_m·(d_t − d_{t+1}) − step_cost (+ arrival_bonus at the handover).
+    /// Largest relative error of the mass and of the thrust coefficient (each uniform in ±).
+    pub max_model_error: f64,
+    /// Share of episodes with one motor (drawn at random) at `weak_motor_gain` of its thrust.
+    pub weak_motor_share: f64,
+    pub weak_motor_gain: f64,
+    /// Largest estimate latency [control periods] (uniform from 0).
+    pub max_latency_periods: usize,
+    /// Within ARR_TOL for this long [s] ends the episode as a success.
+    pub settle_s: f64,
+    /// Longest episode [s of flight].
+    pub episode_s: f64,
+    /// R_nav = progress_per_m·(d_t − d_{t+1}) − time_cost·(seconds outside ARR_TOL)
+    /// (+ arrival_bonus at the success).
     pub progress_per_m: f64,
-    pub step_cost: f64,
+    pub time_cost: f64,
     pub arrival_bonus: f64,
     /// R_nav of a step that breaches the fence or tips the vehicle over (the episode ends there).
     pub crash_penalty: f64,
@@ -54,6 +105,9 @@ pub struct FlightTask {
     pub residual_cost: f64,
     /// λ of u_w = R_nav + λ·w·R_err.
     pub lambda: f64,
+    /// The planner's outputs are corrections to the p-controller's step (`flight::rl_step`)
+    /// rather than the action itself.
+    pub residual: bool,
 }
 
 impl Default for FlightTask {
@@ -68,12 +122,19 @@ impl Default for FlightTask {
             step_share: 0.3,
             gust_share: 0.3,
             body_frame_share: 0.2,
+            max_model_error: 0.1,
+            weak_motor_share: 0.25,
+            weak_motor_gain: 0.9,
+            max_latency_periods: 2,
+            settle_s: 3.0,
+            episode_s: 15.0,
             progress_per_m: 1.0,
-            step_cost: 0.075,
+            time_cost: 1.0,
             arrival_bonus: 1.0,
-            crash_penalty: 2.0,
+            crash_penalty: 25.0,
             residual_cost: 0.01,
-            lambda: 10.0,
+            lambda: 1.0,
+            residual: true,
         }
     }
 }
@@ -82,20 +143,26 @@ impl Default for FlightTask {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Outcome {
     Flying,
-    /// Handed over to the PID hold: the episode ends as a success.
+    /// Within ARR_TOL for `settle_s`: the episode ends as a success.
     Arrived,
     /// Out of the fence or tipped past 90°: the episode ends as a failure.
     Crashed,
 }
 
-/// The flight task's navigation reward for a step from `d_before` to `d_after` metres from the goal.
-pub fn nav_reward(task: &FlightTask, d_before: f64, d_after: f64, outcome: Outcome) -> f64 {
+/// The flight task's navigation reward for a step from `d_before` to `d_after` metres from the goal
+/// that spent `outside_s` seconds outside ARR_TOL.
+pub fn nav_reward(
+    task: &FlightTask,
+    d_before: f64,
+    d_after: f64,
+    outside_s: f64,
+    outcome: Outcome,
+) -> f64 {
+    let flown = task.progress_per_m * (d_before - d_after) - task.time_cost * outside_s;
     match outcome {
         Outcome::Crashed => -task.crash_penalty,
-        Outcome::Arrived => {
-            task.progress_per_m * (d_before - d_after) - task.step_cost + task.arrival_bonus
-        }
-        Outcome::Flying => task.progress_per_m * (d_before - d_after) - task.step_cost,
+        Outcome::Arrived => flown + task.arrival_bonus,
+        Outcome::Flying => flown,
     }
 }
 
@@ -175,7 +242,32 @@ impl FlightTask {
         Wind::Piecewise { segments }
     }
 
-    /// One episode's start, goal and wind.
+    /// A model error: mass and thrust uniform in ±`max_model_error`, a weak motor in
+    /// `weak_motor_share` of the draws, a latency uniform in 0..=`max_latency_periods`.
+    pub fn model_error(&self, rng: &mut impl Rng) -> ModelError {
+        let e = self.max_model_error;
+        let mut scale = || {
+            if e > 0.0 {
+                1.0 + rng.random_range(-e..=e)
+            } else {
+                1.0
+            }
+        };
+        let (mass_scale, thrust_scale) = (scale(), scale());
+        let motor_gain = (rng.random::<f64>() < self.weak_motor_share).then(|| {
+            let mut g = [1.0; 4];
+            g[rng.random_range(0..4)] = self.weak_motor_gain;
+            g
+        });
+        ModelError {
+            mass_scale,
+            thrust_scale,
+            motor_gain,
+            latency_periods: rng.random_range(0..=self.max_latency_periods),
+        }
+    }
+
+    /// One episode's start, goal, wind and model error.
     pub fn draw(&self, rng: &mut impl Rng, horizon_s: f64) -> Draw {
         let r = self.goal_radius_m * rng.random::<f64>().sqrt();
         let th = rng.random_range(0.0..std::f64::consts::TAU);
@@ -210,11 +302,13 @@ impl FlightTask {
         } else {
             Frame::World
         };
+        let wind = self.wind(rng, horizon_s);
         Draw {
             start,
             goal,
-            wind: self.wind(rng, horizon_s),
+            wind,
             frame,
+            model: self.model_error(rng),
         }
     }
 }
@@ -268,23 +362,56 @@ mod tests {
     }
 
     #[test]
-    fn the_nav_reward_pays_progress_in_metres() {
+    fn the_nav_reward_pays_progress_in_metres_and_charges_the_time_outside() {
         let t = FlightTask::default();
         use Outcome::*;
-        assert!((nav_reward(&t, 1.0, 0.9, Flying) - (0.1 - t.step_cost)).abs() < 1e-12);
+        let c = t.time_cost;
+        assert!((nav_reward(&t, 1.0, 0.9, 0.2, Flying) - (0.1 - 0.2 * c)).abs() < 1e-12);
         assert!(
-            (nav_reward(&t, 0.06, 0.04, Arrived) - (0.02 - t.step_cost + t.arrival_bonus)).abs()
-                < 1e-12
+            (nav_reward(&t, 0.06, 0.04, 0.0, Arrived) - (0.02 + t.arrival_bonus)).abs() < 1e-12,
+            "within ARR_TOL the time is free"
         );
-        assert!(nav_reward(&t, 0.5, 0.6, Flying) < 0.0, "moving away costs");
+        assert!(
+            nav_reward(&t, 0.5, 0.6, 0.2, Flying) < 0.0,
+            "moving away costs"
+        );
         assert_eq!(
-            nav_reward(&t, 0.5, 900.0, Crashed),
+            nav_reward(&t, 0.5, 900.0, 0.2, Crashed),
             -t.crash_penalty,
             "bounded"
         );
         // Near the goal the gradient is as steep as far away (unlike −‖p* − p‖²).
-        let near = nav_reward(&t, 0.03, 0.02, Flying) - nav_reward(&t, 0.03, 0.03, Flying);
-        let far = nav_reward(&t, 2.03, 2.02, Flying) - nav_reward(&t, 2.03, 2.03, Flying);
+        let near =
+            nav_reward(&t, 0.03, 0.02, 0.2, Flying) - nav_reward(&t, 0.03, 0.03, 0.2, Flying);
+        let far = nav_reward(&t, 2.03, 2.02, 0.2, Flying) - nav_reward(&t, 2.03, 2.03, 0.2, Flying);
         assert!((near - far).abs() < 1e-12);
+    }
+
+    #[test]
+    fn model_errors_stay_in_their_bounds_and_nominal_is_the_cf2x() {
+        let task = FlightTask::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (mut weak, n) = (0, 2000);
+        for _ in 0..n {
+            let m = task.model_error(&mut rng);
+            for s in [m.mass_scale, m.thrust_scale] {
+                assert!((s - 1.0).abs() <= task.max_model_error + 1e-12);
+            }
+            assert!(m.latency_periods <= task.max_latency_periods);
+            if let Some(g) = m.motor_gain {
+                weak += 1;
+                assert_eq!(g.iter().filter(|x| **x == task.weak_motor_gain).count(), 1);
+                assert_eq!(g.iter().filter(|x| **x == 1.0).count(), 3);
+            }
+        }
+        assert!((weak as f64 / n as f64 - task.weak_motor_share).abs() < 0.04);
+        let p = sim::Params::cf2x();
+        assert_eq!(ModelError::NONE.apply(&p), p);
+        let heavy = ModelError {
+            mass_scale: 1.1,
+            ..ModelError::NONE
+        }
+        .apply(&p);
+        assert!((heavy.mass - 1.1 * p.mass).abs() < 1e-15);
     }
 }

@@ -1,11 +1,13 @@
 //! The in-process plant: the `sim` world seen through the autopilot's `Plant` boundary. The state
-//! estimate is the true state (as motion capture would report it); one control period is
+//! estimate is the true state (as motion capture would report it), or that state some control
+//! periods late (`latency`: a slow estimator or link); one control period is
 //! `physics_hz / control_hz` physics steps with the RPMs held (zero-order hold). The HIL link in
 //! flight presents the same boundary over UDP.
 
 use flight::{Estimate, Plant, PlantError};
 use nalgebra::Vector3;
 use sim::World;
+use std::collections::VecDeque;
 
 /// A `sim::World` flown by the autopilot.
 #[derive(Clone, Debug)]
@@ -13,6 +15,10 @@ pub struct SimPlant {
     pub world: World,
     /// Physics steps per control period (5 at 240/48 Hz).
     pub steps_per_control: u32,
+    /// The estimate is this many control periods old.
+    latency: usize,
+    /// The true states of the last `latency` periods, oldest first.
+    past: VecDeque<Estimate>,
 }
 
 impl SimPlant {
@@ -25,12 +31,24 @@ impl SimPlant {
         SimPlant {
             world,
             steps_per_control: ratio.round() as u32,
+            latency: 0,
+            past: VecDeque::new(),
         }
     }
-}
 
-impl Plant for SimPlant {
-    fn estimate(&self) -> Estimate {
+    /// Report the state `periods` control periods late from now on (0: the true state).
+    pub fn set_latency(&mut self, periods: usize) {
+        self.latency = periods;
+        self.forget();
+    }
+
+    /// The vehicle was placed anew (`World::reset`): no earlier states to report.
+    pub fn forget(&mut self) {
+        self.past.clear();
+    }
+
+    /// The true state now.
+    pub fn truth(&self) -> Estimate {
         let s = &self.world.state;
         Estimate {
             pos: s.pos,
@@ -41,7 +59,35 @@ impl Plant for SimPlant {
         }
     }
 
+    fn remember(&mut self, before: Estimate) {
+        if self.latency > 0 {
+            self.past.push_back(before);
+            while self.past.len() > self.latency {
+                self.past.pop_front();
+            }
+        }
+    }
+}
+
+impl Plant for SimPlant {
+    fn estimate(&self) -> Estimate {
+        match self.past.front() {
+            // Late by `latency` periods once that many have passed (the first periods report the
+            // start). The clock is the vehicle's own: the estimate carries its own time stamp.
+            Some(old) if self.past.len() == self.latency => Estimate {
+                time: self.world.time(),
+                ..*old
+            },
+            _ if self.latency > 0 => Estimate {
+                time: self.world.time(),
+                ..self.past.front().copied().unwrap_or_else(|| self.truth())
+            },
+            _ => self.truth(),
+        }
+    }
+
     fn actuate(&mut self, rpm: &[f64; 4], trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        self.remember(self.truth());
         for _ in 0..self.steps_per_control {
             self.world.step(rpm);
             trace.push(self.world.state.pos);
@@ -50,6 +96,7 @@ impl Plant for SimPlant {
     }
 
     fn coast(&mut self, trace: &mut Vec<Vector3<f64>>) -> Result<(), PlantError> {
+        self.remember(self.truth());
         for _ in 0..self.steps_per_control {
             self.world.step_force_free();
             trace.push(self.world.state.pos);

@@ -13,6 +13,9 @@ use learn::train::{Algo, TrainConfig};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// The flight profile's initial log standard deviation of the action noise (SB3's 0: σ = 1).
+pub const FLIGHT_LOG_STD_INIT: f32 = -1.0;
+
 /// The flight profile's PPO early-stop KL (SB3's `target_kl`).
 pub const FLIGHT_TARGET_KL: f32 = 0.02;
 
@@ -105,6 +108,7 @@ impl Run {
         if let (Some(t), Some(task)) = (&self.task, &mut cfg.task) {
             *task = t.clone();
             cfg.weights.err = t.lambda;
+            cfg.residual = t.residual;
         }
         if let Some(l) = self.lambda {
             let w = self.agent.fixed_preference().unwrap_or(1.0);
@@ -201,6 +205,9 @@ pub fn train_config_on(
         // stop and a rate annealed to 0 keep the late updates small.
         ppo.target_kl = Some(FLIGHT_TARGET_KL);
         ppo.anneal_lr_steps = Some(steps);
+        // A residual on a planner that already arrives: SB3's unit noise (±0.5 m per axis) would
+        // start the learner from a vehicle that crashes half its episodes.
+        ppo.log_std_init = FLIGHT_LOG_STD_INIT;
     }
     let algo = if agent.recurrent() {
         let mut c = RecurrentConfig::default();
@@ -218,7 +225,12 @@ pub fn train_config_on(
     };
     let mut card = ModelCard::new(agent.name(), arch, layout.dim(), 4, &[64, 64], lstm);
     card.obs_layout = layout.names().iter().map(|s| s.to_string()).collect();
-    card.action_scaling = ActionScaling::default();
+    let exec = &env.autopilot.executor;
+    card.action_scaling = ActionScaling {
+        delta_m: exec.delta_m as f32,
+        speed_scale: exec.speed_scale as f32,
+        speed_offset: exec.speed_offset as f32,
+    };
     let w = env.weights;
     card.reward = RewardWeights {
         nav: w.nav as f32,

@@ -1,7 +1,7 @@
 //! What each `policy` subcommand does once its arguments are parsed: the thin shells that read
 //! models and data, call the library, print and write the results.
 
-use crate::{BenchArgs, TrainArgs};
+use crate::{ArrivalArgs, BenchArgs, TrainArgs};
 use policy::experiments::random_walk;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -91,21 +91,40 @@ pub(crate) fn pareto(models: &Path, out: &Path, json: bool) -> Result<(), String
     Ok(())
 }
 
-/// Train into `<out>.partial/` and move it to `<out>` only when the run finished, so an interrupted
-/// or failed run never leaves a half-written model where the autopilot would load it.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn arrival(
-    policies: Vec<policy::experiments::arrival::Planner>,
-    random: usize,
-    gusty: usize,
-    seed: u64,
-    w: f64,
-    hold_radius: f64,
-    json: bool,
-    out: Option<&Path>,
-) -> Result<(), String> {
-    use policy::experiments::arrival;
-    let policies = if policies.is_empty() {
+/// `policy arrival`: the arrival table of the given planners, or with `--fronts` the fronts of
+/// the learned seeds against the classical grids.
+pub(crate) fn arrival(a: &ArrivalArgs) -> Result<(), String> {
+    use policy::experiments::arrival::{self, fronts, fronts_render};
+    if a.fronts {
+        let seeds = if a.policies.is_empty() {
+            arrival::shipped_flight_seeds(Path::new("models"))?
+        } else {
+            a.policies.clone()
+        };
+        let sets = fronts::sets(a.random, a.gusty, a.model, a.seed);
+        let f = fronts::measure(
+            &seeds,
+            &fronts::classical_grid(),
+            &sets,
+            a.hold_radius,
+            a.seed,
+        )?;
+        if let Some(path) = &a.out {
+            policy::output::write_json(path, &f)?;
+        }
+        if let Some(dir) = &a.figures {
+            for p in fronts_render::figures(&f, dir)? {
+                eprintln!("wrote {}", p.display());
+            }
+        }
+        if a.json {
+            println!("{}", serde_json::to_string(&f).map_err(|e| e.to_string())?);
+        } else {
+            print!("{}", fronts_render::section(&f));
+        }
+        return Ok(());
+    }
+    let policies = if a.policies.is_empty() {
         [
             "models/default",
             "models/dist-err",
@@ -116,16 +135,24 @@ pub(crate) fn arrival(
         .map(|s| s.parse())
         .collect::<Result<Vec<_>, _>>()?
     } else {
-        policies
+        a.policies.clone()
     };
     let mut cases = arrival::grid_cases();
-    cases.extend(arrival::random_cases(random, seed));
-    let gusty = arrival::gusty_cases(gusty, seed);
-    let report = arrival::report(&policies, &cases, &gusty, w, hold_radius, random, seed)?;
-    if let Some(path) = out {
+    cases.extend(arrival::random_cases(a.random, a.seed));
+    let gusty = arrival::gusty_cases(a.gusty, a.seed);
+    let report = arrival::report(
+        &policies,
+        &cases,
+        &gusty,
+        a.w,
+        a.hold_radius,
+        a.random,
+        a.seed,
+    )?;
+    if let Some(path) = &a.out {
         policy::output::write_json(path, &report)?;
     }
-    if json {
+    if a.json {
         println!(
             "{}",
             serde_json::to_string(&report.without_flights()).map_err(|e| e.to_string())?

@@ -117,39 +117,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Fly planners as the product does (RL steps, the PID hold near the goal, the fence) over the
-    /// paper's 15 evaluation winds and a seeded random set (wind up to 0.15 N per axis, start and
-    /// goal anywhere in the fence): arrival rate (within 5 cm for 10 s), time to arrive, final
-    /// and held error, path over straight line, action error, fence breaches, and SER_W 0 vs 1.
-    Arrival {
-        /// Planners: model directories or p-controller, each optionally @physical or @flight
-        /// (the autopilot the p-controller flies). Default: models/default, models/dist-err,
-        /// p-controller, p-controller@physical.
-        #[arg(long = "policy", value_name = "PLANNER")]
-        policies: Vec<policy::experiments::arrival::Planner>,
-        /// Random cases besides the 15 evaluation winds.
-        #[arg(long, default_value_t = 200)]
-        random: usize,
-        /// Gusty cases, flown as a set of their own: random starts and goals, winds that step
-        /// and gust mid-flight (the flight task's training winds).
-        #[arg(long, default_value_t = policy::experiments::arrival::GUSTY_CASES)]
-        gusty: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// The preference weight SER_W the conditioned planners fly at.
-        #[arg(long, default_value_t = 0.5, value_parser = parse_unit)]
-        w: f64,
-        /// The PID hold takes over within this of the goal [m] (the autopilot's PLN_HOLD_RAD;
-        /// 0: the planner flies to the end).
-        #[arg(long, default_value_t = flight::params::DEFAULT_HOLD_RAD_M, value_parser = parse_positive)]
-        hold_radius: f64,
-        /// Print one JSON object (summaries; per-flight records with --out).
-        #[arg(long)]
-        json: bool,
-        /// Also write everything, every flight included, to this JSON file.
-        #[arg(long, value_name = "FILE")]
-        out: Option<PathBuf>,
-    },
+    /// Fly planners as the product does (the autopilot's flight loop: RL steps, the PID hold near
+    /// the goal, the fence failsafe) over the paper's 15 evaluation winds and a seeded random set
+    /// (wind up to 0.15 N per axis, start and goal anywhere in the fence): arrival rate (within
+    /// 5 cm for 10 s), time to arrive, final and held error, path over straight line, action
+    /// error, fence breaches, and SER_W 0 vs 1. With --fronts: the learned planner's fronts of
+    /// time to arrive against action error beside the classical planners' grids, on steady,
+    /// gusty and model-error sets.
+    Arrival(ArrivalArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -207,6 +182,51 @@ struct TrainArgs {
     /// directory, where `policy fit-model` writes it).
     #[arg(long, value_name = "DIR")]
     ideal_model: Option<PathBuf>,
+}
+
+/// `policy arrival`'s options.
+#[derive(clap::Args, Debug)]
+pub(crate) struct ArrivalArgs {
+    /// Planners: model directories or p-controller, each optionally @physical or @flight
+    /// (the autopilot the p-controller flies). Default: models/default, models/dist-err,
+    /// p-controller, p-controller@physical.
+    #[arg(long = "policy", value_name = "PLANNER")]
+    pub policies: Vec<policy::experiments::arrival::Planner>,
+    /// Random cases besides the 15 evaluation winds.
+    #[arg(long, default_value_t = 200)]
+    pub random: usize,
+    /// Gusty cases, flown as a set of their own: random starts and goals, winds that step
+    /// and gust mid-flight (the flight task's training winds).
+    #[arg(long, default_value_t = policy::experiments::arrival::GUSTY_CASES)]
+    pub gusty: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// The preference weight SER_W the conditioned planners fly at.
+    #[arg(long, default_value_t = 0.5, value_parser = parse_unit)]
+    pub w: f64,
+    /// The PID hold takes over within this of the goal [m] (the autopilot's PLN_HOLD_RAD;
+    /// 0: the planner flies to the end).
+    #[arg(long, default_value_t = flight::params::DEFAULT_HOLD_RAD_M, value_parser = parse_positive)]
+    pub hold_radius: f64,
+    /// Print one JSON object (summaries; per-flight records with --out).
+    #[arg(long)]
+    pub json: bool,
+    /// Also write everything, every flight included, to this JSON file.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Measure the fronts: the learned planners given with --policy (default: models/flight and
+    /// its seeds) at SER_W 0, 0.25, 0.5, 0.75 and 1 against the classical grids (p-step:
+    /// gain × cap × speed; follower: cruise × accel × jerk), on the steady (15 evaluation winds +
+    /// --random), gusty (--gusty) and model-error (--model) sets.
+    #[arg(long)]
+    pub fronts: bool,
+    /// Model-error cases for --fronts: a vehicle whose mass and thrust are off by up to 10 %,
+    /// with one motor at 90 % or the estimate one or two control periods late.
+    #[arg(long, default_value_t = 100)]
+    pub model: usize,
+    /// Write the fronts' figures (one per set) into this directory (with --fronts).
+    #[arg(long, value_name = "DIR")]
+    pub figures: Option<PathBuf>,
 }
 
 /// `policy bench`'s options.
@@ -279,25 +299,7 @@ fn main() -> ExitCode {
             json,
         )),
         Command::InnerLoop { winds, seed, json } => inner_loop(winds, seed, json),
-        Command::Arrival {
-            policies,
-            random,
-            gusty,
-            seed,
-            w,
-            hold_radius,
-            json,
-            out,
-        } => report_result(arrival(
-            policies,
-            random,
-            gusty,
-            seed,
-            w,
-            hold_radius,
-            json,
-            out.as_deref(),
-        )),
+        Command::Arrival(args) => report_result(arrival(&args)),
         Command::Report { models, out } => report_result(report(&models, &out)),
         Command::Train(args) => train(*args),
         Command::Sweep(args) => match policy::sweep::cli::run(&args) {

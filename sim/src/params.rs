@@ -39,6 +39,10 @@ pub struct Params {
     /// §2.2). `None`: not modelled (the DYN model has none).
     #[serde(default)]
     pub bullet_damping: Option<f64>,
+    /// Each rotor's thrust and reaction torque as a share of the nominal (M1..M4): a worn or
+    /// chipped propeller, a weak motor. `None`: all four nominal.
+    #[serde(default)]
+    pub motor_gain: Option<[f64; 4]>,
 }
 
 impl Default for Params {
@@ -66,6 +70,7 @@ impl Params {
             ground_effect: true,
             motor_tau: None,
             bullet_damping: None,
+            motor_gain: None,
         }
     }
 

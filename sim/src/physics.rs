@@ -61,6 +61,9 @@ pub struct Wrench {
 /// `r` is the body-to-world rotation matrix of `s`.
 fn rotor_thrusts(p: &Params, s: &State, r: &Matrix3<f64>, rpm: &[f64; 4]) -> [f64; 4] {
     let mut f = rpm.map(|w| p.kf * w * w);
+    if let Some(g) = p.motor_gain {
+        f.iter_mut().zip(g).for_each(|(fi, gi)| *fi *= gi);
+    }
     // gym-pybullet-drones applies ground effect only for |roll|, |pitch| < π/2, i.e. while the body
     // z axis points up: R[2,2] = cos(roll)·cos(pitch) > 0.
     if p.ground_effect && r[(2, 2)] > 0.0 {
@@ -87,7 +90,8 @@ pub fn wrench(p: &Params, s: &State, rpm: &[f64; 4], f_ext: &Vector3<f64>) -> Wr
     for (i, &(sx, sy, yaw_sign)) in ROTOR_LAYOUT.iter().enumerate() {
         torque.x += d * sy * f[i];
         torque.y -= d * sx * f[i];
-        torque.z += yaw_sign * p.km * rpm[i] * rpm[i];
+        let gain = p.motor_gain.map_or(1.0, |g| g[i]);
+        torque.z += yaw_sign * p.km * rpm[i] * rpm[i] * gain;
     }
     let thrust = f.iter().sum::<f64>();
     let mut force = r.column(2) * thrust + f_ext;

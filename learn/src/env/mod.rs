@@ -265,6 +265,9 @@ pub struct EnvConfig {
     pub wind_frame: Frame,
     /// How the step-indexed wind schedule advances.
     pub wind_clock: WindClock,
+    /// `Some`: every step flies the autopilot's whole flight loop with this parameter table
+    /// (the flight task's episodes, `flight_episode`); `None`: the RL step alone (the paper's).
+    pub flight_loop: Option<flight::params::Params>,
 }
 
 /// How the step-indexed wind schedule (`World::rl_step`) advances; it is never reset between
@@ -303,6 +306,7 @@ impl EnvConfig {
             keep_integrators: false,
             wind_frame: Frame::World,
             wind_clock: WindClock::RlSteps,
+            flight_loop: None,
         }
     }
 
@@ -358,15 +362,17 @@ impl EnvConfig {
     }
 
     /// The flight profile's training task for a preference-conditioned planner: the product's
-    /// autopilot (`Config::flight`), the flight observation, the handover, carrot and fence the
-    /// flight loop applies, 40 s episodes (53 actions of 0.75 s).
+    /// autopilot (`Config::flight`) and its whole flight loop with the autopilot's default
+    /// parameters (fence, carrot, hold radius, arrival tolerance, speed limit), the flight
+    /// observation, the residual on the p-step.
     pub fn flight() -> Self {
         let profile = Profile::Flight;
         let task = FlightTask::default();
         let autopilot = profile.autopilot();
-        let episode_steps = (40.0 / autopilot.executor.max_duration_s).round() as u32;
+        let episode_steps = (task.episode_s / autopilot.executor.max_duration_s).round() as u32;
         let mut physics = Params::cf2x();
         physics.physics_hz = profile.physics_hz();
+        let table = flight::params::Params::default();
         EnvConfig {
             layout: profile.preference_layout(),
             weights: RewardWeights {
@@ -383,17 +389,15 @@ impl EnvConfig {
             physics,
             ideal: None,
             profile,
-            task: Some(task),
-            handover: profile.training_handover(),
-            carrot_m: Some(flight::planner::DEFAULT_CARROT_M),
-            fence: Some(Fence {
-                radius_m: 5.0,
-                alt_m: 3.0,
-            }),
-            residual: true,
+            task: Some(task.clone()),
+            handover: None,
+            carrot_m: None,
+            fence: None,
+            residual: task.residual,
             keep_integrators: false,
             wind_frame: Frame::World,
             wind_clock: WindClock::RlSteps,
+            flight_loop: Some(table),
         }
     }
 
@@ -429,18 +433,45 @@ pub struct StepInfo {
 }
 
 /// The paper's navigation task: the `sim` world, flown one closed-loop action per step by the
-/// autopilot's PID and executor, observed through the autopilot's observer.
+/// autopilot's PID and executor, observed through the autopilot's observer; or the flight task
+/// (`EnvConfig::task`), flown by the autopilot's whole flight loop (`flight`).
 #[derive(Clone, Debug)]
 pub struct QuadEnv {
     pub cfg: EnvConfig,
     plant: SimPlant,
-    stepper: Stepper,
+    pilot: Pilot,
     t: u32,
     /// Draws w per episode (the conditioned agent's training); `None`: w stays where it is set.
     preference_rng: Option<rand_chacha::ChaCha8Rng>,
     /// Draws the flight task's episodes.
     task_rng: rand_chacha::ChaCha8Rng,
     phase: Phase,
+}
+
+/// What flies the env's steps.
+#[derive(Clone, Debug)]
+enum Pilot {
+    /// The paper's episodes: the RL step alone, one action per env step.
+    Step(Stepper),
+    /// The flight task: the autopilot's flight loop (supervision, GUIDED, the hold), an env step
+    /// from one of the planner's decisions to the next.
+    Loop(Box<flight::FlightLoop>, flight_episode::Episode),
+}
+
+impl Pilot {
+    fn stepper(&self) -> &Stepper {
+        match self {
+            Pilot::Step(s) => s,
+            Pilot::Loop(l, _) => &l.stepper,
+        }
+    }
+
+    fn stepper_mut(&mut self) -> &mut Stepper {
+        match self {
+            Pilot::Step(s) => s,
+            Pilot::Loop(l, _) => &mut l.stepper,
+        }
+    }
 }
 
 impl QuadEnv {
@@ -454,10 +485,17 @@ impl QuadEnv {
         stepper.carrot_m = cfg.carrot_m;
         stepper.fence = cfg.fence;
         stepper.residual = cfg.residual;
+        let pilot = match &cfg.flight_loop {
+            Some(params) => Pilot::Loop(
+                Box::new(flight::FlightLoop::new(ap, stepper, params.clone())),
+                flight_episode::Episode::default(),
+            ),
+            None => Pilot::Step(stepper),
+        };
         QuadEnv {
             cfg,
             plant,
-            stepper,
+            pilot,
             t: 0,
             preference_rng: None,
             task_rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
@@ -472,7 +510,7 @@ impl QuadEnv {
 
     /// The goal of the current episode.
     pub fn goal(&self) -> Vector3<f64> {
-        self.stepper.goal()
+        self.pilot.stepper().goal()
     }
 
     /// Sample the preference w anew at every reset ([`sample_preference`]), from a stream seeded
@@ -492,19 +530,33 @@ impl QuadEnv {
     }
 
     pub fn observer_mut(&mut self) -> &mut flight::Observer {
-        &mut self.stepper.observer
+        &mut self.pilot.stepper_mut().observer
     }
 
     /// The flight code the env runs (PID, executor, observer).
     pub fn stepper(&self) -> &Stepper {
-        &self.stepper
+        self.pilot.stepper()
+    }
+
+    /// The autopilot's flight loop, when the env flies the flight task through it.
+    pub fn flight_loop(&self) -> Option<&flight::FlightLoop> {
+        match &self.pilot {
+            Pilot::Loop(l, _) => Some(l),
+            Pilot::Step(_) => None,
+        }
     }
 
     /// One RL step with everything that happened: [`QuadEnv::begin_step`], the executor on this
-    /// env's plant, [`QuadEnv::finish_step`].
+    /// env's plant, [`QuadEnv::finish_step`] (the flight task: from one decision of the flight
+    /// loop to the next, `flight_episode`).
     pub fn step_full(&mut self, a: &[f32]) -> (Step, StepInfo) {
+        if matches!(self.pilot, Pilot::Loop(..)) {
+            return self.flight_step(a);
+        }
         let p = self.begin_step(a);
-        let s = &mut self.stepper;
+        let Pilot::Step(s) = &mut self.pilot else {
+            unreachable!("checked above")
+        };
         let outcome = s
             .executor
             .execute(&mut self.plant, &mut s.pid, &p.action)
@@ -515,19 +567,20 @@ impl QuadEnv {
     /// What action `a` flies from here (a batched executor flies many envs' at once between this
     /// and [`QuadEnv::finish_step`], `crate::batch_env`).
     pub(crate) fn begin_step(&self, a: &[f32]) -> Prepared {
-        self.stepper.prepare(&self.plant.estimate(), a)
+        self.pilot.stepper().prepare(&self.plant.estimate(), a)
     }
 
     /// The plant and the flight code, for a batched executor to fly this env's action.
     pub(crate) fn parts(&mut self) -> (&mut SimPlant, &mut Stepper) {
-        (&mut self.plant, &mut self.stepper)
+        (&mut self.plant, self.pilot.stepper_mut())
     }
 
     /// The step's reward, ends and observation once `p` was flown with `outcome`.
     pub(crate) fn finish_step(&mut self, p: Prepared, outcome: Outcome) -> (Step, StepInfo) {
-        let goal = self.stepper.goal();
+        let stepper = self.pilot.stepper_mut();
+        let goal = stepper.goal();
         let d_before = (outcome.start - goal).norm();
-        let rec = self.stepper.record(p, outcome);
+        let rec = stepper.record(p, outcome);
         match self.cfg.wind_clock {
             WindClock::RlSteps => self.plant.world.rl_step += 1,
             WindClock::PaperCode { every } => {
@@ -558,7 +611,14 @@ impl QuadEnv {
         let err = reward::err(&rec.error_state);
         let nav = match &self.cfg.task {
             Some(task) => {
-                let r = flight_task::nav_reward(task, d_before, (est.pos - goal).norm(), outcome);
+                let outside = rec.outcome.duration_s;
+                let r = flight_task::nav_reward(
+                    task,
+                    d_before,
+                    (est.pos - goal).norm(),
+                    outside,
+                    outcome,
+                );
                 if self.cfg.residual {
                     r - task.residual_penalty(&rec.raw)
                 } else {
@@ -570,13 +630,14 @@ impl QuadEnv {
         let act = reward::action_l2(&rec.action.scaled());
         let w = self.cfg.weights;
         // A preference-conditioned policy's scalar reward is its episode's utility u_w.
+        let stepper = self.pilot.stepper_mut();
         let pref = if self.cfg.layout.preference_index().is_some() {
-            self.stepper.observer.preference
+            stepper.observer.preference
         } else {
             1.0
         };
         let r = w.nav * nav + w.err * pref * err + w.action * act;
-        let obs = self.stepper.observe(&est);
+        let obs = stepper.observe(&est);
         let step = Step {
             obs,
             reward: r as f32,
@@ -585,7 +646,7 @@ impl QuadEnv {
             truncated: !arrived && !crashed && self.t >= self.cfg.episode_steps,
         };
         if step.terminated || step.truncated {
-            self.stepper.observer.end_episode();
+            stepper.observer.end_episode();
         }
         let info = StepInfo {
             action: rec.action,
@@ -606,6 +667,9 @@ impl Env for QuadEnv {
     }
 
     fn reset(&mut self) -> Vec<f32> {
+        if matches!(self.pilot, Pilot::Loop(..)) {
+            return self.flight_reset();
+        }
         if let Some(task) = &self.cfg.task {
             let horizon =
                 self.cfg.episode_steps as f64 * self.cfg.autopilot.executor.max_duration_s;
@@ -616,15 +680,16 @@ impl Env for QuadEnv {
             self.plant.world.wind_frame = d.frame;
         }
         self.plant.world.reset(self.cfg.start);
-        self.stepper.set_goal(self.cfg.goal);
-        self.stepper.reset(self.cfg.keep_integrators);
+        let stepper = self.pilot.stepper_mut();
+        stepper.set_goal(self.cfg.goal);
+        stepper.reset(self.cfg.keep_integrators);
         self.phase = Phase::Plan;
         if let Some(rng) = &mut self.preference_rng {
-            self.stepper.observer.preference = sample_preference(rng);
+            stepper.observer.preference = sample_preference(rng);
         }
         self.t = 0;
         let est = self.plant.estimate();
-        self.stepper.observe(&est)
+        stepper.observe(&est)
     }
 
     fn step(&mut self, action: &[f32]) -> Step {
@@ -636,6 +701,8 @@ impl Env for QuadEnv {
             .map(|e| Box::new(e) as Box<dyn crate::vec_env::BatchEngine<Self>>)
     }
 }
+
+mod flight_episode;
 
 #[cfg(test)]
 mod tests;

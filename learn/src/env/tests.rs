@@ -204,11 +204,15 @@ fn the_error_state_uses_the_ideal_model_when_asked() {
 }
 
 #[test]
-fn the_flight_task_draws_its_episodes_and_ends_them_at_the_hand_over() {
+fn the_flight_task_flies_the_autopilots_loop_and_ends_at_the_arrival() {
     let mut env = QuadEnv::new(EnvConfig::flight());
     env.seed_task(5);
     let obs = env.reset();
     assert_eq!(obs.len(), 20);
+    let fl = env
+        .flight_loop()
+        .expect("the flight task flies the flight loop");
+    assert!(fl.fsm.armed && fl.fsm.mode == flight::fsm::FlightMode::Guided);
     let (s0, g0) = (env.cfg.start, env.goal());
     env.reset();
     assert_ne!(
@@ -216,46 +220,53 @@ fn the_flight_task_draws_its_episodes_and_ends_them_at_the_hand_over() {
         (s0, g0),
         "each episode draws anew"
     );
-    // The residual planner's zero output is the p-controller: it gets there and the episode
-    // ends as a success, with the arrival bonus in R_nav.
-    let mut last = None;
-    for _ in 0..env.cfg.episode_steps {
+    // The residual planner's zero output is the p-controller: it gets there, the hold takes it
+    // over, and once within ARR_TOL for the settle time the episode ends as a success, with the
+    // arrival bonus in R_nav.
+    let task = env.cfg.task.clone().unwrap();
+    let mut steps = Vec::new();
+    for _ in 0..500 {
         let step = env.step(&[0.0; 4]);
-        if step.terminated || step.truncated {
-            last = Some(step);
+        let done = step.terminated || step.truncated;
+        steps.push(step);
+        if done {
             break;
         }
     }
-    let step = last.expect("the episode ended");
+    let last = steps.last().expect("the episode ended");
     assert!(
-        step.terminated && !step.truncated,
+        last.terminated && !last.truncated,
         "arrived: {:?}",
         env.world().state.pos
     );
-    let task = env.cfg.task.clone().unwrap();
     assert!(
-        step.objectives[0] as f64 > task.arrival_bonus - 0.2,
-        "{:?}",
-        step.objectives
+        last.objectives[0] > 0.0,
+        "the arrival bonus outweighs the last step's time: {:?}",
+        last.objectives
     );
     assert!((env.world().state.pos - env.goal()).norm() < 0.05);
+    // Every second outside ARR_TOL costs time_cost; the steps flown paid it.
+    let paid: f64 = steps.iter().map(|s| s.objectives[0] as f64).sum();
+    assert!(
+        paid < task.arrival_bonus + (s0 - g0).norm().max(4.0),
+        "{paid}"
+    );
+    // SER_W is the parameter table's, as in flight.
+    let fl = env.flight_loop().unwrap();
+    let w = fl.params.get(flight::params::SER_W);
+    assert_eq!(fl.stepper.observer.preference, w);
 }
 
 #[test]
 fn a_flight_episode_that_leaves_the_fence_ends_as_a_crash() {
-    let mut cfg = EnvConfig::flight_fixed(
-        Vector3::new(4.9, 0.0, 1.0),
+    let mut env = QuadEnv::new(EnvConfig::flight_fixed(
+        Vector3::new(4.6, 0.0, 1.0),
         Vector3::new(0.0, 0.0, 1.0),
         Wind::Constant(Vector3::new(0.6, 0.0, 0.0)),
-    );
-    cfg.task = Some(FlightTask::default());
-    let mut env = QuadEnv::new(cfg.clone());
-    // Fixed start, goal and wind: the task's draw would overwrite them, so fly it by hand.
-    env.cfg.task = None;
+    ));
     env.reset();
-    env.cfg.task = cfg.task.clone();
     let mut crashed = None;
-    for _ in 0..20 {
+    for _ in 0..100 {
         let s = env.step(&[0.0; 4]);
         if s.terminated {
             crashed = Some(s);
@@ -264,7 +275,28 @@ fn a_flight_episode_that_leaves_the_fence_ends_as_a_crash() {
     }
     let s = crashed.expect("blown out of the fence by 0.6 N");
     assert_eq!(s.objectives[0] as f64, -FlightTask::default().crash_penalty);
-    assert!(!env.cfg.fence.unwrap().contains(&env.world().state.pos));
+    let fl = env.flight_loop().unwrap();
+    assert_ne!(
+        fl.fsm.fence_failsafe,
+        flight::fsm::FenceFailsafe::Clear,
+        "the autopilot's fence failsafe ended it"
+    );
+}
+
+#[test]
+fn a_flight_env_flies_what_the_model_error_says() {
+    let mut env = QuadEnv::new(EnvConfig::flight());
+    env.seed_task(11);
+    let mut seen_weak = false;
+    for _ in 0..30 {
+        env.reset();
+        let p = &env.world().params;
+        let nominal = sim::Params::cf2x();
+        assert!((p.mass / nominal.mass - 1.0).abs() <= 0.1 + 1e-12);
+        assert!((p.kf / nominal.kf - 1.0).abs() <= 0.1 + 1e-12);
+        seen_weak |= p.motor_gain.is_some();
+    }
+    assert!(seen_weak, "a weak motor now and then");
 }
 
 #[test]

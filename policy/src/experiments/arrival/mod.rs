@@ -18,7 +18,7 @@ use flight::handover::Phase;
 use flight::params;
 use flight::planner;
 use flight::{Plant, Profile};
-use learn::flight_task::FlightTask;
+use learn::flight_task::{FlightTask, ModelError};
 use learn::sim_plant::SimPlant;
 use nalgebra::Vector3;
 use rand::{Rng, SeedableRng};
@@ -48,6 +48,9 @@ pub struct Case {
     /// time [s], force [N]), steps and gusts as the flight task draws them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gusts: Option<Vec<(f64, [f64; 3])>>,
+    /// The vehicle off the autopilot's nominal one (mass, thrust, a weak motor, a late estimate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<ModelError>,
 }
 
 /// The paper's 15 evaluation winds, (2, 0, 0) on the floor → (0, 0, 1).
@@ -61,6 +64,7 @@ pub fn grid_cases() -> Vec<Case> {
                 goal: [0.0, 0.0, 1.0],
                 wind: d.force(m).into(),
                 gusts: None,
+                model: None,
             })
         })
         .collect()
@@ -94,6 +98,7 @@ pub fn random_cases(n: usize, seed: u64) -> Vec<Case> {
                 goal: [gx, gy, gz],
                 wind,
                 gusts: None,
+                model: None,
             }
         })
         .collect()
@@ -126,6 +131,36 @@ pub fn gusty_cases(n: usize, seed: u64) -> Vec<Case> {
                 name: format!("gusty {i}"),
                 wind: segments[0].1,
                 gusts: Some(segments),
+                ..c
+            }
+        })
+        .collect()
+}
+
+/// `n` seeded cases of a vehicle that is not the autopilot's nominal one: starts, goals and steady
+/// winds as [`random_cases`] draws them, and a model error as the flight task draws it for
+/// training (mass and thrust each off by up to 10 %) with, in every case, one motor at 90 % of
+/// its thrust or the estimate one or two control periods late (half each).
+pub fn model_cases(n: usize, seed: u64) -> Vec<Case> {
+    let task = FlightTask::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(0x6d6f_6465_6c));
+    random_cases(n, seed.wrapping_add(1))
+        .into_iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let mut m = task.model_error(&mut rng);
+            if i % 2 == 0 {
+                let mut g = [1.0; 4];
+                g[rng.random_range(0..4)] = task.weak_motor_gain;
+                m.motor_gain = Some(g);
+                m.latency_periods = 0;
+            } else {
+                m.motor_gain = None;
+                m.latency_periods = rng.random_range(1..=task.max_latency_periods.max(1));
+            }
+            Case {
+                name: format!("model {i}"),
+                model: Some(m),
                 ..c
             }
         })
@@ -188,8 +223,10 @@ pub fn fly(
         },
         None => Wind::Constant(Vector3::from(case.wind)),
     };
-    let world = World::new(physics, start, wind);
+    let model = case.model.unwrap_or(ModelError::NONE);
+    let world = World::new(model.apply(&physics), start, wind);
     let mut plant = SimPlant::new(world, cfg.executor.control_hz);
+    plant.set_latency(model.latency_periods);
     let mut table = flight::params::Params::default();
     let set = |t: &mut flight::params::Params, name, v: f64| {
         t.set(name, v as f32)
@@ -256,7 +293,7 @@ pub fn fly(
                     (goal - rec.outcome.start).norm() - (goal - rec.outcome.end).norm();
             }
         }
-        let est = plant.estimate();
+        let est = plant.truth();
         if arrived_at.is_none() && (holding || (fl.phase() == Phase::Hold && !fl.acting())) {
             hold_in_window += est.time - before.time;
         }
@@ -295,7 +332,7 @@ pub fn fly(
     if !f.arrived {
         f.hold_time_s += hold_in_window;
     }
-    let end = plant.estimate().pos;
+    let end = plant.truth().pos;
     f.final_error_m = (goal - end).norm();
     f.held_error_m = if f.arrived {
         held_max
@@ -703,6 +740,29 @@ pub fn shipped(models: &std::path::Path) -> Result<Report, String> {
     )
 }
 
+/// The flight planner's shipped seeds under `models` (`flight`, `flight-seed1`, …), as planners.
+pub fn shipped_flight_seeds(models: &std::path::Path) -> Result<Vec<Planner>, String> {
+    let mut out = Vec::new();
+    for seed in 0..10 {
+        let name = if seed == 0 {
+            "flight".to_string()
+        } else {
+            format!("flight-seed{seed}")
+        };
+        let dir = models.join(&name);
+        if dir.join(flight::net::CARD_FILE).exists() {
+            out.push(dir.display().to_string().parse()?);
+        }
+    }
+    if out.is_empty() {
+        return Err(format!(
+            "no flight planner under {}: train one with bash scripts/train-flight.sh, or give --policy DIR",
+            models.display()
+        ));
+    }
+    Ok(out)
+}
+
 /// Gusty cases the report flies (`policy arrival --gusty`'s default).
 pub const GUSTY_CASES: usize = 100;
 
@@ -819,6 +879,9 @@ pub fn section(r: &Report) -> String {
            `--policy models/flight …`; `--random N --seed S` for another set, `--json`, `--out FILE` for every flight).\n";
     md
 }
+
+pub mod fronts;
+pub mod fronts_render;
 
 #[cfg(test)]
 mod tests;

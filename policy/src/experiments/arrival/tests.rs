@@ -144,6 +144,7 @@ fn the_p_controller_arrives_in_calm_air_and_the_figures_add_up() {
         goal: [0.0, 0.0, 1.0],
         wind: [0.0; 3],
         gusts: None,
+        model: None,
     };
     let f = fly("p-controller", None, &case, 0.5, 0.1).unwrap();
     assert!(f.arrived, "{f:?}");
@@ -167,6 +168,34 @@ fn the_p_controller_arrives_in_calm_air_and_the_figures_add_up() {
     assert!(!f.arrived && f.final_error_m > ARR_TOL_M);
 }
 
+/// Model-error cases fly a vehicle off the nominal one: a weak motor or a late estimate in each,
+/// the same for the same seed.
+#[test]
+fn model_error_cases_fly_an_off_nominal_vehicle() {
+    let cases = model_cases(10, 4);
+    assert_eq!(cases, model_cases(10, 4));
+    for (i, c) in cases.iter().enumerate() {
+        let m = c.model.expect("every case has a model error");
+        assert_eq!(m.motor_gain.is_some(), i % 2 == 0, "{c:?}");
+        assert_eq!(m.latency_periods > 0, i % 2 == 1, "{c:?}");
+        assert!((m.mass_scale - 1.0).abs() <= 0.1 && (m.thrust_scale - 1.0).abs() <= 0.1);
+    }
+    let calm = Case {
+        name: "late and weak".into(),
+        start: [0.5, 0.0, 0.0],
+        goal: [0.0, 0.0, 1.0],
+        wind: [0.0; 3],
+        gusts: None,
+        model: Some(ModelError {
+            mass_scale: 1.1,
+            thrust_scale: 0.9,
+            motor_gain: Some([0.9, 1.0, 1.0, 1.0]),
+            latency_periods: 2,
+        }),
+    };
+    assert!(fly("p-controller", None, &calm, 0.5, 0.1).unwrap().arrived);
+}
+
 /// Every gusty case steps and gusts within the first 30 s, the same for the same seed, and a
 /// gust the motors cannot beat blows the vehicle off course where the calm case arrives.
 #[test]
@@ -187,6 +216,7 @@ fn gusty_cases_step_and_gust_and_the_schedule_is_flown() {
         goal: [0.0, 0.0, 1.0],
         wind: [0.0; 3],
         gusts: Some(vec![(0.0, [0.0; 3])]),
+        model: None,
     };
     assert!(fly("p-controller", None, &calm, 0.5, 0.1).unwrap().arrived);
     let storm = Case {
