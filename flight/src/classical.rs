@@ -228,6 +228,14 @@ impl Classical {
             Classical::Follower(f) => Box::new(f.clone()),
         }
     }
+
+    /// The next raw action (as a brain would decide it).
+    pub fn decide(&mut self, d: &Decision) -> [f32; 4] {
+        match self {
+            Classical::PStep(p) => p.decide(d),
+            Classical::Follower(f) => f.decide(d),
+        }
+    }
 }
 
 impl fmt::Display for Classical {

@@ -53,6 +53,9 @@ pub struct FlightLoop {
     flying: Option<(Prepared, Flying)>,
     /// The last finished RL step, until the caller takes it.
     finished: Option<StepRecord>,
+    /// Where the planner's last finished action aimed (the hand-over waits for it to ask for the
+    /// goal); cleared with each new goal.
+    last_aim: Option<Vector3<f64>>,
     /// The next decision starts a flight or a goal (the brain's recurrent state is cleared).
     episode_start: bool,
     /// The epoch whose activity runs (a new one aborts the action and re-anchors the landing).
@@ -77,6 +80,7 @@ impl FlightLoop {
             phase: Phase::Plan,
             flying: None,
             finished: None,
+            last_aim: None,
             episode_start: true,
             seen_epoch: None,
             land_target: Vector3::zeros(),
@@ -167,6 +171,7 @@ impl FlightLoop {
         self.stepper.reset(false);
         self.phase = Phase::Plan;
         self.flying = None;
+        self.last_aim = None;
         self.episode_start = true;
     }
 
@@ -177,6 +182,7 @@ impl FlightLoop {
         self.stepper.reset(true);
         self.phase = Phase::Plan;
         self.flying = None;
+        self.last_aim = None;
         self.episode_start = true;
     }
 
@@ -220,11 +226,18 @@ impl FlightLoop {
                 Next::Done(outcome) => {
                     let rec = self.stepper.record(prepared, outcome);
                     self.announce_arrival(&rec.outcome.end, &goal);
+                    self.last_aim = Some(rec.outcome.target);
                     self.finished = Some(rec);
                 }
             }
         }
-        self.phase = self.handover().next(self.phase, &est.pos, &est.vel, &goal);
+        self.phase = self.handover().next(
+            self.phase,
+            &est.pos,
+            &est.vel,
+            &goal,
+            self.last_aim.as_ref(),
+        );
         match self.phase {
             Phase::Hold => {
                 self.announce_arrival(&est.pos, &goal);
@@ -273,6 +286,7 @@ impl FlightLoop {
             Next::Coast => Control::Coast,
             Next::Done(outcome) => {
                 // An action of no duration: recorded, and the goal held for the period.
+                self.last_aim = Some(outcome.target);
                 self.finished = Some(self.stepper.record(prepared, outcome));
                 let goal = self.stepper.goal();
                 return self.hold_for(est, goal);

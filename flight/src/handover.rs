@@ -2,9 +2,9 @@
 //! to the PID, which holds the goal itself, and handed back when it is pushed out. A hysteresis band
 //! (leave at twice the entry radius) keeps the two from trading the vehicle every period.
 //!
-//! In flight the radius is the `PLN_HOLD_RAD` parameter (10 cm); in the flight profile's training the
-//! same rule, at 5 cm, ends an episode as a success, so the planner learns the job it has in flight
-//! — to bring the vehicle, slowly enough, into the hold — with a margin to spare.
+//! The radius is the `PLN_HOLD_RAD` parameter, read by the flight loop every period in flight and
+//! in the flight profile's training alike, so the planner learns the job it has in flight: to bring
+//! the vehicle, slowly enough, into the hold.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -31,14 +31,6 @@ pub struct Handover {
 pub const HANDOVER_SPEED_MPS: f64 = 0.25;
 
 impl Handover {
-    /// The rule that ends a flight-profile training episode: within 5 cm (the arrival tolerance)
-    /// and slow. The flight default (`PLN_HOLD_RAD`, 10 cm, the paper's convergence radius) is
-    /// wider on purpose, so a planner trained to arrive within 5 cm hands over with a margin.
-    pub const TRAINING: Handover = Handover {
-        radius_m: 0.05,
-        speed_mps: HANDOVER_SPEED_MPS,
-    };
-
     /// Hand over within `radius_m` (0: never).
     pub fn within(radius_m: f64) -> Handover {
         Handover {
@@ -47,20 +39,26 @@ impl Handover {
         }
     }
 
-    /// The phase after this one, for the vehicle at `pos` moving at `vel`.
+    /// The phase after this one, for the vehicle at `pos` moving at `vel`, the planner's last
+    /// action having aimed at `aim` (`None`: it has not acted yet). The planner hands over only
+    /// when it is done: near the goal, slow, and itself asking for the goal — not while it aims
+    /// past the goal to push the vehicle in against a wind the PID's integral has not learnt yet,
+    /// which the hold, aiming at the goal, would let drift out again.
     pub fn next(
         &self,
         phase: Phase,
         pos: &Vector3<f64>,
         vel: &Vector3<f64>,
         goal: &Vector3<f64>,
+        aim: Option<&Vector3<f64>>,
     ) -> Phase {
         if self.radius_m <= 0.0 {
             return Phase::Plan;
         }
         let d = (goal - pos).norm();
+        let done = aim.is_none_or(|a| (a - goal).norm() < self.radius_m);
         match phase {
-            Phase::Plan if d < self.radius_m && vel.norm() < self.speed_mps => Phase::Hold,
+            Phase::Plan if d < self.radius_m && vel.norm() < self.speed_mps && done => Phase::Hold,
             Phase::Hold if d > 2.0 * self.radius_m => Phase::Plan,
             p => p,
         }
@@ -73,29 +71,54 @@ mod tests {
 
     #[test]
     fn enters_slow_and_close_leaves_only_beyond_twice_the_radius() {
-        let h = Handover::TRAINING;
+        let h = Handover::within(0.05);
         let g = Vector3::new(0.0, 0.0, 1.0);
         let still = Vector3::zeros();
         let at = |d: f64| Vector3::new(d, 0.0, 1.0);
-        assert_eq!(h.next(Phase::Plan, &at(0.06), &still, &g), Phase::Plan);
-        assert_eq!(h.next(Phase::Plan, &at(0.04), &still, &g), Phase::Hold);
         assert_eq!(
-            h.next(Phase::Plan, &at(0.01), &Vector3::new(0.3, 0.0, 0.0), &g),
+            h.next(Phase::Plan, &at(0.06), &still, &g, None),
+            Phase::Plan
+        );
+        assert_eq!(
+            h.next(Phase::Plan, &at(0.04), &still, &g, None),
+            Phase::Hold
+        );
+        assert_eq!(
+            h.next(
+                Phase::Plan,
+                &at(0.01),
+                &Vector3::new(0.3, 0.0, 0.0),
+                &g,
+                None
+            ),
             Phase::Plan,
             "too fast to hand over"
         );
         assert_eq!(
-            h.next(Phase::Hold, &at(0.08), &still, &g),
+            h.next(Phase::Plan, &at(0.04), &still, &g, Some(&at(-0.2))),
+            Phase::Plan,
+            "still aiming past the goal"
+        );
+        assert_eq!(
+            h.next(Phase::Plan, &at(0.04), &still, &g, Some(&at(0.01))),
+            Phase::Hold,
+            "done: asking for the goal"
+        );
+        assert_eq!(
+            h.next(Phase::Hold, &at(0.08), &still, &g, Some(&at(-0.2))),
             Phase::Hold,
             "inside the band"
         );
-        assert_eq!(h.next(Phase::Hold, &at(0.11), &still, &g), Phase::Plan);
+        assert_eq!(
+            h.next(Phase::Hold, &at(0.11), &still, &g, None),
+            Phase::Plan
+        );
         let off = Handover { radius_m: 0.0, ..h };
         assert_eq!(
-            off.next(Phase::Plan, &g, &still, &g),
+            off.next(Phase::Plan, &g, &still, &g, None),
             Phase::Plan,
             "radius 0: never"
         );
-        assert_eq!(off.next(Phase::Hold, &g, &still, &g), Phase::Plan);
+        assert_eq!(off.next(Phase::Hold, &g, &still, &g, None), Phase::Plan);
     }
 }

@@ -9,10 +9,14 @@
 //! (reference/rl.md §3.1): x, y to ±6 m, z to [0, 2] m, roll and pitch to ±π, vx, vy to ±3 m/s,
 //! vz to ±1 m/s.
 //!
-//! The flight profile's planner takes `Layout::Flight` (20-d): `[x, y, z]` = p − goal (no offset, no
-//! floor clip: goals anywhere in the fence, clipped to ±3 m per axis), roll, pitch, yaw, velocity,
-//! world angular velocity, the action errors, w, the height above the floor, and the PID's integral
-//! force ×10 [N] — what the inner loop has learnt of the wind, carried from action to action.
+//! The flight profile's planner takes `Layout::Flight`: `[x, y, z]` = p − goal (no offset, no
+//! floor clip: goals anywhere in the fence, clipped to ±3 m per axis), roll, pitch, yaw, velocity
+//! (±5 m/s: the flight profile flies faster than the paper's clips), world angular velocity, the
+//! action errors, w, the height above the floor, the PID's integral force ×10 [N] — what the inner
+//! loop has learnt of the wind, carried from action to action —, where the vehicle is in the fence
+//! (x and y over the fence radius, the height left below the ceiling) so it can keep clear of it,
+//! the last action's own error p_{t+1} − (p_t + Δ) (what the wind and the vehicle did to it), and
+//! the raw action the residual's base proposes for this step (30-d in all).
 
 use crate::config::ErrorState;
 use crate::plant::Estimate;
@@ -42,7 +46,7 @@ impl Layout {
             Layout::Kinematic => 12,
             Layout::Extended => 15,
             Layout::Preference => 16,
-            Layout::Flight => 20,
+            Layout::Flight => 30,
         }
     }
 
@@ -57,8 +61,36 @@ impl Layout {
     /// Names of the entries, for model cards and CSV headers.
     pub fn names(self) -> Vec<&'static str> {
         let all = [
-            "x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz", "wx", "wy", "wz", "ex", "ey",
-            "ez", "w", "height", "ix", "iy", "iz",
+            "x",
+            "y",
+            "z",
+            "roll",
+            "pitch",
+            "yaw",
+            "vx",
+            "vy",
+            "vz",
+            "wx",
+            "wy",
+            "wz",
+            "ex",
+            "ey",
+            "ez",
+            "w",
+            "height",
+            "ix",
+            "iy",
+            "iz",
+            "fence_x",
+            "fence_y",
+            "ceiling",
+            "last_ex",
+            "last_ey",
+            "last_ez",
+            "base_dx",
+            "base_dy",
+            "base_dz",
+            "base_speed",
         ];
         all[..self.dim()].to_vec()
     }
@@ -78,7 +110,14 @@ pub struct Observer {
     pub pid_force: Vector3<f64>,
     /// How the error state is kept across episode boundaries (`ErrorState`).
     pub error_state: ErrorState,
+    /// The geofence the vehicle flies in (only read by the flight layout; the RL step sets it).
+    pub fence: Option<crate::fence::Fence>,
     error: Vector3<f64>,
+    /// The last action's error p_{t+1} − (p_t + Δ) before the leaky sum.
+    last_raw: Vector3<f64>,
+    /// What the residual's base would fly now, as a raw action (only read by the flight layout;
+    /// the RL step sets it).
+    pub base_action: [f32; 4],
     /// `ErrorState::PaperCode`: the last action's (unclipped) start and Δ in the policy's frame, as
     /// the paper's code remembered them, and whether a reset's update is still to be applied.
     last_start: Vector3<f64>,
@@ -95,7 +134,10 @@ impl Observer {
             preference: 0.5,
             pid_force: Vector3::zeros(),
             error_state: ErrorState::Zeroed,
+            fence: None,
             error: Vector3::zeros(),
+            last_raw: Vector3::zeros(),
+            base_action: [0.0, 0.0, 0.0, -1.0],
             last_start: Vector3::zeros(),
             last_delta: Vector3::zeros(),
             start_pending: false,
@@ -110,6 +152,7 @@ impl Observer {
             ErrorState::Zeroed => self.error = Vector3::zeros(),
             ErrorState::PaperCode => self.start_pending = true,
         }
+        self.last_raw = Vector3::zeros();
     }
 
     /// An episode ended (`ErrorState::PaperCode`: the error and the remembered action are zeroed,
@@ -174,6 +217,7 @@ impl Observer {
             }
         };
         let raw = self.policy_position(end) - (from + delta);
+        self.last_raw = raw;
         self.error = raw + self.alpha * self.error;
     }
 
@@ -191,6 +235,11 @@ impl Observer {
         let rpy = est.rpy();
         let pi = std::f64::consts::PI;
         let v = est.vel;
+        let (vxy, vz) = if self.layout == Layout::Flight {
+            (5.0, 5.0)
+        } else {
+            (3.0, 1.0)
+        };
         let w = est.omega_world();
         let kin = [
             p.x,
@@ -199,9 +248,9 @@ impl Observer {
             rpy.x.clamp(-pi, pi),
             rpy.y.clamp(-pi, pi),
             rpy.z,
-            v.x.clamp(-3.0, 3.0),
-            v.y.clamp(-3.0, 3.0),
-            v.z.clamp(-1.0, 1.0),
+            v.x.clamp(-vxy, vxy),
+            v.y.clamp(-vxy, vxy),
+            v.z.clamp(-vz, vz),
             w.x,
             w.y,
             w.z,
@@ -216,6 +265,24 @@ impl Observer {
         if self.layout == Layout::Flight {
             obs.push(est.pos.z.clamp(0.0, 5.0) as f32);
             obs.extend(self.pid_force.iter().map(|&f| (10.0 * f) as f32));
+            let (fx, fy, ceiling) = match self.fence {
+                Some(f) if f.radius_m > 0.0 => (
+                    est.pos.x / f.radius_m,
+                    est.pos.y / f.radius_m,
+                    f.alt_m - est.pos.z,
+                ),
+                _ => (0.0, 0.0, 5.0),
+            };
+            obs.extend(
+                [
+                    fx.clamp(-2.0, 2.0),
+                    fy.clamp(-2.0, 2.0),
+                    ceiling.clamp(-2.0, 5.0),
+                ]
+                .map(|x| x as f32),
+            );
+            obs.extend(self.last_raw.iter().map(|&x| x.clamp(-2.0, 2.0) as f32));
+            obs.extend(self.base_action);
         }
     }
 }
@@ -271,14 +338,31 @@ mod tests {
     }
 
     #[test]
-    fn the_flight_layout_is_goal_relative_with_height_and_the_pid_integral() {
+    fn the_flight_layout_is_goal_relative_with_height_the_pid_integral_the_fence_and_the_last_error(
+    ) {
         let mut o = Observer::new(Layout::Flight, Vector3::new(1.0, 2.0, 2.5));
         o.preference = 0.7;
         o.pid_force = Vector3::new(0.01, -0.02, 0.2);
+        o.fence = Some(crate::fence::Fence {
+            radius_m: 4.0,
+            alt_m: 3.0,
+        });
         let obs = o.observe(&est(Vector3::new(2.0, -5.0, 0.5)));
-        assert_eq!(obs.len(), 20);
+        assert_eq!(obs.len(), 30);
         // p − goal, no +1 offset and no floor clip; −7 m clipped to −3.
         assert_eq!(&obs[0..3], &[1.0, -3.0, -2.0]);
+        // The flight layout's velocity clip is ±5 m/s on every axis.
+        assert_eq!(&obs[6..9], &[0.5, -4.0, 2.0]);
+        // Where it is in the fence: x, y over the radius, the height left below the ceiling.
+        assert_eq!(&obs[20..23], &[0.5, -1.25, 2.5]);
+        assert_eq!(&obs[23..26], &[0.0, 0.0, 0.0], "no action yet");
+        o.record_action(
+            &Vector3::new(1.0, 2.0, 2.5),
+            &Vector3::new(0.3, 0.0, 0.0),
+            &Vector3::new(1.2, 2.0, 2.5),
+        );
+        let after = o.observe(&est(Vector3::new(2.0, -5.0, 0.5)));
+        assert!((after[23] + 0.1).abs() < 1e-6, "{:?}", &after[23..26]);
         assert_eq!(&obs[12..15], &[0.0, 0.0, 0.0]);
         assert!((obs[15] - 0.7).abs() < 1e-7);
         assert_eq!(obs[16], 0.5, "height above the floor");

@@ -140,7 +140,7 @@ impl NetBrain {
             (12, false) => Layout::Kinematic,
             (15, false) => Layout::Extended,
             (16, true) => Layout::Preference,
-            (20, true) => Layout::Flight,
+            (30, true) => Layout::Flight,
             (d, p) => {
                 return Err(format!(
                     "{}: observation of {d} entries (preference input {p}) is not one the autopilot builds",
@@ -244,8 +244,10 @@ pub struct Choice {
     pub profile: Profile,
     pub config: Config,
     pub ideal: Option<Arc<dyn IdealModel>>,
-    /// Its outputs are corrections to the p-controller's step (`rl_step`).
+    /// Its outputs are corrections to the p-controller's step (`rl_step`) ...
     pub residual: bool,
+    /// ... or to this classical planner's.
+    pub base: Option<crate::classical::Classical>,
     /// The model directory it came from.
     pub dir: Option<PathBuf>,
 }
@@ -261,6 +263,7 @@ impl Choice {
         );
         s.ideal = self.ideal.clone();
         s.residual = self.residual;
+        s.base = self.base.clone();
         s
     }
 }
@@ -285,6 +288,7 @@ pub fn choose(
             config: config.unwrap_or_else(|| profile.autopilot()),
             ideal: None,
             residual: false,
+            base: None,
             dir: None,
         });
     }
@@ -307,6 +311,7 @@ pub fn choose(
             config,
             ideal: None,
             residual: false,
+            base: None,
             dir: None,
         });
     };
@@ -327,6 +332,13 @@ pub fn choose(
         })?)),
         None => None,
     };
+    let base = match &card.residual_base {
+        Some(b) => Some(
+            b.parse::<crate::classical::Classical>()
+                .map_err(|e| format!("{}: its residual base: {e}", dir.display()))?,
+        ),
+        None => None,
+    };
     let brain = NetBrain::from_policy(policy, &dir, &config.executor)?;
     Ok(Choice {
         brain: Box::new(brain),
@@ -334,6 +346,7 @@ pub fn choose(
         config,
         ideal,
         residual: card.residual,
+        base,
         dir: Some(dir),
     })
 }

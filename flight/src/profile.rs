@@ -16,7 +16,6 @@
 //! step.
 
 use crate::config::Config;
-use crate::handover::Handover;
 use crate::observe::Layout;
 use serde::{Deserialize, Serialize};
 use std::str::FromStr;
@@ -87,15 +86,6 @@ impl Profile {
         self != Profile::PaperCode
     }
 
-    /// The rule that hands the vehicle from the planner to the PID hold in training (`None`: the
-    /// planner flies the whole episode, as in the paper).
-    pub fn training_handover(self) -> Option<Handover> {
-        match self {
-            Profile::Physical | Profile::PaperCode => None,
-            Profile::Flight => Some(Handover::TRAINING),
-        }
-    }
-
     /// The observation a preference-conditioned planner of this profile takes.
     pub fn preference_layout(self) -> Layout {
         match self {
@@ -139,7 +129,6 @@ mod tests {
             Profile::Flight.physics_hz(),
             "PID at every physics step"
         );
-        assert!(Profile::Physical.training_handover().is_none());
         let pc = Profile::PaperCode;
         assert_eq!(pc.autopilot(), Config::paper_code());
         assert_eq!(

@@ -14,6 +14,7 @@
 //! 5 cm per axis toward the goal, at rest on it — and what the network learns is only what beats
 //! it (speed, aim-off against the wind).
 
+use crate::classical::Classical;
 use crate::config::Config;
 use crate::executor::{Action, Executor, Mode, Outcome};
 use crate::fence::Fence;
@@ -65,6 +66,13 @@ pub struct Stepper {
     pub fence: Option<Fence>,
     /// The planner outputs corrections to the p-controller's step (module docs).
     pub residual: bool,
+    /// What a residual planner corrects instead of the p-controller: a classical planner, which
+    /// decides first at every step (the flight layout shows its action to the planner).
+    pub base: Option<Classical>,
+    /// The base's action for the step being decided (the p-step's, or `base`'s).
+    base_action: [f32; 4],
+    /// The base starts a new flight at its next decision.
+    base_fresh: bool,
     goal: Vector3<f64>,
 }
 
@@ -84,6 +92,9 @@ impl Stepper {
             carrot_m: None,
             fence: None,
             residual: false,
+            base: None,
+            base_action: [0.0, 0.0, 0.0, -1.0],
+            base_fresh: true,
             goal,
         }
     }
@@ -105,6 +116,7 @@ impl Stepper {
             self.pid.reset();
         }
         self.observer.reset();
+        self.base_fresh = true;
     }
 
     /// The goal the policy is shown from `pos`.
@@ -128,7 +140,30 @@ impl Stepper {
         self.observer.goal = self.shown_goal(&est.pos);
         self.observer.begin_at(&est.pos);
         self.observer.pid_force = self.pid.integral_force();
+        self.observer.fence = self.fence;
+        self.base_action = self.decide_base(est);
+        self.observer.base_action = self.base_action;
         self.observer.observe_into(est, obs);
+    }
+
+    /// The base's action from `est`: the classical planner's when there is one (it keeps its own
+    /// state, so it decides once per step, here), else the p-step toward the shown goal.
+    fn decide_base(&mut self, est: &Estimate) -> [f32; 4] {
+        let shown = self.shown_goal(&est.pos);
+        match &mut self.base {
+            Some(c) => {
+                let fresh = std::mem::take(&mut self.base_fresh);
+                c.decide(&crate::planner::Decision {
+                    obs: &[],
+                    est,
+                    goal: self.goal,
+                    shown_goal: shown,
+                    scaling: &self.executor.cfg,
+                    episode_start: fresh,
+                })
+            }
+            None => planner::p_step(&(shown - est.pos), self.executor.cfg.delta_m),
+        }
     }
 
     /// Fly the raw action `raw` (missing entries are 0) from the plant's current state:
@@ -145,8 +180,14 @@ impl Stepper {
     pub fn prepare(&self, start: &Estimate, raw: &[f32]) -> Prepared {
         let raw: [f32; 4] = std::array::from_fn(|i| raw.get(i).copied().unwrap_or(0.0));
         let applied = if self.residual {
-            let rel = self.shown_goal(&start.pos) - start.pos;
-            let base = planner::p_step(&rel, self.executor.cfg.delta_m);
+            let base = match self.base {
+                // A classical base decided when the step was observed.
+                Some(_) => self.base_action,
+                None => planner::p_step(
+                    &(self.shown_goal(&start.pos) - start.pos),
+                    self.executor.cfg.delta_m,
+                ),
+            };
             std::array::from_fn(|i| {
                 let r = if raw[i].is_finite() { raw[i] } else { 0.0 };
                 let gain = if i == 3 { 2.0 } else { 1.0 };

@@ -67,6 +67,8 @@ impl ModelError {
 pub struct FlightTask {
     /// Goals lie within this horizontal radius of home [m] ...
     pub goal_radius_m: f64,
+    /// ... starts within this one (both inside the autopilot's 5 m fence, as the arrival test's).
+    pub start_radius_m: f64,
     /// ... and between these heights [m].
     pub goal_z_m: [f64; 2],
     /// Start distances from the goal [m] (drawn uniform in this range).
@@ -94,9 +96,10 @@ pub struct FlightTask {
     /// Longest episode [s of flight].
     pub episode_s: f64,
     /// R_nav = progress_per_m·(d_t − d_{t+1}) − time_cost·(seconds outside ARR_TOL)
-    /// (+ arrival_bonus at the success).
+    /// − hold_cost·(seconds before the PID hold has the vehicle) (+ arrival_bonus at the success).
     pub progress_per_m: f64,
     pub time_cost: f64,
+    pub hold_cost: f64,
     pub arrival_bonus: f64,
     /// R_nav of a step that breaches the fence or tips the vehicle over (the episode ends there).
     pub crash_penalty: f64,
@@ -106,16 +109,19 @@ pub struct FlightTask {
     /// λ of u_w = R_nav + λ·w·R_err.
     pub lambda: f64,
     /// The planner's outputs are corrections to the p-controller's step (`flight::rl_step`)
-    /// rather than the action itself.
+    /// rather than the action itself ...
     pub residual: bool,
+    /// ... or to this classical planner's (`flight::classical`: `p-step:…`, `follower:…`).
+    pub residual_base: Option<String>,
 }
 
 impl Default for FlightTask {
     fn default() -> Self {
         FlightTask {
-            goal_radius_m: 2.5,
+            goal_radius_m: 4.5,
+            start_radius_m: 4.0,
             goal_z_m: [0.3, 2.5],
-            start_distance_m: [0.15, 3.5],
+            start_distance_m: [0.15, 5.0],
             floor_share: 0.4,
             max_wind_n: 0.15,
             max_gust_n: 0.05,
@@ -130,11 +136,13 @@ impl Default for FlightTask {
             episode_s: 15.0,
             progress_per_m: 1.0,
             time_cost: 1.0,
+            hold_cost: 0.2,
             arrival_bonus: 1.0,
             crash_penalty: 25.0,
             residual_cost: 0.01,
             lambda: 1.0,
             residual: true,
+            residual_base: None,
         }
     }
 }
@@ -150,15 +158,15 @@ pub enum Outcome {
 }
 
 /// The flight task's navigation reward for a step from `d_before` to `d_after` metres from the goal
-/// that spent `outside_s` seconds outside ARR_TOL.
+/// whose time cost (`time_cost` and `hold_cost` times the seconds they apply) is `time`.
 pub fn nav_reward(
     task: &FlightTask,
     d_before: f64,
     d_after: f64,
-    outside_s: f64,
+    time: f64,
     outcome: Outcome,
 ) -> f64 {
-    let flown = task.progress_per_m * (d_before - d_after) - task.time_cost * outside_s;
+    let flown = task.progress_per_m * (d_before - d_after) - time;
     match outcome {
         Outcome::Crashed => -task.crash_penalty,
         Outcome::Arrived => flown + task.arrival_bonus,
@@ -284,7 +292,7 @@ impl FlightTask {
             }
             let d = rng.random_range(self.start_distance_m[0]..=self.start_distance_m[1]);
             let mut p = goal + dir.normalize() * d;
-            let reach = self.goal_radius_m + 1.0;
+            let reach = self.start_radius_m;
             if p.xy().norm() > reach {
                 let xy = p.xy() * (reach / p.xy().norm());
                 p = Vector3::new(xy.x, xy.y, p.z);
@@ -328,7 +336,7 @@ mod tests {
             let d = task.draw(&mut rng, 40.0);
             assert!(d.goal.xy().norm() <= task.goal_radius_m + 1e-9);
             assert!((task.goal_z_m[0]..=task.goal_z_m[1]).contains(&d.goal.z));
-            assert!(d.start.z >= 0.0 && d.start.xy().norm() <= task.goal_radius_m + 1.0 + 1e-9);
+            assert!(d.start.z >= 0.0 && d.start.xy().norm() <= task.start_radius_m + 1e-9);
             assert!((d.start - d.goal).norm() >= task.start_distance_m[0]);
             floor += (d.start.z == 0.0) as usize;
             body += (d.frame == Frame::Body) as usize;
@@ -365,8 +373,7 @@ mod tests {
     fn the_nav_reward_pays_progress_in_metres_and_charges_the_time_outside() {
         let t = FlightTask::default();
         use Outcome::*;
-        let c = t.time_cost;
-        assert!((nav_reward(&t, 1.0, 0.9, 0.2, Flying) - (0.1 - 0.2 * c)).abs() < 1e-12);
+        assert!((nav_reward(&t, 1.0, 0.9, 0.2, Flying) - (0.1 - 0.2)).abs() < 1e-12);
         assert!(
             (nav_reward(&t, 0.06, 0.04, 0.0, Arrived) - (0.02 + t.arrival_bonus)).abs() < 1e-12,
             "within ARR_TOL the time is free"

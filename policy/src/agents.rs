@@ -89,6 +89,10 @@ impl Run {
         if self.task.is_some() && self.profile != Profile::Flight {
             return Err("--task sets the flight profile's task: add --profile flight".into());
         }
+        if let Some(b) = self.task.as_ref().and_then(|t| t.residual_base.as_ref()) {
+            b.parse::<flight::classical::Classical>()
+                .map_err(|e| format!("task.residual_base: {e}"))?;
+        }
         if self.lambda.is_some() && !matches!(self.agent, Agent::Ser | Agent::SerFixed(_)) {
             return Err(format!(
                 "--lambda weighs the SER utility; {} has none (use ser or ser-wW)",
@@ -242,6 +246,7 @@ pub fn train_config_on(
     card.profile = profile;
     card.autopilot = Some(env.autopilot.clone());
     card.residual = env.residual;
+    card.residual_base = env.task.as_ref().and_then(|t| t.residual_base.clone());
     card.task = env
         .task
         .as_ref()

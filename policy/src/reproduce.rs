@@ -222,6 +222,25 @@ pub fn report(models: &Path, docs: &Path, sections: Vec<String>) -> Result<Strin
         inputs
             .sections
             .push(crate::experiments::arrival::section(&a));
+        // Against classical control: the fronts of time to arrive against action error.
+        use crate::experiments::arrival::{fronts, fronts_render};
+        let seeds = crate::experiments::arrival::shipped_flight_seeds(models)?;
+        let sets = fronts::sets(
+            fronts::STEADY_CASES,
+            fronts::GUSTY_CASES,
+            fronts::MODEL_CASES,
+            0,
+        );
+        let f = fronts::measure(
+            &seeds,
+            &fronts::classical_grid(),
+            &sets,
+            flight::params::DEFAULT_HOLD_RAD_M,
+            0,
+        )?;
+        write_json(&docs.join("data/fronts.json"), &f)?;
+        fronts_render::figures(&f, &docs.join("figures"))?;
+        inputs.sections.push(fronts_render::section(&f));
     }
     report::eval_figures(&inputs, &docs.join("figures"))?;
     crate::figures::training_disturbances(&docs.join("figures/train_dists.png"))?;

@@ -284,6 +284,41 @@ fn arrival(traj: &[(f64, Vector3<f64>)], t_start: f64, t_end: f64) -> Arrival {
     }
 }
 
+/// How fast a flight went: the path flown between two times, its mean and largest speed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Speeds {
+    path_m: f64,
+    mean_mps: f64,
+    max_mps: f64,
+}
+
+fn speeds(traj: &[(f64, Vector3<f64>)], from: f64, to: f64) -> Speeds {
+    let part: Vec<&(f64, Vector3<f64>)> = traj
+        .iter()
+        .filter(|(t, _)| *t >= from && *t <= to)
+        .collect();
+    let (mut path, mut top) = (0.0, 0.0f64);
+    for w in part.windows(2) {
+        let (d, dt) = ((w[1].1 - w[0].1).norm(), w[1].0 - w[0].0);
+        path += d;
+        if dt > 0.0 {
+            top = top.max(d / dt);
+        }
+    }
+    let span = part.last().map_or(0.0, |l| l.0) - part.first().map_or(0.0, |f| f.0);
+    Speeds {
+        path_m: path,
+        mean_mps: if span > 0.0 { path / span } else { 0.0 },
+        max_mps: top,
+    }
+}
+
+fn traj_start(traj: &[(f64, Vector3<f64>)], from: f64) -> Vector3<f64> {
+    traj.iter()
+        .find(|(t, _)| *t >= from)
+        .map_or(GOAL, |(_, p)| *p)
+}
+
 /// The tlog a run wrote and how many records it holds.
 fn tlog_in(run: &Path) -> Result<(Option<std::path::PathBuf>, usize), String> {
     let tlog = std::fs::read_dir(run)
@@ -334,6 +369,10 @@ fn summary(
         .map(|r| (r[0], Vector3::new(r[1], r[2], r[3])))
         .collect();
     let outcome = arrival(&traj, t_start, t_land);
+    let speed = match outcome {
+        Arrival::Held { at_s, .. } => speeds(&traj, t_start, t_start + at_s),
+        _ => speeds(&traj, t_start, t_land),
+    };
     let before: Vec<f64> = flight
         .iter()
         .filter(|r| r[26] != ser_w_after)
@@ -349,6 +388,10 @@ fn summary(
     let handover = (end(last_step) - GOAL).norm();
     println!("  {}", outcome.sentence());
     println!(
+        "  speed until then: {:.2} m/s on average over {:.2} m flown ({:.2} m straight), {:.2} m/s at most",
+        speed.mean_mps, speed.path_m, (traj_start(&traj, t_start) - GOAL).norm(), speed.max_mps
+    );
+    println!(
         "  the planner flew {} RL steps, to {:.1} cm from the goal at {:.1} s; the PID hold did the rest",
         flight.len(),
         handover * 100.0,
@@ -362,10 +405,15 @@ fn summary(
         max(&after) * 1e3,
     );
     let (at_switch, elsewhere) = switch_jumps(&switch_trace(&rows), ser_w_after);
+    let largest = flight
+        .iter()
+        .map(|r| Vector3::new(r[13], r[14], r[15]).amax())
+        .fold(0.0, f64::max);
     println!(
-        "  commanded Δ: largest per-axis change {:.1} mm at the SER_W change, {:.1} mm at any other step (|Δ| ≤ 50 mm per axis, so one step allows 100 mm)",
+        "  commanded Δ: largest per-axis change {:.1} mm at the SER_W change, {:.1} mm at any other step (the largest step {:.0} mm per axis)",
         at_switch * 1e3,
         elsewhere * 1e3,
+        largest * 1e3,
     );
     println!(
         "  {:.0} s simulated in {:.1} s wall",
@@ -420,6 +468,20 @@ mod tests {
         assert!((elsewhere - 0.02).abs() < 1e-12);
         // A preference never flown gives no switch figure rather than a made-up one.
         assert!(switch_jumps(&trace, 0.7).0.is_nan());
+    }
+
+    #[test]
+    fn speeds_are_the_path_over_the_time_and_the_fastest_period() {
+        let traj: Vec<(f64, Vector3<f64>)> = (0..=10)
+            .map(|i| {
+                let t = i as f64 * 0.1;
+                (t, Vector3::new(2.0 - t * t, 0.0, 0.0))
+            })
+            .collect();
+        let s = speeds(&traj, 0.0, 1.0);
+        assert!((s.path_m - 1.0).abs() < 1e-12 && (s.mean_mps - 1.0).abs() < 1e-12);
+        assert!((s.max_mps - 1.9).abs() < 1e-9, "{s:?}");
+        assert_eq!(speeds(&traj, 5.0, 6.0).path_m, 0.0);
     }
 
     #[test]

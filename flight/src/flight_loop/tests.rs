@@ -138,6 +138,7 @@ fn a_guided_flight_decides_flies_each_action_whole_and_hands_over_near_the_goal(
 #[test]
 fn near_the_goal_the_hold_flies_and_pushed_out_the_planner_takes_over() {
     let mut fl = flight_loop();
+    fl.params.set(params::PLN_HOLD_RAD, 0.1).unwrap();
     let goal = Vector3::new(0.0, 0.0, 1.0);
     guided_to(&mut fl, still(0.5).pos, goal);
     assert_eq!(fl.period(&still(0.5)), Control::Decide);

@@ -94,9 +94,13 @@ pub struct ModelCard {
     /// model directory (dist-err-learned: `../dynamics`).
     #[serde(default)]
     pub ideal_model: Option<String>,
-    /// The actor outputs corrections to the p-controller's step (`rl_step`), not actions.
+    /// The actor outputs corrections to the p-controller's step (`rl_step`), not actions ...
     #[serde(default)]
     pub residual: bool,
+    /// ... or to this classical planner's (`flight::classical`, e.g.
+    /// `follower:cruise=3,accel=6,jerk=40`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub residual_base: Option<String>,
     /// The training task's settings (the flight profile's start, goal and wind distributions and
     /// reward scales), as the trainer wrote them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -145,6 +149,7 @@ impl ModelCard {
             autopilot: None,
             ideal_model: None,
             residual: false,
+            residual_base: None,
             task: None,
             training: None,
         }

@@ -3,8 +3,9 @@
 //! configured with (SER_W set to the episode's preference), and an env step from one decision of
 //! the planner to the next — the action's control periods, and any periods the PID hold flies
 //! near the goal before the planner is asked again. The episode ends as the arrival test judges a
-//! flight: within ARR_TOL for `FlightTask::settle_s` (a success), out of the fence (the loop's
-//! failsafe has taken over) or tipped past 90° (a failure), or out of time.
+//! flight, with the hold in it: within ARR_TOL for `FlightTask::settle_s` and handed to the PID
+//! hold (a success), out of the fence (the loop's failsafe has taken over) or
+//! tipped past 90° (a failure), or out of time.
 
 use super::*;
 use flight::flight_loop::{Control, FlightLoop};
@@ -18,6 +19,8 @@ pub(super) struct Episode {
     within_since: Option<f64>,
     /// When the episode began [s of sim time].
     start_time: f64,
+    /// The PID hold had the vehicle at the last period's end.
+    held: bool,
 }
 
 /// How an env step of the flight task ended.
@@ -79,6 +82,7 @@ impl QuadEnv {
         *ep = Episode {
             within_since: None,
             start_time: self.plant.world.time(),
+            held: false,
         };
         self.t = 0;
         self.phase = Phase::Plan;
@@ -96,8 +100,8 @@ impl QuadEnv {
         }
     }
 
-    /// Control periods until the planner is to decide or the episode ends: the seconds flown
-    /// outside ARR_TOL, and how it ended if it did.
+    /// Control periods until the planner is to decide or the episode ends: their cost in time
+    /// (`count_outside`), and how it ended if it did.
     fn fly_to_decision(&mut self) -> (f64, Option<Ended>) {
         let mut outside = 0.0;
         let mut trace = Vec::new();
@@ -122,22 +126,31 @@ impl QuadEnv {
         }
     }
 
-    /// After a period: the time it spent outside ARR_TOL (judged on the true position at its
-    /// end), with the within-ARR_TOL clock kept.
+    /// After a period: its cost in time — `time_cost` while outside ARR_TOL (what time to arrive
+    /// measures), `hold_cost` while not yet handed to the PID hold (PLN_HOLD_RAD > 0), which then
+    /// holds the goal to its integral's precision — with the within-ARR_TOL clock kept.
     fn count_outside(&mut self) -> f64 {
         let truth = self.plant.truth();
         let goal = self.cfg.goal;
+        let task = self.cfg.task.clone().unwrap_or_default();
         let Pilot::Loop(fl, ep) = &mut self.pilot else {
             unreachable!()
         };
         let tol = fl.params.get(params::ARR_TOL);
+        let held = fl.params.get(params::PLN_HOLD_RAD) <= 0.0
+            || (fl.phase() == Phase::Hold && !fl.acting());
+        ep.held = held;
+        let mut cost = 0.0;
         if (truth.pos - goal).norm() <= tol {
             ep.within_since.get_or_insert(truth.time);
-            0.0
         } else {
             ep.within_since = None;
-            fl.dt()
+            cost += task.time_cost;
         }
+        if !held {
+            cost += task.hold_cost;
+        }
+        cost * fl.dt()
     }
 
     /// Whether the episode is over with the vehicle at `est` (judged on the true state).
@@ -154,9 +167,10 @@ impl QuadEnv {
                 truncated: false,
             });
         }
-        if ep
-            .within_since
-            .is_some_and(|t| truth.time - t >= task.settle_s)
+        if ep.held
+            && ep
+                .within_since
+                .is_some_and(|t| truth.time - t >= task.settle_s)
         {
             return Some(Ended {
                 outcome: flight_task::Outcome::Arrived,
@@ -183,9 +197,9 @@ impl QuadEnv {
             Control::Decide => unreachable!("an action's first period commands the motors"),
         }
         .expect("the in-process plant cannot fail");
-        let mut outside = self.count_outside();
+        let mut cost = self.count_outside();
         let (more, ended) = self.fly_to_decision();
-        outside += more;
+        cost += more;
         self.t += 1;
         let end = self.plant.truth();
         let (residual, w) = (self.cfg.residual, self.cfg.weights);
@@ -222,7 +236,7 @@ impl QuadEnv {
             &task,
             (start.pos - goal).norm(),
             (end.pos - goal).norm(),
-            outside,
+            cost,
             outcome,
         );
         if residual {

@@ -39,8 +39,7 @@ pub trait Env: Send {
 use crate::flight_task::{self, FlightTask};
 use crate::sim_plant::SimPlant;
 use flight::config::Config;
-use flight::fence::Fence;
-use flight::handover::{Handover, Phase};
+use flight::handover::Phase;
 use flight::observe::TRAINED_GOAL;
 pub use flight::rl_step::IdealModel;
 use flight::rl_step::Prepared;
@@ -251,12 +250,6 @@ pub struct EnvConfig {
     /// `Some`: every episode draws its start, goal and wind from the flight task (`start`, `goal`
     /// and `wind` above are then overwritten at each reset) and is rewarded by it.
     pub task: Option<FlightTask>,
-    /// An episode ends as a success when this rule hands the vehicle to the PID hold.
-    pub handover: Option<Handover>,
-    /// Farthest goal distance the policy is shown [m] (the flight loop's carrot).
-    pub carrot_m: Option<f64>,
-    /// The geofence the RL step keeps targets inside.
-    pub fence: Option<Fence>,
     /// The policy's outputs are corrections to the p-controller's step (`flight::rl_step`).
     pub residual: bool,
     /// The PID's integrators carry over from one episode to the next (the paper's code).
@@ -299,9 +292,6 @@ impl EnvConfig {
             ideal: None,
             profile: Profile::Physical,
             task: None,
-            handover: None,
-            carrot_m: None,
-            fence: None,
             residual: false,
             keep_integrators: false,
             wind_frame: Frame::World,
@@ -390,9 +380,6 @@ impl EnvConfig {
             ideal: None,
             profile,
             task: Some(task.clone()),
-            handover: None,
-            carrot_m: None,
-            fence: None,
             residual: task.residual,
             keep_integrators: false,
             wind_frame: Frame::World,
@@ -482,9 +469,12 @@ impl QuadEnv {
         let plant = SimPlant::new(world, ap.executor.control_hz);
         let mut stepper = Stepper::new(ap, cfg.layout, cfg.mode, cfg.goal);
         stepper.ideal = cfg.ideal.clone();
-        stepper.carrot_m = cfg.carrot_m;
-        stepper.fence = cfg.fence;
         stepper.residual = cfg.residual;
+        stepper.base = cfg
+            .task
+            .as_ref()
+            .and_then(|t| t.residual_base.as_ref())
+            .and_then(|b| b.parse().ok());
         let pilot = match &cfg.flight_loop {
             Some(params) => Pilot::Loop(
                 Box::new(flight::FlightLoop::new(ap, stepper, params.clone())),
@@ -579,7 +569,6 @@ impl QuadEnv {
     pub(crate) fn finish_step(&mut self, p: Prepared, outcome: Outcome) -> (Step, StepInfo) {
         let stepper = self.pilot.stepper_mut();
         let goal = stepper.goal();
-        let d_before = (outcome.start - goal).norm();
         let rec = stepper.record(p, outcome);
         match self.cfg.wind_clock {
             WindClock::RlSteps => self.plant.world.rl_step += 1,
@@ -592,41 +581,8 @@ impl QuadEnv {
         self.t += 1;
 
         let est = self.plant.estimate();
-        let arrived = self.cfg.handover.is_some_and(|h| {
-            self.phase = h.next(self.phase, &est.pos, &est.vel, &goal);
-            self.phase == Phase::Hold
-        });
-        // Out of the fence or upside down: in flight the failsafe takes over; here the episode ends.
-        let crashed = !arrived
-            && self.cfg.task.is_some()
-            && (self.cfg.fence.is_some_and(|f| !f.contains(&est.pos))
-                || est.att.to_rotation_matrix()[(2, 2)] < 0.0);
-        let outcome = if crashed {
-            flight_task::Outcome::Crashed
-        } else if arrived {
-            flight_task::Outcome::Arrived
-        } else {
-            flight_task::Outcome::Flying
-        };
         let err = reward::err(&rec.error_state);
-        let nav = match &self.cfg.task {
-            Some(task) => {
-                let outside = rec.outcome.duration_s;
-                let r = flight_task::nav_reward(
-                    task,
-                    d_before,
-                    (est.pos - goal).norm(),
-                    outside,
-                    outcome,
-                );
-                if self.cfg.residual {
-                    r - task.residual_penalty(&rec.raw)
-                } else {
-                    r
-                }
-            }
-            None => reward::nav(&rec.outcome.end, &goal),
-        };
+        let nav = reward::nav(&rec.outcome.end, &goal);
         let act = reward::action_l2(&rec.action.scaled());
         let w = self.cfg.weights;
         // A preference-conditioned policy's scalar reward is its episode's utility u_w.
@@ -642,8 +598,8 @@ impl QuadEnv {
             obs,
             reward: r as f32,
             objectives: [nav as f32, err as f32],
-            terminated: arrived || crashed,
-            truncated: !arrived && !crashed && self.t >= self.cfg.episode_steps,
+            terminated: false,
+            truncated: self.t >= self.cfg.episode_steps,
         };
         if step.terminated || step.truncated {
             stepper.observer.end_episode();

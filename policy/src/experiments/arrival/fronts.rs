@@ -12,6 +12,12 @@ use super::{grid_cases, gusty_cases, model_cases, random_cases, run, Case, Plann
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+/// The sets' sizes the report flies: random steady cases (beside the 15 evaluation winds), gusty
+/// cases and model-error cases.
+pub const STEADY_CASES: usize = 200;
+pub const GUSTY_CASES: usize = 100;
+pub const MODEL_CASES: usize = 100;
+
 /// The preferences the learned planner is flown at.
 pub const WEIGHTS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0];
 
@@ -160,12 +166,25 @@ pub struct Fronts {
 pub fn sets(steady: usize, gusty: usize, model: usize, seed: u64) -> Vec<(String, Vec<Case>)> {
     let mut s = grid_cases();
     s.extend(random_cases(steady, seed));
+    let limited = |cases: Vec<Case>| -> Vec<Case> {
+        cases
+            .into_iter()
+            .map(|c| Case {
+                limit_s: Some(FLIGHT_LIMIT_S),
+                ..c
+            })
+            .collect()
+    };
     vec![
-        ("steady".to_string(), s),
-        ("gusty".to_string(), gusty_cases(gusty, seed)),
-        ("model error".to_string(), model_cases(model, seed)),
+        ("steady".to_string(), limited(s)),
+        ("gusty".to_string(), limited(gusty_cases(gusty, seed))),
+        ("model error".to_string(), limited(model_cases(model, seed))),
     ]
 }
+
+/// How long a fronts flight may take to arrive [s]: the flight profile crosses the fence in
+/// seconds, so a planner still out after this has failed the case.
+pub const FLIGHT_LIMIT_S: f64 = 40.0;
 
 fn family_of(planner: &str) -> &'static str {
     if planner.starts_with("p-step") {

@@ -51,6 +51,9 @@ pub struct Case {
     /// The vehicle off the autopilot's nominal one (mass, thrust, a weak motor, a late estimate).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model: Option<ModelError>,
+    /// Longest flight before the arrival window [s]; `None`: [`time_limit_s`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit_s: Option<f64>,
 }
 
 /// The paper's 15 evaluation winds, (2, 0, 0) on the floor → (0, 0, 1).
@@ -65,6 +68,7 @@ pub fn grid_cases() -> Vec<Case> {
                 wind: d.force(m).into(),
                 gusts: None,
                 model: None,
+                limit_s: None,
             })
         })
         .collect()
@@ -99,6 +103,7 @@ pub fn random_cases(n: usize, seed: u64) -> Vec<Case> {
                 wind,
                 gusts: None,
                 model: None,
+                limit_s: None,
             }
         })
         .collect()
@@ -181,6 +186,9 @@ pub struct Flight {
     /// Path flown until arrival (or the end) over the straight-line distance.
     pub path_ratio: f64,
     pub mean_action_error_m: f64,
+    /// The largest step the planner commanded on any axis [m].
+    #[serde(default)]
+    pub max_delta_m: f64,
     pub rl_steps: usize,
     /// Control periods spent outside the fence.
     pub breach_periods: usize,
@@ -208,6 +216,23 @@ pub fn fly(
     w: f64,
     hold_radius_m: f64,
 ) -> Result<Flight, String> {
+    let mut table = flight::params::Params::default();
+    for (name, v) in [(params::SER_W, w), (params::PLN_HOLD_RAD, hold_radius_m)] {
+        table
+            .set(name, v as f32)
+            .map_err(|e| format!("{e} (flying {})", case.name))?;
+    }
+    fly_with(policy, profile, case, &table)
+}
+
+/// Fly `case` as [`fly`] does, with the autopilot's parameter table `table` (every setting the
+/// flight loop reads comes from it).
+pub fn fly_with(
+    policy: &str,
+    profile: Option<Profile>,
+    case: &Case,
+    table: &flight::params::Params,
+) -> Result<Flight, String> {
     let choice = planner::choose(policy, profile, None)?;
     let cfg = choice.config.clone();
     let start = Vector3::from(case.start);
@@ -227,20 +252,12 @@ pub fn fly(
     let world = World::new(model.apply(&physics), start, wind);
     let mut plant = SimPlant::new(world, cfg.executor.control_hz);
     plant.set_latency(model.latency_periods);
-    let mut table = flight::params::Params::default();
-    let set = |t: &mut flight::params::Params, name, v: f64| {
-        t.set(name, v as f32)
-            .map(|_| ())
-            .map_err(|e| format!("{e} (flying {})", case.name))
-    };
-    set(&mut table, params::SER_W, w)?;
-    set(&mut table, params::PLN_HOLD_RAD, hold_radius_m)?;
     let tol = table.get(params::ARR_TOL);
     let fence = Fence {
         radius_m: table.get(params::FENCE_RAD),
         alt_m: table.get(params::FENCE_ALT),
     };
-    let mut fl = FlightLoop::new(&cfg, choice.stepper(goal), table);
+    let mut fl = FlightLoop::new(&cfg, choice.stepper(goal), table.clone());
     let mut brain = choice.brain;
     fl.fsm.sim_back(false);
     let here = plant.estimate().pos;
@@ -255,7 +272,9 @@ pub fn fly(
         .set_goal(&goal, &fl.params)
         .map_err(|e| format!("{}: {e}", case.name))?;
 
-    let limit = time_limit_s(&start, &goal);
+    let limit = case
+        .limit_s
+        .map_or_else(|| time_limit_s(&start, &goal), |l| l + HOLD_S);
     let mut f = Flight {
         case: case.name.clone(),
         ..Flight::default()
@@ -287,6 +306,7 @@ pub fn fly(
         fl.take_notices();
         if let Some(rec) = fl.take_step() {
             action_err += rec.outcome.error().norm();
+            f.max_delta_m = f.max_delta_m.max(rec.action.delta.amax());
             f.rl_steps += 1;
             if arrived_at.is_none() {
                 planner_closed +=

@@ -145,6 +145,7 @@ fn the_p_controller_arrives_in_calm_air_and_the_figures_add_up() {
         wind: [0.0; 3],
         gusts: None,
         model: None,
+        limit_s: None,
     };
     let f = fly("p-controller", None, &case, 0.5, 0.1).unwrap();
     assert!(f.arrived, "{f:?}");
@@ -192,6 +193,7 @@ fn model_error_cases_fly_an_off_nominal_vehicle() {
             motor_gain: Some([0.9, 1.0, 1.0, 1.0]),
             latency_periods: 2,
         }),
+        limit_s: None,
     };
     assert!(fly("p-controller", None, &calm, 0.5, 0.1).unwrap().arrived);
 }
@@ -217,6 +219,7 @@ fn gusty_cases_step_and_gust_and_the_schedule_is_flown() {
         wind: [0.0; 3],
         gusts: Some(vec![(0.0, [0.0; 3])]),
         model: None,
+        limit_s: None,
     };
     assert!(fly("p-controller", None, &calm, 0.5, 0.1).unwrap().arrived);
     let storm = Case {
