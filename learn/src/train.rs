@@ -5,7 +5,9 @@
 //! marq's), writes checkpoints (`checkpoint.safetensors` + `checkpoint.json`: parameters,
 //! Adam moments, RNG position, counters) and finally the model directory (`card.json`,
 //! `model.safetensors`) that `flight::net::Policy` loads. With `resume` it continues from the
-//! checkpoint in the output directory. This is the I/O edge; the learners do none.
+//! checkpoint in the output directory. A [`TrainConfig::stop`] flag (Ctrl-C in `policy train`
+//! and `marq.train`) ends the run after the update under way, saving the model as it stands
+//! and keeping the checkpoint for `resume`. This is the I/O edge; the learners do none.
 //!
 //! Resuming restores the learner exactly, but the envs start fresh episodes (the `Env` trait
 //! has no state to save), so a resumed run is not bit-identical to an uninterrupted one.
@@ -36,7 +38,9 @@
 //!     out_dir: "models/dist-err".into(),
 //!     checkpoint_every: 100_000,
 //!     resume: false,
+//!     overwrite: false,
 //!     progress: true,
+//!     stop: None,
 //!     card,
 //! };
 //! let report = train(&cfg, envs)?;
@@ -52,8 +56,10 @@ use crate::ppo::{Ppo, PpoConfig};
 use crate::recurrent_ppo::{RecurrentConfig, RecurrentPpo};
 use flight::net::{self, ModelCard, Policy, Tensors};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 pub const CURVE_FILE: &str = "curve.csv";
@@ -95,7 +101,13 @@ pub struct TrainConfig {
     /// Checkpoint every this many env steps (0: only at the end).
     pub checkpoint_every: u64,
     pub resume: bool,
+    /// Replace a model already in the output directory (`train_into` refuses otherwise).
+    pub overwrite: bool,
+    /// Progress on stderr: a bar on a terminal, a line every 5% of the run elsewhere (a log).
     pub progress: bool,
+    /// Once set (from a signal handler or another thread), the run stops after the current
+    /// update and is saved as it stands.
+    pub stop: Option<Arc<AtomicBool>>,
     /// Agent-specific card fields (agent, obs_layout, action_scaling, reward, preference_input,
     /// git_commit); the trainer overwrites the shape and run facts.
     pub card: ModelCard,
@@ -108,6 +120,8 @@ pub struct TrainReport {
     pub final_mean_return: Option<f64>,
     pub model_dir: PathBuf,
     pub last: IterStats,
+    /// The run was stopped ([`TrainConfig::stop`]) before its steps were done.
+    pub stopped: bool,
 }
 
 #[derive(Debug)]
@@ -172,25 +186,17 @@ fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, Tra
         Algo::Lstm(r) => &r.ppo,
     };
 
-    let bar = ProgressBar::with_draw_target(
-        Some(cfg.total_steps),
-        if cfg.progress {
-            ProgressDrawTarget::stderr()
-        } else {
-            ProgressDrawTarget::hidden()
-        },
-    );
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  eta {eta}  {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    bar.set_position(learner.timesteps());
-
+    let mut shown = Progress::new(cfg.progress, cfg.total_steps, learner.timesteps());
     let start = Instant::now();
     let mut last_ckpt = learner.timesteps();
     let mut last = IterStats::default();
+    let stop_asked = || cfg.stop.as_ref().is_some_and(|s| s.load(Ordering::SeqCst));
+    let mut stopped = false;
     while learner.timesteps() < cfg.total_steps {
+        if stop_asked() {
+            stopped = true;
+            break;
+        }
         let before = learner.timesteps();
         last = learner.iterate();
         let wall = wall_before + start.elapsed().as_secs_f64();
@@ -215,17 +221,13 @@ fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, Tra
         .map_err(|e| TrainError::Io(curve_path.clone(), e))?;
         writeln!(progress, "{}", progress_row(&last, ppo, before, wall, fps))
             .map_err(|e| TrainError::Io(progress_path.clone(), e))?;
-        bar.set_position(last.timesteps);
-        bar.set_message(format!(
-            "return {}",
-            if ret.is_empty() { "-".into() } else { ret }
-        ));
+        shown.update(last.timesteps, &ret, fps);
         if cfg.checkpoint_every > 0 && last.timesteps - last_ckpt >= cfg.checkpoint_every {
             save_checkpoint(dir, &learner, wall)?;
             last_ckpt = last.timesteps;
         }
     }
-    bar.finish_and_clear();
+    shown.finish(stopped, learner.timesteps(), cfg.total_steps);
     let wall_s = wall_before + start.elapsed().as_secs_f64();
     save_checkpoint(dir, &learner, wall_s)?;
 
@@ -238,7 +240,67 @@ fn run<L: Learner>(cfg: &TrainConfig, mut learner: L) -> Result<TrainReport, Tra
         final_mean_return: last.mean_return,
         model_dir: dir.clone(),
         last,
+        stopped,
     })
+}
+
+/// What `progress` shows: indicatif's bar on a terminal; elsewhere (a notebook, a log, a Slurm
+/// job's output) one line every 5% of the run, since a bar drawn there is hidden or garbled.
+enum Progress {
+    Off,
+    Bar(ProgressBar),
+    Lines { total: u64, next: u64 },
+}
+
+impl Progress {
+    fn new(on: bool, total: u64, at: u64) -> Progress {
+        if !on {
+            return Progress::Off;
+        }
+        if !std::io::stderr().is_terminal() {
+            return Progress::Lines {
+                total,
+                next: at + (total / 20).max(1),
+            };
+        }
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {human_pos}/{human_len} steps  {per_sec}  eta {eta}  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_position(at);
+        Progress::Bar(bar)
+    }
+
+    fn update(&mut self, steps: u64, ret: &str, fps: f64) {
+        let ret = if ret.is_empty() { "-" } else { ret };
+        match self {
+            Progress::Off => {}
+            Progress::Bar(bar) => {
+                bar.set_position(steps);
+                bar.set_message(format!("return {ret}"));
+            }
+            Progress::Lines { total, next } => {
+                if steps >= *next || steps >= *total {
+                    eprintln!(
+                        "{steps}/{total} steps ({:.0}%), {fps:.0} steps/s, mean return {ret}",
+                        100.0 * steps as f64 / (*total).max(1) as f64
+                    );
+                    *next = steps + (*total / 20).max(1);
+                }
+            }
+        }
+    }
+
+    fn finish(&self, stopped: bool, steps: u64, total: u64) {
+        if let Progress::Bar(bar) = self {
+            bar.finish_and_clear();
+        }
+        if stopped && !matches!(self, Progress::Off) {
+            eprintln!("stopped at {steps} of {total} steps; saving the model as it stands");
+        }
+    }
 }
 
 /// A log file, appended to when resuming (its header written when it is new or empty).
@@ -285,10 +347,19 @@ pub fn staging_dir(out: &Path) -> PathBuf {
     PathBuf::from(format!("{}.partial", out.display()))
 }
 
+/// Whether `out` holds a model whose run finished (a card, and no checkpoint of a stopped run
+/// of it waiting in the staging directory).
+pub fn finished(out: &Path) -> bool {
+    out.join(net::CARD_FILE).exists() && !staging_dir(out).join(CHECKPOINT_STATE).exists()
+}
+
 /// Trains into [`staging_dir`]`(out)` (which `cfg.out_dir` must be) and moves it to `out` only
 /// when the run finished, so an interrupted or failed run never leaves a half-written model where
 /// the autopilot would load it: the partial directory stays for `resume`. Draws `curve.png` and
-/// drops the checkpoint, which only serves resuming an unfinished run.
+/// drops the checkpoint, which only serves resuming an unfinished run. A run stopped by
+/// [`TrainConfig::stop`] is copied to `out` as it stands (a loadable model of fewer steps) and
+/// keeps its checkpoint for `resume`. A model already in `out` is replaced only with
+/// `cfg.overwrite` (or by resuming its stopped run).
 pub fn train_into<E: Env>(
     cfg: &TrainConfig,
     envs: Vec<E>,
@@ -300,6 +371,15 @@ pub fn train_into<E: Env>(
             "the run writes to {}, not to {}'s staging directory",
             cfg.out_dir.display(),
             out.display()
+        ));
+    }
+    if out.join(net::CARD_FILE).exists() && !cfg.overwrite && !cfg.resume {
+        let stopped = staging.join(CHECKPOINT_STATE).exists();
+        return Err(format!(
+            "{} already holds a trained model{}; replace it with --force (overwrite=True in Python){} or train into another directory",
+            out.display(),
+            if stopped { " (of a stopped run)" } else { "" },
+            if stopped { ", continue it with --resume (resume=True)," } else { "" },
         ));
     }
     std::fs::create_dir_all(&staging).map_err(|e| {
@@ -328,25 +408,46 @@ pub fn train_into<E: Env>(
     ) {
         eprintln!("warning: {e}");
     }
-    for f in [CHECKPOINT_STATE, CHECKPOINT_TENSORS] {
-        let _ = std::fs::remove_file(staging.join(f));
-    }
-    if out.exists() {
-        std::fs::remove_dir_all(out).map_err(|e| {
+    let replace = |what: &'static str| {
+        let staging = &staging;
+        move |e: std::io::Error| {
             format!(
-                "cannot replace {}: {e} (new model in {})",
+                "cannot {what} {}: {e} (new model in {})",
                 out.display(),
                 staging.display()
             )
+        }
+    };
+    if out.exists() {
+        std::fs::remove_dir_all(out).map_err(replace("replace"))?;
+    }
+    if report.stopped {
+        // The checkpoint stays in the staging directory for `resume`; the model as it stands goes
+        // where it is loaded from.
+        std::fs::create_dir_all(out).map_err(replace("write"))?;
+        for f in [
+            net::CARD_FILE,
+            net::WEIGHTS_FILE,
+            CURVE_FILE,
+            PROGRESS_FILE,
+            "curve.png",
+        ] {
+            if staging.join(f).exists() {
+                std::fs::copy(staging.join(f), out.join(f)).map_err(replace("write"))?;
+            }
+        }
+    } else {
+        for f in [CHECKPOINT_STATE, CHECKPOINT_TENSORS] {
+            let _ = std::fs::remove_file(staging.join(f));
+        }
+        std::fs::rename(&staging, out).map_err(|e| {
+            format!(
+                "cannot move {} to {}: {e}",
+                staging.display(),
+                out.display()
+            )
         })?;
     }
-    std::fs::rename(&staging, out).map_err(|e| {
-        format!(
-            "cannot move {} to {}: {e}",
-            staging.display(),
-            out.display()
-        )
-    })?;
     report.model_dir = out.to_path_buf();
     Ok(report)
 }
@@ -474,7 +575,9 @@ mod tests {
             out_dir: dir.to_path_buf(),
             checkpoint_every: 1024,
             resume,
+            overwrite: false,
             progress: false,
+            stop: None,
             card,
         }
     }

@@ -243,7 +243,9 @@ pub fn train_config_on(
         out_dir: out,
         checkpoint_every: 100_000,
         resume: false,
+        overwrite: false,
         progress: false,
+        stop: None,
         card,
     }
 }

@@ -456,7 +456,9 @@ mod tests {
             out_dir: dir.clone(),
             checkpoint_every: 0,
             resume: false,
+            overwrite: false,
             progress: true,
+            stop: None,
             card: ModelCard::new("bench", Arch::Mlp, 15, 4, &[], None),
         };
         let envs = (0..n)

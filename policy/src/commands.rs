@@ -200,13 +200,28 @@ pub(crate) fn train(a: TrainArgs) -> ExitCode {
             settings.seed,
         ))
     });
-    let report = match settings.train(&out, a.resume, !a.quiet) {
+    let opts = policy::run_config::TrainOptions {
+        resume: a.resume,
+        overwrite: a.force,
+        progress: !a.quiet,
+        stop: Some(policy::interrupt::stop_flag()),
+    };
+    let report = match settings.train(&out, &opts) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(1);
         }
     };
+    if report.stopped {
+        eprintln!(
+            "stopped after {} of {} steps; the model as it stands is in {} (continue with --resume)",
+            report.steps,
+            settings.steps,
+            out.display()
+        );
+        return ExitCode::from(policy::interrupt::STOPPED);
+    }
     println!(
         "trained {} for {} steps in {:.1} s ({:.0} steps/s); final mean return {}; model in {}",
         agent.name(),

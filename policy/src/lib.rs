@@ -7,6 +7,7 @@ pub mod dynamics;
 pub mod effect;
 pub mod experiments;
 pub mod figures;
+pub mod interrupt;
 pub mod output;
 pub mod paper;
 pub mod pareto;

@@ -181,9 +181,12 @@ struct TrainArgs {
     /// scripts with an explicit --out (e.g. --out models/dist-err).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Continue from the checkpoint of an interrupted run of the same command.
+    /// Continue from the checkpoint of an interrupted or stopped (Ctrl-C) run of the same command.
     #[arg(long)]
     resume: bool,
+    /// Replace the model already in --out (refused otherwise).
+    #[arg(long)]
+    force: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,

@@ -14,7 +14,11 @@ import json
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+try:
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+except ImportError as e:  # the optional dependency, named with what installs it
+    raise ImportError('marq.sb3 needs stable-baselines3: pip install "marq[sb3]"') from e
 
 from . import _marq
 from .env import _spaces, run_settings
@@ -40,7 +44,7 @@ class MarqSB3VecEnv(VecEnv):
     def reset(self):
         if self._seeds is None and not hasattr(self, "_started"):
             self.seed()
-        obs = self._v.reset(self._seeds)
+        obs, _ = self._v.reset(self._seeds)
         self._seeds, self._started = None, True
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return obs
@@ -49,12 +53,14 @@ class MarqSB3VecEnv(VecEnv):
         self._actions = np.ascontiguousarray(actions, dtype=np.float32).reshape(self.num_envs, 4)
 
     def step_wait(self):
-        obs, rewards, terminated, truncated, objectives, final = self._v.step(self._actions)
+        obs, rewards, terminated, truncated, objectives, final, facts, _ = self._v.step(self._actions)
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{"objectives": objectives[i]} for i in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = final[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            # SB3 logs rollout/success_rate from this key at each episode's end.
+            infos[i]["is_success"] = bool(facts["is_success"][i])
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -4,14 +4,17 @@ values, [slurm]) expands in Rust into trials, each a run and the model directory
 
 - on this machine, `jobs` at a time, each in its own process with its share of the cores
   (`run_local`, or the `policy sweep FILE --jobs N` binary);
-- on a Ray cluster as Ray Tune trials, one CPU-bundle each, reporting the SB3-named progress
-  (`rollout/ep_rew_mean`, `time/fps`, …) as they train (`run_ray`). OUT must be a filesystem the
-  cluster's nodes share (as on a Slurm cluster); Ray keeps its own records in OUT/ray.
+- on a Ray cluster as Ray Tune trials, one CPU-bundle each, reporting every SB3-named progress
+  row (`rollout/ep_rew_mean`, `time/fps`, …) as they train (`run_ray`; needs `pip install
+  "marq[ray]"`). OUT must be a filesystem the cluster's nodes share (as on a Slurm cluster); Ray
+  keeps its own records in OUT/ray.
 
 Slurm arrays come from the binary: `policy sweep FILE --slurm sweep.sbatch`.
 
     python -m marq.sweep sweep.toml --jobs 2
-    python -m marq.sweep sweep.toml --ray auto      # or ray://HEAD:10001; none: a local Ray
+    python -m marq.sweep sweep.toml --ray           # the Ray cluster this node is in, else a local one
+    python -m marq.sweep sweep.toml --ray auto      # the cluster this node is in (an error if none)
+    python -m marq.sweep sweep.toml --ray HOST:PORT # or ray://HEAD:10001
 """
 
 from __future__ import annotations
@@ -24,29 +27,43 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any, Optional, Union
 
 from . import _marq
 
+PathLike = Union[str, "os.PathLike[str]"]
 
-def trials(path: str | Path) -> dict:
+
+class NoRayCluster(RuntimeError):
+    """`--ray ADDRESS` named a cluster that is not there."""
+
+
+def trials(path: PathLike) -> dict[str, Any]:
     """{out, jobs, trials: [{index, name, model_dir, run}]}; a bad sweep file raises ValueError."""
-    return json.loads(_marq.sweep_trials(str(path)))
+    listing: dict[str, Any] = json.loads(_marq.sweep_trials(os.fspath(path)))
+    return listing
 
 
-def run_trial(path: str | Path, index: int, force: bool = False) -> dict | None:
-    """Trains trial `index` in this process (None: its model was already there)."""
-    r = _marq.sweep_trial(str(path), int(index), force)
-    return None if r is None else json.loads(r)
+def run_trial(path: PathLike, index: int, force: bool = False) -> Optional[dict[str, Any]]:
+    """Trains trial `index` in this process (None: its model was already there). Ctrl-C stops it
+    after the current update, saving what it has (running the trial again resumes it)."""
+    r = _marq.sweep_trial(os.fspath(path), int(index), force)
+    if r is None:
+        return None
+    report: dict[str, Any] = json.loads(r)
+    if report.get("stopped"):
+        raise KeyboardInterrupt(f"trial {index} stopped after {report['steps']} steps; running it again resumes it")
+    return report
 
 
-def _card(model_dir: str) -> dict | None:
+def _card(model_dir: str) -> Optional[dict[str, Any]]:
     try:
         return json.loads((Path(model_dir) / "card.json").read_text())
     except (OSError, ValueError):
         return None
 
 
-def _outcome(t: dict, status: str, error: str | None = None) -> dict:
+def _outcome(t: dict[str, Any], status: str, error: Optional[str] = None) -> dict[str, Any]:
     card = _card(t["model_dir"])
     return {
         "index": t["index"],
@@ -63,12 +80,12 @@ def _threads(n: int) -> None:
     os.environ["RAYON_NUM_THREADS"] = str(max(1, n))
 
 
-def _local_trial(path: str, index: int, force: bool, threads: int):
+def _local_trial(path: str, index: int, force: bool, threads: int) -> Optional[dict[str, Any]]:
     _threads(threads)
     return run_trial(path, index, force)
 
 
-def run_local(path: str | Path, jobs: int | None = None, force: bool = False) -> list[dict]:
+def run_local(path: PathLike, jobs: Optional[int] = None, force: bool = False) -> list[dict[str, Any]]:
     """Every trial on this machine, `jobs` processes at once (default: the file's `jobs`, else 1)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -84,12 +101,14 @@ def run_local(path: str | Path, jobs: int | None = None, force: bool = False) ->
             try:
                 status = "skipped" if f.result() is None else "trained"
                 outcomes[t["index"]] = _outcome(t, status)
+            except KeyboardInterrupt as e:
+                outcomes[t["index"]] = _outcome(t, "stopped", str(e))
             except Exception as e:  # the trial's own error, kept beside the others
                 outcomes[t["index"]] = _outcome(t, "failed", str(e))
     return [outcomes[k] for k in sorted(outcomes)]
 
 
-def _progress_rows(path: Path, seen: int) -> tuple[list[dict], int]:
+def _progress_rows(path: Path, seen: int) -> tuple[list[dict[str, str]], int]:
     try:
         with path.open() as f:
             rows = list(csv.DictReader(f))
@@ -98,7 +117,7 @@ def _progress_rows(path: Path, seen: int) -> tuple[list[dict], int]:
     return rows[seen:], len(rows)
 
 
-def _metrics(row: dict) -> dict:
+def _metrics(row: dict[str, str]) -> dict[str, float]:
     out = {}
     for k, v in row.items():
         if v not in ("", None):
@@ -134,6 +153,11 @@ def _ray_trainable(config: dict) -> None:
         rows, seen = _progress_rows(progress, seen)
         for row in rows:
             tune.report(_metrics(row))
+    # The rows written since the last look: the finished run moved its log to the model directory.
+    done = Path(t["model_dir"]) / _marq.PROGRESS_FILE
+    rows, seen = _progress_rows(done if done.exists() else progress, seen)
+    for row in rows:
+        tune.report(_metrics(row))
     if "error" in result:
         raise result["error"]
     card = _card(t["model_dir"]) or {}
@@ -147,19 +171,29 @@ def _ray_trainable(config: dict) -> None:
     tune.report(final)
 
 
-def run_ray(path: str | Path, address: str | None = None, cpus_per_trial: int = 1,
-            force: bool = False) -> list[dict]:
-    """Every trial as a Ray Tune trial on the cluster at `address` ("auto": the one this node
-    belongs to; None: start a local Ray)."""
-    import ray
-    from ray import tune
+def run_ray(path: PathLike, address: Optional[str] = None, cpus_per_trial: int = 1,
+            force: bool = False) -> list[dict[str, Any]]:
+    """Every trial as a Ray Tune trial on the cluster at `address`: "auto" the one this node
+    belongs to (NoRayCluster if there is none), HOST:PORT or ray://HEAD:10001 that one, None the
+    one this node belongs to if any, else a local Ray started here for the sweep."""
+    try:
+        import ray
+        from ray import tune
+    except ImportError as e:
+        raise ImportError('sweeps on Ray need Ray Tune: pip install "marq[ray]"') from e
 
     s = trials(path)
     out = Path(s["out"])
     (out / "ray").mkdir(parents=True, exist_ok=True)
     started = not ray.is_initialized()
     if started:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        try:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        except ConnectionError as e:
+            where = "on this node" if address == "auto" else f"at {address}"
+            raise NoRayCluster(
+                f"no Ray cluster {where}: start one with `ray start --head`, give its address "
+                "(--ray HOST:PORT), or run --ray with no address to start a local Ray for this sweep") from e
     try:
         tuner = tune.Tuner(
             tune.with_resources(_ray_trainable, {"cpu": cpus_per_trial}),
@@ -190,7 +224,7 @@ def run_ray(path: str | Path, address: str | None = None, cpus_per_trial: int = 
     ]
 
 
-def _table(outcomes: list[dict]) -> str:
+def _table(outcomes: list[dict[str, Any]]) -> str:
     lines = [f"{'#':>4}  {'status':<8} {'steps':>9} {'return':>9}  model"]
     for o in outcomes:
         ret = "-" if o["final_mean_return"] is None else f"{o['final_mean_return']:.3f}"
@@ -200,12 +234,14 @@ def _table(outcomes: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Optional[list[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m marq.sweep", description="Run a marq sweep file here or on Ray.")
     p.add_argument("file", help="the sweep file (TOML or JSON), as `policy sweep` reads it")
     p.add_argument("--jobs", type=int, help="trials at once on this machine (default: the file's jobs, else 1)")
-    p.add_argument("--ray", nargs="?", const="auto", metavar="ADDRESS",
-                   help="run on the Ray cluster at ADDRESS (default auto); `local` starts one here")
+    p.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help="run as Ray Tune trials: on the cluster at ADDRESS (auto: the one this node is in; "
+                        "HOST:PORT or ray://HEAD:10001); with no ADDRESS the cluster this node is in, "
+                        "else a local Ray started for the sweep")
     p.add_argument("--cpus-per-trial", type=int, default=1, help="CPUs each Ray trial takes (its trainer's threads)")
     p.add_argument("--list", action="store_true", help="list the trials and their model directories")
     p.add_argument("--force", action="store_true", help="retrain trials whose model is already there")
@@ -221,14 +257,20 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{t['index']:>4}  {t['model_dir']}")
         return 0
     t0 = time.time()
-    if a.ray is not None:
-        outcomes = run_ray(a.file, None if a.ray == "local" else a.ray, a.cpus_per_trial, a.force)
-    else:
-        outcomes = run_local(a.file, a.jobs, a.force)
+    try:
+        if a.ray is not None:
+            outcomes = run_ray(a.file, a.ray or None, a.cpus_per_trial, a.force)
+        else:
+            outcomes = run_local(a.file, a.jobs, a.force)
+    except (NoRayCluster, ImportError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(outcomes) if a.json else _table(outcomes))
     bad = sum(o["status"] == "failed" for o in outcomes)
-    print(f"{len(outcomes)} trials in {time.time() - t0:.1f} s, {bad} failed; models under {s['out']}", file=sys.stderr)
-    return 1 if bad else 0
+    stopped = sum(o["status"] == "stopped" for o in outcomes)
+    print(f"{len(outcomes)} trials in {time.time() - t0:.1f} s, {bad} failed, {stopped} stopped; "
+          f"models under {s['out']}", file=sys.stderr)
+    return 1 if bad else (130 if stopped else 0)
 
 
 if __name__ == "__main__":

@@ -2,9 +2,16 @@
 //! APIs. [`Env`] is one `learn::env::QuadEnv` (the training env: the autopilot's one RL step,
 //! `flight::rl_step::Stepper`) built from a run file's settings (`policy::run_config`), and
 //! [`VecEnv`] N of them stepped in parallel on every core with Gymnasium's autoreset rules; the
-//! functions train a run (`Settings::train`) and read and run sweeps (`policy::sweep`). The GIL is
-//! released while Rust works. The Gymnasium classes around these are `marq/env.py`.
+//! functions train a run (`Settings::train`, stopped cleanly by Ctrl-C) and read and run sweeps
+//! (`policy::sweep`). Each step reports its facts (`learn::env::facts`: position, distance,
+//! success, crash, fence, arena, action error, wind, why it ended); `render` draws a frame
+//! (`render`); `Model` is a trained model to act with (`model`). The GIL is released while Rust
+//! works. The Gymnasium classes around these are `marq/env.py`.
 
+mod model;
+mod render;
+
+use learn::env::facts::StepFacts;
 use learn::env::{Agent, Env as _, QuadEnv};
 use numpy::ndarray::Array2;
 use numpy::{
@@ -17,6 +24,39 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// A step's facts for Python: position, goal, distance, success, crashed, out of fence, action
+/// error, wind, and why the episode ended (None while it goes on).
+type Facts = (
+    [f64; 3],
+    [f64; 3],
+    f64,
+    bool,
+    bool,
+    bool,
+    [f64; 3],
+    [f64; 3],
+    Option<&'static str>,
+);
+
+fn facts(f: &StepFacts) -> Facts {
+    (
+        f.position.into(),
+        f.goal.into(),
+        f.distance_m,
+        f.success,
+        f.crashed,
+        f.out_of_fence,
+        f.action_error.into(),
+        f.wind.into(),
+        f.end.map(|e| e.name()),
+    )
+}
+
+/// The trail's resolution: points closer than this to the last one kept are dropped [m].
+const TRAIL_STEP_M: f64 = 0.01;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -96,10 +136,13 @@ enum Phase {
 
 /// One training env.
 #[pyclass(module = "marq._marq")]
+#[derive(Clone)]
 struct Env {
     env: QuadEnv,
     sample: bool,
     phase: Phase,
+    /// The path flown this episode, for `render`.
+    trail: Vec<nalgebra::Vector3<f64>>,
 }
 
 #[pymethods]
@@ -113,7 +156,51 @@ impl Env {
             env: build(&s, preference)?,
             sample: samples(&s, preference),
             phase: Phase::Unreset,
+            trail: Vec::new(),
         })
+    }
+
+    /// A copy in the same state, mid-episode included (`copy.deepcopy`).
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Env {
+        self.clone()
+    }
+
+    fn __copy__(&self) -> Env {
+        self.clone()
+    }
+
+    /// The facts of the vehicle now (as after a reset: no action error, no end).
+    fn facts(&self) -> Facts {
+        facts(&StepFacts::of(&self.env, None))
+    }
+
+    /// One frame, `height` × `width` × 3 RGB (`render`), of the episode so far.
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        width: usize,
+        height: usize,
+    ) -> PyResult<Bound<'py, numpy::PyArray3<u8>>> {
+        if !(16..=4096).contains(&width) || !(16..=4096).contains(&height) {
+            return Err(value_error(format!(
+                "a frame of {width} × {height} pixels: each side from 16 to 4096"
+            )));
+        }
+        let w = self.env.world();
+        let scene = render::Scene {
+            pos: w.state.pos,
+            att: w.state.att,
+            goal: self.env.goal(),
+            trail: &self.trail,
+            wind: w.wind_force(),
+            fence: self.env.cfg.fence.map(|f| (f.radius_m, f.alt_m)),
+        };
+        let px = py.detach(|| render::draw(&scene, width, height));
+        Ok(
+            numpy::ndarray::Array3::from_shape_vec((height, width, 3), px)
+                .expect("h × w × 3 bytes")
+                .into_pyarray(py),
+        )
     }
 
     #[getter]
@@ -193,16 +280,25 @@ impl Env {
         }
         self.phase = Phase::Running;
         let obs = py.detach(|| self.env.reset());
+        self.trail.clear();
+        self.trail.push(self.env.world().state.pos);
         PyArray1::from_vec(py, obs)
     }
 
-    /// One RL step: (obs, reward, terminated, truncated, [R_nav, R_err]).
+    /// One RL step: (obs, reward, terminated, truncated, [R_nav, R_err], facts).
     #[allow(clippy::type_complexity)]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         action: PyReadonlyArray1<'py, f32>,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, f32, bool, bool, (f32, f32))> {
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f32,
+        bool,
+        bool,
+        (f32, f32),
+        Facts,
+    )> {
         match self.phase {
             Phase::Running => {}
             Phase::Unreset => return Err(PyRuntimeError::new_err("call reset() before step()")),
@@ -213,16 +309,21 @@ impl Env {
             }
         }
         let a = checked_action(action.as_slice().map_err(value_error)?, self.env.act_dim())?;
-        let s = py.detach(|| self.env.step(&a));
+        let (s, info) = py.detach(|| self.env.step_full(&a));
+        for p in info.outcome.trajectory.iter().chain([&info.outcome.end]) {
+            render::extend_trail(&mut self.trail, *p, TRAIL_STEP_M);
+        }
         if s.terminated || s.truncated {
             self.phase = Phase::Ended;
         }
+        let f = facts(&StepFacts::of(&self.env, Some((&s, &info))));
         Ok((
             PyArray1::from_vec(py, s.obs),
             s.reward,
             s.terminated,
             s.truncated,
             (s.objectives[0], s.objectives[1]),
+            f,
         ))
     }
 }
@@ -247,6 +348,10 @@ struct Lane {
     truncated: bool,
     objectives: [f32; 2],
     final_obs: Option<Vec<f32>>,
+    /// The step's facts (none on a NEXT_STEP reset, which takes no step).
+    stepped: Option<StepFacts>,
+    /// The facts after a reset this call took (NEXT_STEP's, or SAME_STEP's after the last step).
+    reset: Option<StepFacts>,
 }
 
 type VecStep<'py> = (
@@ -256,7 +361,70 @@ type VecStep<'py> = (
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray2<f32>>,
     Option<Bound<'py, PyArray2<f32>>>,
+    Bound<'py, pyo3::types::PyDict>,
+    Bound<'py, pyo3::types::PyDict>,
 );
+
+/// The facts of the lanes that have them, as arrays over all lanes (zeros elsewhere) with the
+/// mask of the lanes that do: position, goal, distance, is_success, crashed, out_of_fence,
+/// action_error, wind, end (an index into `END_NAMES`, 0 for none), and `_mask`.
+fn facts_table<'py>(
+    py: Python<'py>,
+    lanes: &[Option<&StepFacts>],
+) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+    use pyo3::types::PyDictMethods;
+    let n = lanes.len();
+    let vec3 = |f: &dyn Fn(&StepFacts) -> nalgebra::Vector3<f64>| {
+        let data: Vec<f64> = lanes
+            .iter()
+            .flat_map(|l| l.map_or([0.0; 3], |x| f(x).into()))
+            .collect();
+        Array2::from_shape_vec((n, 3), data)
+            .expect("n × 3")
+            .into_pyarray(py)
+    };
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("position", vec3(&|f| f.position))?;
+    d.set_item("goal", vec3(&|f| f.goal))?;
+    d.set_item("action_error", vec3(&|f| f.action_error))?;
+    d.set_item("wind", vec3(&|f| f.wind))?;
+    let col = |f: &dyn Fn(&StepFacts) -> f64| -> Vec<f64> {
+        lanes.iter().map(|l| l.map_or(0.0, f)).collect()
+    };
+    let flag = |f: &dyn Fn(&StepFacts) -> bool| -> Vec<bool> {
+        lanes.iter().map(|l| l.is_some_and(f)).collect()
+    };
+    d.set_item("distance", PyArray1::from_vec(py, col(&|f| f.distance_m)))?;
+    d.set_item("is_success", PyArray1::from_vec(py, flag(&|f| f.success)))?;
+    d.set_item("crashed", PyArray1::from_vec(py, flag(&|f| f.crashed)))?;
+    d.set_item(
+        "out_of_fence",
+        PyArray1::from_vec(py, flag(&|f| f.out_of_fence)),
+    )?;
+    let end: Vec<u8> = lanes
+        .iter()
+        .map(|l| {
+            l.and_then(|f| f.end).map_or(0, |e| {
+                END_NAMES.iter().position(|n| *n == e.name()).unwrap_or(0) as u8
+            })
+        })
+        .collect();
+    d.set_item("end", PyArray1::from_vec(py, end))?;
+    let mask: Vec<bool> = lanes.iter().map(|l| l.is_some()).collect();
+    d.set_item("_mask", PyArray1::from_vec(py, mask))?;
+    Ok(d)
+}
+
+/// The names `facts_table`'s `end` indexes (0: the episode goes on).
+const END_NAMES: [&str; 7] = [
+    "",
+    "arrived",
+    "crashed",
+    "fence",
+    "out-of-arena",
+    "non-finite",
+    "time-limit",
+];
 
 fn rows<'py>(py: Python<'py>, data: Vec<f32>, n: usize, d: usize) -> Bound<'py, PyArray2<f32>> {
     Array2::from_shape_vec((n, d), data)
@@ -311,13 +479,15 @@ impl VecEnv {
             .collect()
     }
 
-    /// Reset every env; `seeds[i]` re-seeds env i (as `Env.reset(seed)` does).
+    /// Reset every env; `seeds[i]` re-seeds env i (as `Env.reset(seed)` does). Returns the
+    /// observations and the envs' facts (as `step`'s tables).
     #[pyo3(signature = (seeds = None))]
+    #[allow(clippy::type_complexity)]
     fn reset<'py>(
         &mut self,
         py: Python<'py>,
         seeds: Option<Vec<u64>>,
-    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    ) -> PyResult<(Bound<'py, PyArray2<f32>>, Bound<'py, pyo3::types::PyDict>)> {
         let n = self.envs.len();
         if let Some(s) = &seeds {
             if s.len() != n {
@@ -340,7 +510,9 @@ impl VecEnv {
         });
         self.ended.fill(false);
         self.started = true;
-        Ok(rows(py, obs, n, d))
+        let f: Vec<StepFacts> = self.envs.iter().map(|e| StepFacts::of(e, None)).collect();
+        let lanes: Vec<Option<&StepFacts>> = f.iter().map(Some).collect();
+        Ok((rows(py, obs, n, d), facts_table(py, &lanes)?))
     }
 
     /// Step every env with its row of `actions` (n × 4): (obs, rewards, terminated, truncated,
@@ -375,22 +547,27 @@ impl VecEnv {
                 .map(|((env, ended), a)| {
                     if *ended {
                         *ended = false;
+                        let obs = env.reset();
                         return Lane {
-                            obs: env.reset(),
+                            obs,
                             reward: 0.0,
                             terminated: false,
                             truncated: false,
                             objectives: [0.0; 2],
                             final_obs: None,
+                            stepped: None,
+                            reset: Some(StepFacts::of(env, None)),
                         };
                     }
-                    let s = env.step(a);
+                    let (s, info) = env.step_full(a);
+                    let stepped = Some(StepFacts::of(env, Some((&s, &info))));
                     let done = s.terminated || s.truncated;
-                    let (obs, final_obs) = if done && same_step {
-                        (env.reset(), Some(s.obs))
+                    let (obs, final_obs, reset) = if done && same_step {
+                        let obs = env.reset();
+                        (obs, Some(s.obs), Some(StepFacts::of(env, None)))
                     } else {
                         *ended = done;
-                        (s.obs, None)
+                        (s.obs, None, None)
                     };
                     Lane {
                         obs,
@@ -399,6 +576,8 @@ impl VecEnv {
                         truncated: s.truncated,
                         objectives: s.objectives,
                         final_obs,
+                        stepped,
+                        reset,
                     }
                 })
                 .collect()
@@ -418,6 +597,9 @@ impl VecEnv {
                 finals[i * d..(i + 1) * d].copy_from_slice(f);
             }
         }
+        let stepped: Vec<Option<&StepFacts>> = lanes.iter().map(|l| l.stepped.as_ref()).collect();
+        let reset: Vec<Option<&StepFacts>> = lanes.iter().map(|l| l.reset.as_ref()).collect();
+        let (stepped, reset) = (facts_table(py, &stepped)?, facts_table(py, &reset)?);
         Ok((
             rows(py, obs, n, d),
             PyArray1::from_vec(py, lanes.iter().map(|l| l.reward).collect()),
@@ -425,6 +607,8 @@ impl VecEnv {
             PyArray1::from_vec(py, lanes.iter().map(|l| l.truncated).collect()),
             rows(py, objectives, n, 2),
             any_final.then(|| rows(py, finals, n, d)),
+            stepped,
+            reset,
         ))
     }
 }
@@ -457,13 +641,54 @@ fn resolve(run: &str) -> PyResult<String> {
     Ok(s.record(ideal.as_deref()).to_string())
 }
 
-/// Trains the run into the model directory `out`; returns the report as JSON.
+/// Runs `work` (a training) on a thread of its own while this thread, holding the GIL only
+/// briefly, checks for Python's signals: the first KeyboardInterrupt (Ctrl-C) sets `stop`, so the
+/// run ends after its current update and saves what it has; a second one gives up waiting and
+/// raises at once (the run still stops and saves on its own).
+fn stoppable<T: Send + 'static>(
+    py: Python<'_>,
+    stop: Arc<AtomicBool>,
+    work: impl FnOnce() -> T + Send + 'static,
+) -> PyResult<T> {
+    let handle = std::thread::spawn(work);
+    let mut interrupted = false;
+    while !handle.is_finished() {
+        py.detach(|| std::thread::sleep(std::time::Duration::from_millis(50)));
+        if let Err(e) = py.check_signals() {
+            if interrupted {
+                return Err(e);
+            }
+            interrupted = true;
+            stop.store(true, Ordering::SeqCst);
+        }
+    }
+    handle
+        .join()
+        .map_err(|_| PyRuntimeError::new_err("the training thread panicked"))
+}
+
+/// Trains the run into the model directory `out`; returns the report as JSON (`stopped`: true
+/// when Ctrl-C ended it early, the model as it stands saved in `out`).
 #[pyfunction]
-#[pyo3(signature = (run, out, resume = false, progress = false))]
-fn train(py: Python<'_>, run: &str, out: &str, resume: bool, progress: bool) -> PyResult<String> {
+#[pyo3(signature = (run, out, resume = false, progress = false, overwrite = false))]
+fn train(
+    py: Python<'_>,
+    run: &str,
+    out: &str,
+    resume: bool,
+    progress: bool,
+    overwrite: bool,
+) -> PyResult<String> {
     let s = settings(run)?;
-    let r = py
-        .detach(|| s.train(Path::new(out), resume, progress))
+    let stop = Arc::new(AtomicBool::new(false));
+    let opts = run_config::TrainOptions {
+        resume,
+        overwrite,
+        progress,
+        stop: Some(stop.clone()),
+    };
+    let out = out.to_string();
+    let r = stoppable(py, stop, move || s.train(Path::new(&out), &opts))?
         .map_err(PyRuntimeError::new_err)?;
     Ok(report(&r).to_string())
 }
@@ -474,6 +699,7 @@ fn report(r: &learn::train::TrainReport) -> serde_json::Value {
         "wall_s": r.wall_s,
         "final_mean_return": r.final_mean_return,
         "model_dir": r.model_dir,
+        "stopped": r.stopped,
     })
 }
 
@@ -491,9 +717,12 @@ fn sweep_trials(path: &str) -> PyResult<String> {
 fn sweep_trial(py: Python<'_>, path: &str, index: usize, force: bool) -> PyResult<Option<String>> {
     let sweep = Sweep::read(Path::new(path)).map_err(value_error)?;
     sweep.trial(index).map_err(value_error)?;
-    let r = py
-        .detach(|| policy::sweep::run_trial(&sweep, index, force, false))
-        .map_err(PyRuntimeError::new_err)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    let r = stoppable(py, stop, move || {
+        policy::sweep::run_trial(&sweep, index, force, false, Some(&flag))
+    })?
+    .map_err(PyRuntimeError::new_err)?;
     Ok(r.map(|r| report(&r).to_string()))
 }
 
@@ -517,6 +746,7 @@ fn names() -> (Vec<String>, Vec<String>) {
 fn _marq(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Env>()?;
     m.add_class::<VecEnv>()?;
+    m.add_class::<model::Model>()?;
     m.add_function(wrap_pyfunction!(read_run_file, m)?)?;
     m.add_function(wrap_pyfunction!(merge_run, m)?)?;
     m.add_function(wrap_pyfunction!(resolve, m)?)?;
@@ -525,5 +755,16 @@ fn _marq(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep_trial, m)?)?;
     m.add_function(wrap_pyfunction!(names, m)?)?;
     m.add("PROGRESS_FILE", learn::train::PROGRESS_FILE)?;
+    m.add("END_NAMES", END_NAMES.to_vec())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("VEHICLE_SCALE", render::VEHICLE_SCALE)?;
+    m.add("SUCCESS_RADIUS_M", learn::env::facts::SUCCESS_RADIUS_M)?;
+    m.add(
+        "ARENA",
+        (
+            learn::env::bounds::ARENA_RADIUS_M,
+            learn::env::bounds::ARENA_CEILING_M,
+        ),
+    )?;
     Ok(())
 }

@@ -555,6 +555,8 @@ impl QuadEnv {
         } else {
             flight_task::Outcome::Flying
         };
+        // Every profile's arena (`bounds`): the vehicle blown or flown far away, or diverged.
+        let escaped = bounds::escape(&self.plant.world.state).is_some();
         let err = reward::err(&rec.error_state);
         let nav = match &self.cfg.task {
             Some(task) => {
@@ -581,8 +583,8 @@ impl QuadEnv {
             obs,
             reward: r as f32,
             objectives: [nav as f32, err as f32],
-            terminated: arrived || crashed,
-            truncated: !arrived && !crashed && self.t >= self.cfg.episode_steps,
+            terminated: arrived || crashed || escaped,
+            truncated: !arrived && !crashed && !escaped && self.t >= self.cfg.episode_steps,
         };
         if step.terminated || step.truncated {
             self.stepper.observer.end_episode();
@@ -637,5 +639,7 @@ impl Env for QuadEnv {
     }
 }
 
+pub mod bounds;
+pub mod facts;
 #[cfg(test)]
 mod tests;

@@ -29,6 +29,7 @@ use nalgebra::Vector3;
 use serde_json::{Map, Value};
 use sim::{Wind, WindSpec};
 use std::path::{Component, Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
 /// The keys of a run file, in the order the card records them.
@@ -98,14 +99,68 @@ pub fn parse(text: &str, toml: bool) -> Result<Value, String> {
     match v {
         Value::Object(mut m) if m.contains_key("format_version") => match m.remove("training") {
             Some(t @ Value::Object(_)) => Ok(t),
-            _ => Err(
-                "this model card records no training settings (trained before they were kept)"
-                    .into(),
-            ),
+            _ => legacy_run(text),
         },
+        Value::Object(m) if m.get("kind").and_then(Value::as_str) == Some("ideal-dynamics") => {
+            Err("this is the card of a learned dynamics model, not of a trained policy: `policy fit-model --out DIR` fits one".into())
+        }
         Value::Object(_) => Ok(v),
         _ => Err("a run file is a table of settings (agent = \"dist-err\", …)".into()),
     }
+}
+
+/// The run of a model card written before cards recorded their settings: its agent, profile,
+/// seed, steps and envs on the agent's defaults, which is how the training scripts ran it, if the
+/// card agrees with what those defaults give today (network, observation, reward, scaling); a
+/// run whose card cannot say it (the flight profile annealed its learning rate over the steps it
+/// was asked for, which the card does not keep) is refused with the reason.
+fn legacy_run(text: &str) -> Result<Value, String> {
+    let card = flight::net::ModelCard::from_json(text).map_err(|e| e.to_string())?;
+    let predates = "this model card predates recorded training settings";
+    if card.profile == Profile::Flight {
+        return Err(format!(
+            "{predates}, and its run annealed the learning rate over a number of steps it does not record: retrain it with scripts/train-flight.sh"
+        ));
+    }
+    let run = serde_json::json!({
+        "agent": card.agent,
+        "profile": card.profile.name(),
+        "seed": card.seed,
+        "steps": card.steps,
+        "envs": card.n_envs,
+    });
+    let s = Settings::resolve(&run).map_err(|e| format!("{predates}, and {e}"))?;
+    let ours = s.train_config(PathBuf::new(), Path::new("")).card;
+    let differs = |what: &str, theirs: String, today: String| {
+        Err(format!(
+            "{predates}, and its {what} ({theirs}) is not what `policy train --agent {}` gives today ({today}): retrain it with its script",
+            card.agent
+        ))
+    };
+    if (card.arch, card.obs_dim, &card.hidden, card.lstm_hidden)
+        != (ours.arch, ours.obs_dim, &ours.hidden, ours.lstm_hidden)
+    {
+        return differs(
+            "network",
+            format!("{:?} {} → {:?}", card.arch, card.obs_dim, card.hidden),
+            format!("{:?} {} → {:?}", ours.arch, ours.obs_dim, ours.hidden),
+        );
+    }
+    if card.reward != ours.reward || card.preference_input != ours.preference_input {
+        return differs(
+            "reward",
+            format!("{:?}", card.reward),
+            format!("{:?}", ours.reward),
+        );
+    }
+    if card.action_scaling != ours.action_scaling {
+        return differs(
+            "action scaling",
+            format!("{:?}", card.action_scaling),
+            format!("{:?}", ours.action_scaling),
+        );
+    }
+    Ok(run)
 }
 
 /// TOML or JSON text as JSON; `what` names the file in the error.
@@ -332,6 +387,7 @@ impl Settings {
         )?;
         let start = vector(m, "start")?.or((!drawn).then_some(env.start));
         let goal = vector(m, "goal")?.or((!drawn).then_some(env.goal));
+        check_bounds(&env, wind.as_ref(), start.as_ref(), goal.as_ref())?;
 
         let mut effective = env.clone();
         effective.weights = reward;
@@ -519,6 +575,41 @@ impl Settings {
     }
 }
 
+/// What no episode can fly: a wind past the vehicle's spare thrust (for a task that draws its
+/// winds, its strongest steady wind with one gust on top, on every axis at once: overlapping gusts
+/// may briefly go past it, as gusts do), a start or goal outside the arena (`learn::env::bounds`).
+fn check_bounds(
+    env: &EnvConfig,
+    wind: Option<&Wind>,
+    start: Option<&Vector3<f64>>,
+    goal: Option<&Vector3<f64>>,
+) -> Result<(), String> {
+    use learn::env::bounds;
+    if let Some(w) = wind {
+        bounds::check_wind("wind", w, &env.physics)?;
+    }
+    if let Some(t) = &env.task {
+        let most = Vector3::repeat(t.max_wind_n + t.max_gust_n);
+        bounds::check_wind(
+            "task.max_wind_n + task.max_gust_n",
+            &Wind::Random {
+                seed: 0,
+                period: 1.0,
+                max: most,
+                duty: 1.0,
+            },
+            &env.physics,
+        )?;
+    }
+    if let Some(p) = start {
+        bounds::check_point("start", p)?;
+    }
+    if let Some(p) = goal {
+        bounds::check_point("goal", p)?;
+    }
+    Ok(())
+}
+
 /// One of the settings' parts as JSON (through text, so an f32 reads as written: 0.2, not
 /// 0.20000000298023224).
 fn j<T: serde::Serialize>(v: &T) -> Value {
@@ -537,13 +628,25 @@ fn knobs(p: &PpoConfig) -> Value {
     v
 }
 
+/// How a run is trained, beside what it is: continue a stopped run, replace a model already
+/// there, show progress, and a flag that stops it after the current update (Ctrl-C).
+#[derive(Clone, Debug, Default)]
+pub struct TrainOptions {
+    pub resume: bool,
+    pub overwrite: bool,
+    pub progress: bool,
+    pub stop: Option<Arc<AtomicBool>>,
+}
+
 impl Settings {
     /// Trains the run into the model directory `out` (`train::train_into`).
-    pub fn train(&self, out: &Path, resume: bool, progress: bool) -> Result<TrainReport, String> {
+    pub fn train(&self, out: &Path, opts: &TrainOptions) -> Result<TrainReport, String> {
         let ideal = self.ideal(out)?;
         let mut cfg = self.train_config(learn::train::staging_dir(out), out);
-        cfg.resume = resume;
-        cfg.progress = progress;
+        cfg.resume = opts.resume;
+        cfg.overwrite = opts.overwrite;
+        cfg.progress = opts.progress;
+        cfg.stop = opts.stop.clone();
         learn::train::train_into(&cfg, self.envs(ideal), out)
     }
 }

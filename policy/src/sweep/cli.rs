@@ -71,7 +71,8 @@ pub fn run(a: &SweepArgs) -> Result<(), CliError> {
     if let Some(k) = a.trial {
         sweep.trial(k).map_err(usage)?;
         let dir = sweep.model_dir(&sweep.trials[k]);
-        return match run_trial(&sweep, k, a.force, !a.quiet).map_err(failed)? {
+        let stop = crate::interrupt::stop_flag();
+        return match run_trial(&sweep, k, a.force, !a.quiet, Some(&stop)).map_err(failed)? {
             None => {
                 println!(
                     "trial {k}: {} is already trained (--force retrains it)",
@@ -79,6 +80,14 @@ pub fn run(a: &SweepArgs) -> Result<(), CliError> {
                 );
                 Ok(())
             }
+            Some(r) if r.stopped => Err(CliError {
+                message: format!(
+                    "trial {k}: stopped after {} steps; the model as it stands is in {}, and running the trial again resumes it",
+                    r.steps,
+                    dir.display()
+                ),
+                code: crate::interrupt::STOPPED,
+            }),
             Some(r) => {
                 println!(
                     "trial {k}: trained {} steps in {:.1} s; final mean return {}; model in {}",
@@ -94,7 +103,10 @@ pub fn run(a: &SweepArgs) -> Result<(), CliError> {
         };
     }
     let jobs = a.jobs.map(|j| j as usize).or(sweep.jobs).unwrap_or(1);
-    let outcomes = local::run(&sweep, &exe, jobs, a.force).map_err(failed)?;
+    // Ctrl-C reaches the trials too (one process group): each saves what it has, and the sweep
+    // starts no more of them and waits for them to do so.
+    let stop = crate::interrupt::stop_flag();
+    let outcomes = local::run(&sweep, &exe, jobs, a.force, &stop).map_err(failed)?;
     let summary = sweep.out.join("sweep.json");
     crate::output::write_json(&summary, &outcomes).map_err(failed)?;
     if a.json {
@@ -106,6 +118,16 @@ pub fn run(a: &SweepArgs) -> Result<(), CliError> {
         print!("{}", table(&sweep, &outcomes));
     }
     let bad = outcomes.iter().filter(|o| o.status == "failed").count();
+    let stopped = outcomes.iter().filter(|o| o.status == "stopped").count();
+    if stopped > 0 && bad == 0 {
+        return Err(CliError {
+            message: format!(
+                "stopped: {stopped} of {} trials did not finish; run the sweep again to resume them",
+                outcomes.len()
+            ),
+            code: crate::interrupt::STOPPED,
+        });
+    }
     if bad > 0 {
         return Err(failed(format!(
             "{bad} of {} trials failed; their logs are in {}/logs",

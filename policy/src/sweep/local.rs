@@ -1,15 +1,24 @@
 //! Running a sweep on this machine: up to `jobs` trials at once, each a child process
 //! (`policy sweep FILE --trial K`) with its share of the cores, its output in
 //! `OUT/logs/trial-K.log`. A trial whose model is already there is skipped, and one with a
-//! partial run resumes it, so a sweep that was stopped picks up where it was.
+//! partial run resumes it, so a sweep that was stopped picks up where it was. Once `stop` is set
+//! (Ctrl-C, which the running trials receive too and stop on, saving what they have) no more
+//! trials start; those not run and those stopped are marked `stopped`.
 
 use super::{Outcome, Sweep};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Runs every trial of `sweep` with `policy` (this binary) as the trainer; returns the outcomes
 /// in trial order.
-pub fn run(sweep: &Sweep, policy: &Path, jobs: usize, force: bool) -> Result<Vec<Outcome>, String> {
+pub fn run(
+    sweep: &Sweep,
+    policy: &Path,
+    jobs: usize,
+    force: bool,
+    stop: &AtomicBool,
+) -> Result<Vec<Outcome>, String> {
     let logs = sweep.out.join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| format!("cannot write {}: {e}", logs.display()))?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -19,11 +28,21 @@ pub fn run(sweep: &Sweep, policy: &Path, jobs: usize, force: bool) -> Result<Vec
     let mut running: Vec<(usize, Child)> = Vec::new();
     let mut outcomes: Vec<Option<Outcome>> = vec![None; sweep.trials.len()];
     while !pending.is_empty() || !running.is_empty() {
+        if stop.load(Ordering::SeqCst) {
+            for k in pending.drain(..) {
+                outcomes[k] = Some(outcome(
+                    sweep,
+                    k,
+                    "stopped",
+                    Some("not started: the sweep was stopped".into()),
+                ));
+            }
+        }
         while running.len() < jobs {
             let Some(k) = pending.pop() else { break };
             let t = &sweep.trials[k];
             let dir = sweep.model_dir(t);
-            if !force && dir.join("card.json").exists() {
+            if !force && learn::train::finished(&dir) {
                 outcomes[k] = Some(outcome(sweep, k, "skipped", None));
                 continue;
             }
@@ -60,6 +79,8 @@ pub fn run(sweep: &Sweep, policy: &Path, jobs: usize, force: bool) -> Result<Vec
                     let (k, _) = running.swap_remove(i);
                     let o = if status.success() {
                         outcome(sweep, k, "trained", None)
+                    } else if stop.load(Ordering::SeqCst) {
+                        outcome(sweep, k, "stopped", None)
                     } else {
                         let log = logs.join(format!("trial-{k}.log"));
                         let last = std::fs::read_to_string(&log)

@@ -32,6 +32,8 @@ use learn::train::TrainReport;
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 
 /// The resources of the Slurm array (`#SBATCH` lines); unset ones are the cluster's defaults.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -111,8 +113,9 @@ impl Sweep {
         if f.jobs == Some(0) {
             return Err("jobs must be at least 1".into());
         }
-        let axes: Vec<(String, Vec<Value>)> = f
-            .grid
+        let mut grid = Vec::new();
+        flatten_grid("", f.grid, &mut grid);
+        let axes: Vec<(String, Vec<Value>)> = grid
             .into_iter()
             .map(|(k, v)| match v {
                 Value::Array(vs) if !vs.is_empty() => Ok((k, vs)),
@@ -230,6 +233,22 @@ fn label(key: &str, v: &Value, i: usize) -> String {
     clean
 }
 
+/// The grid's axes under dotted keys: TOML's `ppo.learning_rate = [...]` is a table `ppo` of
+/// lists, the quoted `"ppo.learning_rate" = [...]` one dotted key; both name the same axis.
+fn flatten_grid(prefix: &str, grid: Map<String, Value>, out: &mut Vec<(String, Value)>) {
+    for (k, v) in grid {
+        let key = if prefix.is_empty() {
+            k
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            Value::Object(m) if !m.is_empty() => flatten_grid(&key, m, out),
+            v => out.push((key, v)),
+        }
+    }
+}
+
 fn describe(axes: &[(String, Vec<Value>)], picks: &[usize]) -> String {
     axes.iter()
         .zip(picks)
@@ -251,23 +270,32 @@ pub struct Outcome {
     pub error: Option<String>,
 }
 
-/// Trains trial `index` into its model directory, resuming a partial run of it if one is there;
-/// a trial whose model already exists is skipped (unless `force`).
+/// Trains trial `index` into its model directory, resuming a partial or stopped run of it if one
+/// is there; a trial whose run finished is skipped (unless `force`). `stop` ends it after the
+/// current update (`learn::train::TrainConfig::stop`).
 pub fn run_trial(
     sweep: &Sweep,
     index: usize,
     force: bool,
     progress: bool,
+    stop: Option<&Arc<AtomicBool>>,
 ) -> Result<Option<TrainReport>, String> {
     let t = sweep.trial(index)?;
     let dir = sweep.model_dir(t);
-    if !force && dir.join("card.json").exists() {
+    if !force && learn::train::finished(&dir) {
         return Ok(None);
     }
-    let resume = learn::train::staging_dir(&dir)
-        .join(learn::train::CHECKPOINT_STATE)
-        .exists();
-    t.settings.train(&dir, resume, progress).map(Some)
+    let resume = !force
+        && learn::train::staging_dir(&dir)
+            .join(learn::train::CHECKPOINT_STATE)
+            .exists();
+    let opts = run_config::TrainOptions {
+        resume,
+        overwrite: true,
+        progress,
+        stop: stop.cloned(),
+    };
+    t.settings.train(&dir, &opts).map(Some)
 }
 
 #[cfg(test)]
@@ -311,6 +339,19 @@ mod tests {
             learn::train::Algo::Mlp(p) => assert_eq!(p.learning_rate, 3e-4),
             _ => panic!("mlp"),
         }
+        // TOML's dotted keys, unquoted, are the same axes as the quoted ones.
+        let dotted = sweep(
+            "[base]\nagent = \"dist\"\n[grid]\nppo.learning_rate = [3e-4, 1e-4]\nppo.n_epochs = [5]",
+        )
+        .unwrap();
+        let quoted = sweep(
+            "[base]\nagent = \"dist\"\n[grid]\n\"ppo.learning_rate\" = [3e-4, 1e-4]\n\"ppo.n_epochs\" = [5]",
+        )
+        .unwrap();
+        assert_eq!(dotted.trials.len(), 2);
+        for (a, b) in dotted.trials.iter().zip(&quoted.trials) {
+            assert_eq!((&a.name, &a.run), (&b.name, &b.run));
+        }
         // No grid: one trial, the base run, straight under out.
         let s = sweep("[base]\nagent = \"dist\"").unwrap();
         assert_eq!(s.trials.len(), 1);
@@ -330,6 +371,14 @@ mod tests {
             (
                 "[base]\nagent = \"dist\"\n[grid]\n\"ppo.learnin_rate\" = [1]",
                 "unknown setting `ppo.learnin_rate`",
+            ),
+            (
+                "[base]\nagent = \"dist\"\n[grid]\nppo.learnin_rate = [1]",
+                "unknown setting `ppo.learnin_rate`",
+            ),
+            (
+                "[base]\nagent = \"dist\"\n[grid]\nppo.learning_rate = 1",
+                "grid.ppo.learning_rate must be a non-empty list",
             ),
             ("[grid]\nagent = [\"dist\", \"dist\"]", "both write dist"),
             ("outt = 1", "unknown field `outt`"),
