@@ -68,15 +68,24 @@ def run_settings(agent: Optional[str] = None, profile: Optional[str] = None, con
     if isinstance(config, (str, os.PathLike)):
         base = _marq.read_run_file(os.fspath(config))
     else:
-        base = _marq.merge_run("{}", json.dumps(dict(config or {})))
+        base = _marq.merge_run("{}", _json(dict(config or {})))
     top = dict(settings)
     if agent is not None:
         top["agent"] = agent
     if profile is not None:
         top["profile"] = profile
-    run: dict[str, Any] = json.loads(_marq.merge_run(base, json.dumps(top)))
+    run: dict[str, Any] = json.loads(_marq.merge_run(base, _json(top)))
     run.setdefault("agent", "dist-err")
     return run
+
+
+def _json(settings: Mapping[str, Any]) -> str:
+    try:
+        return json.dumps(settings, allow_nan=False)
+    except ValueError as e:
+        raise ValueError(f"a setting is not a finite number ({e}): {dict(settings)}") from None
+    except TypeError as e:
+        raise ValueError(f"a setting is not a number, string, list or dict: {e}") from None
 
 
 def resolve(run: Mapping[str, Any]) -> dict[str, Any]:

@@ -91,6 +91,24 @@ def test_seeds_fix_episodes_and_the_reward_is_the_agent_s_utility():
     assert r == pytest.approx(nav + 30 * 0.3 * err, rel=1e-5)
 
 
+def assert_same_infos(ours, theirs, where=""):
+    """Two vector infos alike: the same keys and masks, values of the same dtype and shape."""
+    assert set(ours) == set(theirs), f"{where}: {sorted(ours)} vs {sorted(theirs)}"
+    for k, v in theirs.items():
+        if isinstance(v, dict):
+            assert_same_infos(ours[k], v, f"{where}.{k}")
+        elif v.dtype == object:
+            assert ours[k].dtype == object, f"{where}.{k}"
+            for x, y in zip(ours[k], v):
+                if y is None or isinstance(y, str):
+                    assert x == y, f"{where}.{k}"
+                else:
+                    np.testing.assert_array_equal(x, y, err_msg=f"{where}.{k}")
+        else:
+            assert ours[k].dtype == v.dtype and ours[k].shape == v.shape, f"{where}.{k}: {ours[k].dtype} vs {v.dtype}"
+            np.testing.assert_array_equal(ours[k], v, err_msg=f"{where}.{k}")
+
+
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
 def test_the_vector_env_steps_exactly_as_sync_vector_env(mode):
     n, kw = 3, dict(agent="ser", wind="paper-training")
@@ -99,7 +117,7 @@ def test_the_vector_env_steps_exactly_as_sync_vector_env(mode):
     o1, i1 = ours.reset(seed=11)
     o2, i2 = sync.reset(seed=11)
     np.testing.assert_array_equal(o1, o2)
-    np.testing.assert_array_equal(i1["preference"], i2["preference"])
+    assert_same_infos(i1, i2, "reset")
     rng = np.random.default_rng(5)
     ends = 0
     for t in range(230):
@@ -107,21 +125,8 @@ def test_the_vector_env_steps_exactly_as_sync_vector_env(mode):
         s1, s2 = ours.step(a), sync.step(a)
         for x, y in zip(s1[:4], s2[:4]):
             np.testing.assert_array_equal(x, y, err_msg=f"step {t}")
-        # SyncVectorEnv has no objectives for an env it reset this step: NEXT_STEP's reset step
-        # (ours: 0, 0) or SAME_STEP's last step (ours: that step's, SyncVectorEnv's final_info).
-        info2 = s2[4]
-        live = info2.get("_objectives", np.zeros(n, bool))
-        objs = info2.get("objectives", [None] * n)
-        fin = info2.get("final_info", {})
-        obj2 = np.stack([
-            o if m else (fin["objectives"][i] if fin.get("_objectives", np.zeros(n, bool))[i] else np.zeros(2, np.float32))
-            for i, (o, m) in enumerate(zip(objs, live))
-        ])
-        np.testing.assert_array_equal(s1[4]["objectives"], obj2)
-        if mode == AutoresetMode.SAME_STEP and "_final_obs" in s2[4]:
-            np.testing.assert_array_equal(s1[4]["_final_obs"], s2[4]["_final_obs"])
-            for f1, f2 in zip(s1[4]["final_obs"][s2[4]["_final_obs"]], s2[4]["final_obs"][s2[4]["_final_obs"]]):
-                np.testing.assert_array_equal(f1, f2)
+        # Every info and mask, final_obs and final_info included, as SyncVectorEnv gathers them.
+        assert_same_infos(s1[4], s2[4], f"step {t}")
         ends += int((s1[2] | s1[3]).sum())
     assert ends == 2 * n, "every env ran two 102-step episodes"
 
@@ -149,7 +154,7 @@ def test_bad_input_is_refused_with_a_message():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="non-finite"):
         env.step(np.array([0, np.nan, 0, 0]))
-    with pytest.raises(ValueError, match="4 entries"):
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
         env.step(np.zeros(3))
     for kw, msg in [
         (dict(agent="ppo"), "unknown agent"),
