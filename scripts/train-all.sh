@@ -14,7 +14,7 @@ steps=${1:-1000000}
 "$bin" fit-model --steps 20000 --seed 0 --out models/dynamics
 for seed in 0 1 2; do
   for agent in dist-err baseline dist dist-err-u lstm dist-err-learned; do
-    "$bin" train --agent "$agent" --steps "$steps" --seed "$seed" --out "models/$(seeded "$agent" "$seed")" --quiet
+    "$bin" train --force --agent "$agent" --steps "$steps" --seed "$seed" --out "models/$(seeded "$agent" "$seed")" --quiet
   done
 done
 # The paper's experiment as its code ran it, with the same frozen binary.

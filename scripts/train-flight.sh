@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 steps=${1:-3000000}
 . scripts/train-common.sh
 flight() { # flight SEED
-  "$bin" train --agent ser --profile flight --steps "$steps" --seed "$1" --out "models/$(seeded flight "$1")" --quiet
+  "$bin" train --force --agent ser --profile flight --steps "$steps" --seed "$1" --out "models/$(seeded flight "$1")" --quiet
 }
 (
   flight 0

@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 steps=${1:-1000000}
 . scripts/train-common.sh
 one() { # one AGENT SEED
-  "$bin" train --agent "$1" --profile paper-code --steps "$steps" --seed "$2" \
+  "$bin" train --force --agent "$1" --profile paper-code --steps "$steps" --seed "$2" \
     --out "models/paper-code/$(seeded "$1" "$2")" --quiet
 }
 (

@@ -14,11 +14,11 @@ array() { # array SEED WEIGHTS...: the fixed-weight members of one seed
   shift
   [ "$seed" = 0 ] || dir=models/ser-array-seed$seed
   for w in "$@"; do
-    "$bin" train --agent "ser-w$w" --steps "$steps" --seed "$seed" --out "$dir/w$w" --quiet
+    "$bin" train --force --agent "ser-w$w" --steps "$steps" --seed "$seed" --out "$dir/w$w" --quiet
   done
 }
 ser() { # ser SEED: the preference-conditioned policy
-  "$bin" train --agent ser --steps "$((5 * steps / 2))" --seed "$1" --out "models/$(seeded ser "$1")" --quiet
+  "$bin" train --force --agent ser --steps "$((5 * steps / 2))" --seed "$1" --out "models/$(seeded ser "$1")" --quiet
 }
 (
   ser 0

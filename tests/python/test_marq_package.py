@@ -356,3 +356,45 @@ def test_the_package_is_typed_versioned_and_one_abi3_build():
     assert meta["Requires-Python"] == ">=3.9"
     assert "installed beside the package" in (meta["Description"] or meta.get_payload())
     assert set(meta.get_all("Provides-Extra")) == {"sb3", "ray", "human", "video"}
+
+
+def curve_rows(path: Path, n: int) -> list[list[str]]:
+    """The first rows of a curve.csv without what depends on the machine (wall time, fps)."""
+    return [row.split(",")[:1] + row.split(",")[2:-1] for row in path.read_text().splitlines()[1:n + 1]]
+
+
+@pytest.mark.parametrize("model", ["ser", "ser-array/w0.25", "lstm"])
+def test_a_shipped_card_retrains_its_model(model, tmp_path):
+    """`policy train --config CARD` is the card's run: cut to its first rollouts, it logs the
+    shipped run's first rows to the digit (the multi-objective models' cards predate recorded
+    settings: they stand for their run on the agent's defaults)."""
+    card = MODELS / model / "card.json"
+    out = tmp_path / "again"
+    r = subprocess.run([str(RELEASE / "policy"), "train", "--config", str(card), "--steps", "4096",
+                        "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    n = 1 if model == "lstm" else 2
+    assert curve_rows(out / "curve.csv", n) == curve_rows(MODELS / model / "curve.csv", n)
+
+
+def test_a_card_that_cannot_retrain_says_why_in_one_line(tmp_path):
+    for card, why in [("flight", "annealed the learning rate"), ("dynamics", "learned dynamics model")]:
+        path = MODELS / card / "card.json"
+        if card == "flight" and "training" in json.loads(path.read_text()):
+            continue  # retrained since with its settings recorded
+        r = subprocess.run([str(RELEASE / "policy"), "train", "--config", str(path), "--out", str(tmp_path / card)],
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and why in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_python_m_marq_fly_flies_a_model_and_writes_a_video(tmp_path):
+    video = tmp_path / "flight.mp4"
+    r = subprocess.run([sys.executable, "-m", "marq.fly", str(MODELS / "flight"), "--episodes", "2",
+                        "--set", "preference=0.5", "--video", str(video), "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["episodes"] == 2 and sum(report["ends"].values()) == 2
+    assert video.stat().st_size > 10_000
+    r = subprocess.run([sys.executable, "-m", "marq.fly", str(tmp_path)], capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr

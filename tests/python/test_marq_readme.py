@@ -79,9 +79,9 @@ def test_a_fresh_venv_gets_everything_from_pip_alone(tmp_path):
     r = run(["python", "example.py"])
     assert r.returncode == 0, r.stderr[-3000:]
     lines = r.stdout.strip().splitlines()
-    assert len(lines) == 2, r.stdout
+    assert len(lines) == 3, r.stdout
     assert (tmp_path / "runs" / "py" / "dist-err" / "card.json").exists()
-    assert float(lines[1]) < 0, "a return: the sum of negative squared distances"
+    assert float(lines[1]) < 0 and float(lines[2]) < 0, "returns: sums of negative squared distances"
 
     for command in ["policy", "sil", "sim", "autopilot"]:
         exe = shutil.which(command, path=path)

@@ -148,10 +148,35 @@ def test_a_two_trial_sweep_on_a_local_ray_head(local, tmp_path, procs):
         # Tune kept its own record of both trials, with the SB3-named metrics they reported.
         results = list((tmp_path / "runs" / "ray").rglob("result.json"))
         assert len(results) == 2
-        rows = [json.loads(line) for line in results[0].read_text().splitlines()]
-        assert any("rollout/ep_rew_mean" in row for row in rows) and rows[-1].get("done")
+        for result in results:
+            rows = [json.loads(line) for line in result.read_text().splitlines()]
+            assert any("rollout/ep_rew_mean" in row for row in rows) and rows[-1].get("done")
+            # Every row of the trial's progress.csv reached Tune, the last ones included.
+            trial = rows[0]["config"]["trial"]
+            agent = ["baseline", "dist-err"][trial]
+            logged = (tmp_path / "runs" / agent / "progress.csv").read_text().splitlines()[1:]
+            reported = [row for row in rows if "time/iterations" in row]
+            assert [r["time/total_timesteps"] for r in reported] == [float(x.split(",")[1]) for x in logged]
         r = run([POLICY, "eval", "--models", str(tmp_path / "runs"), "--out", str(tmp_path / "docs"), "--json"])
         assert r.returncode == 0, r.stderr
     finally:
         procs.stop_all()
         shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_ray_with_no_cluster_says_how_to_get_one_and_no_address_starts_a_local_one(tmp_path):
+    import ray as _  # noqa: F401
+    f = sweep_file(tmp_path)
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    env.update(RAY_USAGE_STATS_ENABLED="0")
+    r = run([sys.executable, "-m", "marq.sweep", str(f), "--ray", "auto"], env=env)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "Traceback" not in r.stderr and "--address" not in r.stderr
+    line = r.stderr.strip().splitlines()[-1]
+    assert line.startswith("error: no Ray cluster on this node: start one with `ray start --head`"), line
+    assert not (tmp_path / "runs" / "baseline").exists()
+    # --ray alone: the cluster this node is in, here none, so a local Ray for the sweep.
+    f.write_text(SWEEP.replace('agent = ["baseline", "dist-err"]', 'agent = ["dist"]'))
+    r = run([sys.executable, "-m", "marq.sweep", str(f), "--ray", "--json"], timeout=300, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert [o["status"] for o in json.loads(r.stdout.strip().splitlines()[-1])] == ["trained"]

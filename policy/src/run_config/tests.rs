@@ -243,10 +243,19 @@ fn files_flags_and_cards_merge_in_order_with_paths_anchored_where_they_were_writ
     card.git_commit = "t".into();
     let back = parse(&card.to_json(), false).unwrap();
     assert_eq!(back, *c.card.training.as_ref().unwrap());
+    // A card from before cards kept their settings stands for its run on the agent's defaults,
+    // as the training scripts ran it; one that the defaults no longer give is refused.
     card.training = None;
-    assert!(parse(&card.to_json(), false)
-        .unwrap_err()
-        .contains("no training settings"));
+    let old = parse(&card.to_json(), false).unwrap();
+    assert_eq!(old["agent"], "dist-err-learned");
+    assert_eq!((old["seed"].as_u64(), old["envs"].as_u64()), (Some(0), Some(8)));
+    card.hidden = vec![32];
+    let e = parse(&card.to_json(), false).unwrap_err();
+    assert!(e.contains("predates") && e.contains("network"), "{e}");
+    card.hidden = vec![64, 64];
+    card.profile = Profile::Flight;
+    let e = parse(&card.to_json(), false).unwrap_err();
+    assert!(e.contains("annealed the learning rate"), "{e}");
     assert!(parse("[1]", false)
         .unwrap_err()
         .contains("table of settings"));
@@ -269,4 +278,43 @@ fn relative_paths_between_directories() {
         relative_to(Path::new("/opt/dyn"), Path::new("/work/x")),
         PathBuf::from("/opt/dyn")
     );
+}
+
+/// Every card under models/ is a run file that trains its model again (`policy train --config
+/// CARD`), or is refused in one line that says why (the e2e tests retrain some to their first
+/// rollouts).
+#[test]
+fn every_shipped_card_is_its_run_or_says_in_one_line_why_not() {
+    fn cards(dir: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() && !p.to_string_lossy().ends_with(".partial") {
+                cards(&p, out);
+            } else if p.file_name().is_some_and(|n| n == "card.json") {
+                out.push(p);
+            }
+        }
+    }
+    let mut all = Vec::new();
+    cards(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../models"), &mut all);
+    assert!(all.len() > 20, "{} cards", all.len());
+    let mut runs = 0;
+    for c in &all {
+        let card: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(c).unwrap()).unwrap();
+        match read_file(c).and_then(|v| Settings::resolve(&v)) {
+            Ok(s) => {
+                assert_eq!(s.agent().name(), card["agent"], "{}", c.display());
+                assert_eq!(Some(s.seed), card["seed"].as_u64(), "{}", c.display());
+                runs += 1;
+            }
+            Err(e) => {
+                assert!(!e.contains('\n'), "{}: {e}", c.display());
+                let flight = card["profile"] == "flight" && card.get("training").is_none();
+                let dynamics = card["kind"] == "ideal-dynamics";
+                assert!(flight || dynamics, "{}: {e}", c.display());
+            }
+        }
+    }
+    assert!(runs >= all.len() - 4, "{runs} of {} cards are runs", all.len());
 }
