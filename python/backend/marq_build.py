@@ -40,15 +40,26 @@ def _target_dir() -> Path:
 
 
 def build_commands() -> None:
-    """Builds the commands and puts them where the wheel's scripts come from."""
-    cmd = ["cargo", "build", "--release"]
-    for name, crate in COMMANDS.items():
-        cmd += ["-p", crate, "--bin", name]
+    """Builds the commands and puts them where the wheel's scripts come from. The native module
+    is built in the same cargo run, with the features maturin builds it with: cargo then resolves
+    the shared crates' features as maturin's own run does, so maturin reuses every one of them
+    instead of compiling the tree a second time with other hashes."""
+    cmd = ["cargo", "build", "--release", "-p", "marq-python", "--features", "marq-python/extension-module"]
+    for crate in COMMANDS.values():
+        cmd += ["-p", crate]
     print(f"marq: building the commands: {' '.join(cmd)}", file=sys.stderr, flush=True)
     # Cargo's progress goes to stderr, which pip shows with -v; stdout would corrupt nothing but
     # is kept off pip's own output.
-    subprocess.run(cmd, cwd=PACKAGE_DIR, check=True, stdout=sys.stderr)
-    release = _target_dir() / "release"
+    # maturin hands pyo3 the interpreter's configuration in a file it writes into the target
+    # directory; with the same file (from an earlier build) pyo3 builds the same here, and maturin
+    # reuses it (else only pyo3, numpy and the module are built twice, not the shared tree).
+    target = _target_dir()
+    env = dict(os.environ)
+    configs = sorted((target / "maturin").glob(f"pyo3-config-*-{sys.version_info[0]}.{sys.version_info[1]}-abi3.txt"))
+    if configs:
+        env["PYO3_CONFIG_FILE"] = str(configs[-1])
+    subprocess.run(cmd, cwd=PACKAGE_DIR, check=True, stdout=sys.stderr, env=env)
+    release = target / "release"
     shutil.rmtree(SCRIPTS, ignore_errors=True)
     SCRIPTS.mkdir(parents=True)
     for name in COMMANDS:

@@ -398,3 +398,25 @@ def test_python_m_marq_fly_flies_a_model_and_writes_a_video(tmp_path):
     assert video.stat().st_size > 10_000
     r = subprocess.run([sys.executable, "-m", "marq.fly", str(tmp_path)], capture_output=True, text=True)
     assert r.returncode == 2 and r.stderr.startswith("error: ") and "Traceback" not in r.stderr
+
+
+def test_ctrl_c_stops_policy_train_with_the_model_saved_and_exit_130(tmp_path):
+    out = tmp_path / "cli"
+    p = subprocess.Popen([str(RELEASE / "policy"), "train", "--agent", "dist", "--steps", "10000000", "--envs", "2",
+                          "--set", "ppo.n_steps=256", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        progress = Path(str(out) + ".partial") / "progress.csv"
+        wait_until(lambda: progress.exists() and len(progress.read_text().splitlines()) >= 3, 120,
+                   "two updates of the run")
+        p.send_signal(signal.SIGINT)
+        _, stderr = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 130, stderr
+    assert "stopped after" in stderr and "--resume" in stderr
+    assert marq.load(out).card["steps"] < 10_000_000
+    r = subprocess.run([str(RELEASE / "policy"), "train", "--agent", "dist", "--steps", "10000000", "--envs", "2",
+                        "--set", "ppo.n_steps=256", "--out", str(out)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "--resume" in r.stderr

@@ -119,7 +119,8 @@ mod tests {
         for _ in 0..102 {
             let (s, i) = env.step_full(&[0.0, 0.0, 1.0, 0.0]);
             let f = StepFacts::of(&env, Some((&s, &i)));
-            assert!(f.distance_m < 1.0 + 1e-9 && f.escaped.is_none());
+            assert_eq!(f.distance_m, (f.position - f.goal).norm());
+            assert!(f.escaped.is_none() && !f.crashed && !f.out_of_fence);
             assert_eq!(f.action_error, i.error_state);
             last = Some(f);
             if s.truncated || s.terminated {

@@ -273,6 +273,8 @@ pub fn parse_wind(v: &Value) -> Result<Wind, String> {
     match v {
         Value::String(s) if s == "calm" => Ok(Wind::Calm),
         Value::String(s) if s == "paper-training" => Ok(Wind::paper_training()),
+        // A card records a calm wind as the model's name for it.
+        Value::String(s) if s == "Calm" => Ok(Wind::Calm),
         Value::String(s) => s
             .parse::<WindSpec>()
             .map(Wind::from)
