@@ -3,7 +3,9 @@
 //! the flyable range instead of flying to non-finite states), and the arena an episode ends in
 //! when the vehicle leaves it or its state stops being finite (checked after each step). The
 //! arena is far larger than any task's fence (the flight profile's 5 m) or any paper episode's
-//! reach (102 moves of at most 5 cm from the start), so no episode that flies ever meets it.
+//! reach (102 moves of at most 5 cm from the start), so an episode meets it only when the vehicle
+//! is blown or tumbles away (as the paper-code profile's agents do in the paper's strongest
+//! evaluation winds, whose evaluation therefore flies on: `EnvConfig::arena`).
 
 use nalgebra::Vector3;
 use sim::{Params, State, Wind};

@@ -76,7 +76,7 @@ impl StepFacts {
                 Some(End::TimeLimit)
             } else if !s.terminated {
                 None
-            } else if let Some(e) = escaped {
+            } else if let Some(e) = escaped.filter(|_| env.cfg.arena) {
                 Some(End::Escaped(e))
             } else if arrived {
                 Some(End::Arrived)

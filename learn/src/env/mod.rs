@@ -265,6 +265,10 @@ pub struct EnvConfig {
     pub wind_frame: Frame,
     /// How the step-indexed wind schedule advances.
     pub wind_clock: WindClock,
+    /// End an episode whose vehicle leaves the arena or whose state diverges (`bounds`). The
+    /// paper's evaluation turns it off: it flies every case its full length, as the paper did,
+    /// and a vehicle blown away still counts in its metrics.
+    pub arena: bool,
 }
 
 /// How the step-indexed wind schedule (`World::rl_step`) advances; it is never reset between
@@ -303,6 +307,7 @@ impl EnvConfig {
             keep_integrators: false,
             wind_frame: Frame::World,
             wind_clock: WindClock::RlSteps,
+            arena: true,
         }
     }
 
@@ -352,6 +357,7 @@ impl EnvConfig {
                 wind: Wind::Constant(wind),
                 start,
                 weights: RewardWeights::NAV,
+                arena: false,
                 ..Self::training_in(profile, agent)
             },
         }
@@ -394,6 +400,7 @@ impl EnvConfig {
             keep_integrators: false,
             wind_frame: Frame::World,
             wind_clock: WindClock::RlSteps,
+            arena: true,
         }
     }
 
@@ -414,6 +421,7 @@ impl EnvConfig {
             wind: Wind::Constant(wind),
             start: Vector3::new(2.0, 0.0, 0.0),
             weights: RewardWeights::NAV,
+            arena: false,
             ..Self::training(agent)
         }
     }
@@ -556,7 +564,7 @@ impl QuadEnv {
             flight_task::Outcome::Flying
         };
         // Every profile's arena (`bounds`): the vehicle blown or flown far away, or diverged.
-        let escaped = bounds::escape(&self.plant.world.state).is_some();
+        let escaped = self.cfg.arena && bounds::escape(&self.plant.world.state).is_some();
         let err = reward::err(&rec.error_state);
         let nav = match &self.cfg.task {
             Some(task) => {
