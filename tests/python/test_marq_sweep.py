@@ -128,8 +128,10 @@ def test_a_two_trial_sweep_on_a_local_ray_head(local, tmp_path, procs):
     import ray as _  # noqa: F401  (pinned in requirements-marq.txt: missing is a failure, not a skip)
     ray = shutil.which("ray", path=str(Path(sys.executable).parent))
     assert ray, "the ray CLI is installed with the ray package"
-    # Everything on loopback (Ray otherwise advertises the machine's own address).
-    env = dict(os.environ, RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0", RAY_USAGE_STATS_ENABLED="0")
+    # Everything on loopback (Ray otherwise advertises the machine's own address), and Ray's
+    # per-user state (~/.ray, where a local Ray leaves its auth token) this test's own.
+    env = dict(os.environ, RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0", RAY_USAGE_STATS_ENABLED="0",
+               HOME=str(tmp_path / "home"))
     temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
     try:
         port = free_tcp_port()
@@ -168,7 +170,8 @@ def test_ray_with_no_cluster_says_how_to_get_one_and_no_address_starts_a_local_o
     import ray as _  # noqa: F401
     f = sweep_file(tmp_path)
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    env.update(RAY_USAGE_STATS_ENABLED="0")
+    # Ray's per-user state (~/.ray: the local Ray's auth token) kept out of the user's home.
+    env.update(RAY_USAGE_STATS_ENABLED="0", HOME=str(tmp_path / "home"))
     r = run([sys.executable, "-m", "marq.sweep", str(f), "--ray", "auto"], env=env)
     assert r.returncode == 2, r.stderr[-2000:]
     assert "Traceback" not in r.stderr and "--address" not in r.stderr
