@@ -261,6 +261,10 @@ pub struct EnvConfig {
     /// `Some`: every step flies the autopilot's whole flight loop with this parameter table
     /// (the flight task's episodes, `flight_episode`); `None`: the RL step alone (the paper's).
     pub flight_loop: Option<flight::params::Params>,
+    /// End an episode whose vehicle leaves the arena or whose state diverges (`bounds`). The
+    /// paper's evaluation turns it off: it flies every case its full length, as the paper did,
+    /// and a vehicle blown away still counts in its metrics.
+    pub arena: bool,
 }
 
 /// How the step-indexed wind schedule (`World::rl_step`) advances; it is never reset between
@@ -297,6 +301,7 @@ impl EnvConfig {
             wind_frame: Frame::World,
             wind_clock: WindClock::RlSteps,
             flight_loop: None,
+            arena: true,
         }
     }
 
@@ -346,6 +351,7 @@ impl EnvConfig {
                 wind: Wind::Constant(wind),
                 start,
                 weights: RewardWeights::NAV,
+                arena: false,
                 ..Self::training_in(profile, agent)
             },
         }
@@ -385,6 +391,7 @@ impl EnvConfig {
             wind_frame: Frame::World,
             wind_clock: WindClock::RlSteps,
             flight_loop: Some(table),
+            arena: true,
         }
     }
 
@@ -405,6 +412,7 @@ impl EnvConfig {
             wind: Wind::Constant(wind),
             start: Vector3::new(2.0, 0.0, 0.0),
             weights: RewardWeights::NAV,
+            arena: false,
             ..Self::training(agent)
         }
     }
@@ -581,6 +589,8 @@ impl QuadEnv {
         self.t += 1;
 
         let est = self.plant.estimate();
+        // Every profile's arena (`bounds`): the vehicle blown or flown far away, or diverged.
+        let escaped = self.cfg.arena && bounds::escape(&self.plant.world.state).is_some();
         let err = reward::err(&rec.error_state);
         let nav = reward::nav(&rec.outcome.end, &goal);
         let act = reward::action_l2(&rec.action.scaled());
@@ -598,8 +608,8 @@ impl QuadEnv {
             obs,
             reward: r as f32,
             objectives: [nav as f32, err as f32],
-            terminated: false,
-            truncated: self.t >= self.cfg.episode_steps,
+            terminated: escaped,
+            truncated: !escaped && self.t >= self.cfg.episode_steps,
         };
         if step.terminated || step.truncated {
             stepper.observer.end_episode();
@@ -658,6 +668,8 @@ impl Env for QuadEnv {
     }
 }
 
+pub mod bounds;
+pub mod facts;
 mod flight_episode;
 
 #[cfg(test)]

@@ -208,7 +208,7 @@ fn the_flight_task_flies_the_autopilots_loop_and_ends_at_the_arrival() {
     let mut env = QuadEnv::new(EnvConfig::flight());
     env.seed_task(5);
     let obs = env.reset();
-    assert_eq!(obs.len(), 20);
+    assert_eq!(obs.len(), flight::Layout::Flight.dim());
     let fl = env
         .flight_loop()
         .expect("the flight task flies the flight loop");
