@@ -9,7 +9,8 @@
 //! same order, so its results are sgemm's bit for bit (tested against sgemm below); only which
 //! elements share registers differs. The second operand is copied once per call into rows of a
 //! multiple of 16 columns (transposed where the caller holds it as `[n×k]`), the first is read in
-//! place.
+//! place (by the AVX2 tiles, a transposed first operand's rows six at a time through a small
+//! panel, see `simd::tiles_avx2`).
 
 /// sgemm's block of the inner dimension (`matrixmultiply`'s `S_KC`).
 pub const KC: usize = 256;
@@ -57,8 +58,64 @@ thread_local! {
     static PACKED: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
+/// Which build of the tiles runs: the widest this CPU has, or (tests) a narrower one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) enum Build {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Build {
+    /// Every build this CPU can run, widest first.
+    pub(crate) fn available() -> Vec<Build> {
+        let mut v = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                v.push(Build::Avx512);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                v.push(Build::Avx2);
+            }
+        }
+        v.push(Build::Portable);
+        v
+    }
+}
+
 /// `out[m×n] (+)= a[m×k] · b[k×n]`, `out` row-major with row stride `n`.
 pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, out: &mut [f32], acc: bool) {
+    #[cfg(target_arch = "x86_64")]
+    let build = {
+        let fma = std::arch::is_x86_feature_detected!("fma");
+        if fma && std::arch::is_x86_feature_detected!("avx512f") {
+            Build::Avx512
+        } else if fma && std::arch::is_x86_feature_detected!("avx2") {
+            Build::Avx2
+        } else {
+            Build::Portable
+        }
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let build = Build::Portable;
+    gemm_on(build, m, k, n, a, b, out, acc)
+}
+
+/// [`gemm`] with the tiles of `build`, which must be one of [`Build::available`].
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn gemm_on(
+    build: Build,
+    m: usize,
+    k: usize,
+    n: usize,
+    a: View,
+    b: View,
+    out: &mut [f32],
+    acc: bool,
+) {
     assert!(out.len() >= m * n, "output too short");
     if m == 0 || n == 0 {
         return;
@@ -84,22 +141,22 @@ pub fn gemm(m: usize, k: usize, n: usize, a: View, b: View, out: &mut [f32], acc
             pack(k, n, np, b, buf);
             buf
         };
-        #[cfg(target_arch = "x86_64")]
-        {
-            let fma = std::arch::is_x86_feature_detected!("fma");
-            if fma && std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU has AVX-512F and FMA (checked just above); `bp` holds k rows
-                // of np columns, `a` covers m×k and `out` m×n (asserted above).
-                unsafe { avx512::tiles(shape, a, bp, out) };
-                return;
+        match build {
+            // SAFETY (both): `build` is one this CPU runs (the caller's contract, checked in
+            // debug builds); `bp` holds k rows of np columns, `a` covers m×k and `out` m×n
+            // (asserted above).
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx512 => {
+                debug_assert!(Build::available().contains(&build));
+                unsafe { simd::tiles_avx512(shape, a, bp, out) }
             }
-            if fma && std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 and FMA (checked just above).
-                unsafe { tiles_avx2(shape, a, bp, out) };
-                return;
+            #[cfg(target_arch = "x86_64")]
+            Build::Avx2 => {
+                debug_assert!(Build::available().contains(&build));
+                unsafe { simd::tiles_avx2(shape, a, bp, out) }
             }
+            Build::Portable => tiles(shape, a, bp, out),
         }
-        tiles(shape, a, bp, out)
     })
 }
 
@@ -138,12 +195,6 @@ fn pack(k: usize, n: usize, np: usize, b: View, buf: &mut Vec<f32>) {
             }
         }
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn tiles_avx2(shape: Shape, a: View, bp: &[f32], out: &mut [f32]) {
-    tiles(shape, a, bp, out)
 }
 
 /// The widest tile (64, 32 or 16 columns) that fits in `left` packed columns.
@@ -238,47 +289,105 @@ fn tile<const R: usize, const W: usize>(
     }
 }
 
-/// The AVX-512 tiles: [`MR`] rows by 64, 32 or 16 columns in registers, the same operations on
-/// each element as [`tile`].
+/// The SIMD tiles: R rows by Q registers of columns held in registers over each block of the
+/// inner index, the same operations on each element as [`tile`]. AVX-512: [`MR`] rows by 64, 32
+/// or 16 columns; AVX2 (16 registers): up to 6 rows by 16 columns, 12 accumulators.
 #[cfg(target_arch = "x86_64")]
-mod avx512 {
+mod simd {
     use super::{Shape, View, KC, MR};
-
+    use crate::net::ops::simd::Lanes;
     use std::arch::x86_64::*;
 
     #[target_feature(enable = "avx512f,fma")]
-    pub(super) unsafe fn tiles(shape: Shape, a: View, bp: &[f32], out: &mut [f32]) {
+    pub(super) unsafe fn tiles_avx512(shape: Shape, a: View, bp: &[f32], out: &mut [f32]) {
         let Shape { m, k, n, acc } = shape;
-        let np = shape.np();
-        let (ap, bptr, op) = (a.data.as_ptr(), bp.as_ptr(), out.as_mut_ptr());
         let mut j0 = 0;
         while j0 < n {
-            let v = super::tile_width(np - j0) / 16;
+            let v = super::tile_width(shape.np() - j0) / 16;
             let mut i0 = 0;
             while i0 < m {
                 let r = (m - i0).min(MR);
-                let t = Tile {
-                    ap,
-                    rs: a.rs,
-                    cs: a.cs,
-                    bp: bptr,
-                    np,
-                    op,
-                    n,
-                    i0,
-                    j0,
-                };
+                let t = Tile::new(shape, a, bp, out, i0, j0);
                 match (r, v) {
-                    (4, 4) => t.run::<4, 4>(k, acc),
-                    (4, 2) => t.run::<4, 2>(k, acc),
-                    (4, _) => t.run::<4, 1>(k, acc),
-                    (_, 4) => t.run::<1, 4>(k, acc),
-                    (_, 2) => t.run::<1, 2>(k, acc),
-                    _ => t.run::<1, 1>(k, acc),
+                    (4, 4) => t.run::<__m512, 4, 4>(k, acc),
+                    (4, 2) => t.run::<__m512, 4, 2>(k, acc),
+                    (4, _) => t.run::<__m512, 4, 1>(k, acc),
+                    (_, 4) => t.run::<__m512, 1, 4>(k, acc),
+                    (_, 2) => t.run::<__m512, 1, 2>(k, acc),
+                    _ => t.run::<__m512, 1, 1>(k, acc),
                 }
                 i0 += if r == MR { MR } else { 1 };
             }
             j0 += 16 * v;
+        }
+    }
+
+    /// Rows of the output per AVX2 tile: 6 × 2 accumulators and 2 loads of b leave one of the
+    /// 16 registers for the broadcast of a.
+    const MR_AVX2: usize = 6;
+
+    /// The stride of a's inner index (in elements) from which a tile's rows are copied.
+    const PANEL_MIN_STRIDE: usize = 256;
+
+    thread_local! {
+        static A_PANEL: std::cell::RefCell<Vec<f32>> =
+            const { std::cell::RefCell::new(Vec::new()) };
+    }
+
+    /// Up to 6 rows by 16 columns. A transposed a (a weight gradient's δᵀ) read in place has
+    /// its rows a whole row of δ apart for each inner index, at 1024 columns 4 KiB, the stride
+    /// that maps all of them to one L1 set; so when several column blocks will read a tile's rows
+    /// of such an a, they are first copied into a [k × 6] panel, which stays in L1. (At 64
+    /// columns the copy costs more than it saves.)
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn tiles_avx2(shape: Shape, a: View, bp: &[f32], out: &mut [f32]) {
+        let Shape { m, k, n, .. } = shape;
+        if a.cs < PANEL_MIN_STRIDE || shape.np() <= 16 {
+            let mut j0 = 0;
+            while j0 < n {
+                let mut i0 = 0;
+                while i0 < m {
+                    let r = (m - i0).min(MR_AVX2);
+                    tile_avx2(Tile::new(shape, a, bp, out, i0, j0), r, shape);
+                    i0 += r;
+                }
+                j0 += 16;
+            }
+            return;
+        }
+        A_PANEL.with_borrow_mut(|panel| {
+            panel.resize(k * MR_AVX2, 0.0);
+            let mut i0 = 0;
+            while i0 < m {
+                let r = (m - i0).min(MR_AVX2);
+                for (p, dst) in panel.chunks_exact_mut(MR_AVX2).enumerate() {
+                    for (ii, d) in dst[..r].iter_mut().enumerate() {
+                        *d = a.at(i0 + ii, p);
+                    }
+                }
+                let ap = View::new(panel, 1, MR_AVX2);
+                let mut j0 = 0;
+                while j0 < n {
+                    let mut t = Tile::new(shape, ap, bp, out, 0, j0);
+                    t.op = t.op.add(i0 * n);
+                    tile_avx2(t, r, shape);
+                    j0 += 16;
+                }
+                i0 += r;
+            }
+        })
+    }
+
+    #[inline(always)]
+    unsafe fn tile_avx2(t: Tile, r: usize, shape: Shape) {
+        let Shape { k, acc, .. } = shape;
+        match r {
+            6 => t.run::<__m256, 6, 2>(k, acc),
+            5 => t.run::<__m256, 5, 2>(k, acc),
+            4 => t.run::<__m256, 4, 2>(k, acc),
+            3 => t.run::<__m256, 3, 2>(k, acc),
+            2 => t.run::<__m256, 2, 2>(k, acc),
+            _ => t.run::<__m256, 1, 2>(k, acc),
         }
     }
 
@@ -295,41 +404,62 @@ mod avx512 {
     }
 
     impl Tile {
-        /// R rows by V vectors of 16 columns.
         #[inline(always)]
-        unsafe fn run<const R: usize, const V: usize>(&self, k: usize, acc: bool) {
+        fn new(shape: Shape, a: View, bp: &[f32], out: &mut [f32], i0: usize, j0: usize) -> Tile {
+            Tile {
+                ap: a.data.as_ptr(),
+                rs: a.rs,
+                cs: a.cs,
+                bp: bp.as_ptr(),
+                np: shape.np(),
+                op: out.as_mut_ptr(),
+                n: shape.n,
+                i0,
+                j0,
+            }
+        }
+
+        /// R rows by Q registers of columns.
+        #[inline(always)]
+        unsafe fn run<V: Lanes, const R: usize, const Q: usize>(&self, k: usize, acc: bool) {
             let mut k0 = 0;
             while k0 < k {
                 let k1 = (k0 + KC).min(k);
-                let mut ab = [[_mm512_setzero_ps(); V]; R];
+                let mut ab = [[V::zero(); Q]; R];
                 for p in k0..k1 {
                     let brow = self.bp.add(p * self.np + self.j0);
-                    let bv: [__m512; V] =
-                        std::array::from_fn(|c| _mm512_loadu_ps(brow.add(16 * c)));
+                    let bv: [V; Q] = std::array::from_fn(|c| V::load(brow.add(V::N * c)));
                     for r in 0..R {
-                        let av =
-                            _mm512_set1_ps(*self.ap.add((self.i0 + r) * self.rs + p * self.cs));
-                        for c in 0..V {
-                            ab[r][c] = _mm512_fmadd_ps(av, bv[c], ab[r][c]);
+                        let av = V::splat(*self.ap.add((self.i0 + r) * self.rs + p * self.cs));
+                        for c in 0..Q {
+                            ab[r][c] = ab[r][c].fma(av, bv[c]);
                         }
                     }
                 }
                 let replace = k0 == 0 && !acc;
                 for r in 0..R {
-                    for c in 0..V {
-                        let j = self.j0 + 16 * c;
+                    for c in 0..Q {
+                        let j = self.j0 + V::N * c;
                         if j >= self.n {
                             break;
                         }
-                        let cols = (self.n - j).min(16);
-                        let mask: __mmask16 = if cols == 16 { !0 } else { (1u16 << cols) - 1 };
+                        let cols = self.n - j;
                         let o = self.op.add((self.i0 + r) * self.n + j);
-                        let v = if replace {
-                            ab[r][c]
+                        if cols >= V::N {
+                            let v = if replace {
+                                ab[r][c]
+                            } else {
+                                V::load(o).add(ab[r][c])
+                            };
+                            v.store(o);
                         } else {
-                            _mm512_add_ps(_mm512_maskz_loadu_ps(mask, o), ab[r][c])
-                        };
-                        _mm512_mask_storeu_ps(o, mask, v);
+                            let v = if replace {
+                                ab[r][c]
+                            } else {
+                                V::load_first(o, cols).add(ab[r][c])
+                            };
+                            v.store_first(o, cols);
+                        }
                     }
                 }
                 k0 = k1;
@@ -410,14 +540,19 @@ mod tests {
                 for acc in [false, true] {
                     let start = data(m * n, s as u32 + 99);
                     let (mut mine, mut theirs) = (start.clone(), start);
-                    gemm(m, k, n, a, b, &mut mine, acc);
                     sgemm(m, k, n, a, b, &mut theirs, acc);
                     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                    assert_eq!(
-                        bits(&mine),
-                        bits(&theirs),
-                        "{m}×{k}×{n} layout {l} acc {acc}"
-                    );
+                    for build in Build::available() {
+                        let mut mine = mine.clone();
+                        gemm_on(build, m, k, n, a, b, &mut mine, acc);
+                        assert_eq!(
+                            bits(&mine),
+                            bits(&theirs),
+                            "{m}×{k}×{n} layout {l} acc {acc} {build:?}"
+                        );
+                    }
+                    gemm(m, k, n, a, b, &mut mine, acc);
+                    assert_eq!(bits(&mine), bits(&theirs), "{m}×{k}×{n} dispatch");
                 }
             }
         }

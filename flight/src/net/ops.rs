@@ -270,17 +270,16 @@ fn rows_axpy(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize
 /// products share registers, never the order of the operations on one output element.
 #[cfg(target_arch = "x86_64")]
 pub(super) mod simd {
-    use super::reduce8;
     use std::arch::x86_64::*;
 
-    /// `IB` rows of x against `JB` rows of w: IB·JB independent accumulator chains.
+    /// `IB` rows of x against `JB` rows of w: IB·JB ≤ 8 independent accumulator chains, each
+    /// a register of the 8 lane sums of one dot, returned row by row (zero past IB·JB).
     #[inline(always)]
     unsafe fn dot_block<const IB: usize, const JB: usize>(
         x: *const f32,
         w: *const f32,
         k: usize,
-        out: &mut [[f32; 8]; 8],
-    ) {
+    ) -> [__m256; 8] {
         let mut a = [[_mm256_setzero_ps(); JB]; IB];
         let mut p = 0;
         while p + 8 <= k {
@@ -296,18 +295,38 @@ pub(super) mod simd {
             }
             p += 8;
         }
+        let mut v = [_mm256_setzero_ps(); 8];
         for ii in 0..IB {
             for jj in 0..JB {
-                _mm256_storeu_ps(out[ii * JB + jj].as_mut_ptr(), a[ii][jj]);
+                v[ii * JB + jj] = a[ii][jj];
             }
         }
+        v
     }
 
-    /// Adds the tails and writes `out` for a finished `ib × jw` block at (i, j).
+    /// The eight dots of `v` reduced at once, each in [`super::reduce8`]'s order: lane l of the result
+    /// is `((s0+s4)+(s1+s5))+((s2+s6)+(s3+s7))` of `v[l]`, by adding the register halves
+    /// (s_l + s_{l+4}) and then neighbours twice (`hadd`), a transpose that costs 11 operations
+    /// for all eight instead of a store and 7 scalar adds for each.
+    #[inline(always)]
+    unsafe fn reduce8x8(v: &[__m256; 8]) -> __m256 {
+        let halves = |a: __m256, b: __m256| {
+            _mm256_add_ps(
+                _mm256_permute2f128_ps::<0x20>(a, b),
+                _mm256_permute2f128_ps::<0x31>(a, b),
+            )
+        };
+        // [a0 | a4], [a1 | a5], … with a_j = the four sums s_l + s_{l+4} of dot j.
+        let (a04, a15) = (halves(v[0], v[4]), halves(v[1], v[5]));
+        let (a26, a37) = (halves(v[2], v[6]), halves(v[3], v[7]));
+        _mm256_hadd_ps(_mm256_hadd_ps(a04, a15), _mm256_hadd_ps(a26, a37))
+    }
+
+    /// Reduces the `ib × jw` dots of `v`, adds their tails and writes them to `out` at (i, j).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     unsafe fn finish(
-        lanes: &[[f32; 8]; 8],
+        v: &[__m256; 8],
         x: &[f32],
         w: &[f32],
         out: &mut [f32],
@@ -316,11 +335,43 @@ pub(super) mod simd {
         n: usize,
         acc: bool,
     ) {
+        let sums = reduce8x8(v);
         let k8 = k / 8 * 8;
+        if k8 == k && ib * jw == 8 {
+            // Whole rows of 8 or 4 outputs: written as registers.
+            let o = out.as_mut_ptr().add(i * n + j);
+            if ib == 1 {
+                let t = if acc {
+                    _mm256_add_ps(_mm256_loadu_ps(o), sums)
+                } else {
+                    sums
+                };
+                _mm256_storeu_ps(o, t);
+            } else {
+                let (lo, hi) = (
+                    _mm256_castps256_ps128(sums),
+                    _mm256_extractf128_ps::<1>(sums),
+                );
+                let o1 = o.add(n);
+                let (lo, hi) = if acc {
+                    (
+                        _mm_add_ps(_mm_loadu_ps(o), lo),
+                        _mm_add_ps(_mm_loadu_ps(o1), hi),
+                    )
+                } else {
+                    (lo, hi)
+                };
+                _mm_storeu_ps(o, lo);
+                _mm_storeu_ps(o1, hi);
+            }
+            return;
+        }
+        let mut lanes = [0f32; 8];
+        _mm256_storeu_ps(lanes.as_mut_ptr(), sums);
         for ii in 0..ib {
             for jj in 0..jw {
                 let (r, c) = (i + ii, j + jj);
-                let mut t = reduce8(&lanes[ii * jw + jj]);
+                let mut t = lanes[ii * jw + jj];
                 for q in k8..k {
                     t = x[r * k + q].mul_add(w[c * k + q], t);
                 }
@@ -342,7 +393,6 @@ pub(super) mod simd {
         n: usize,
         acc: bool,
     ) {
-        let mut lanes = [[0f32; 8]; 8];
         let mut j = 0;
         while j < n {
             let jb = (n - j).min(8);
@@ -355,28 +405,28 @@ pub(super) mod simd {
                     while j0 < j + jb {
                         let jw = (j + jb - j0).min(4);
                         let wp = w.as_ptr().add(j0 * k);
-                        match jw {
-                            4 => dot_block::<2, 4>(xp, wp, k, &mut lanes),
-                            3 => dot_block::<2, 3>(xp, wp, k, &mut lanes),
-                            2 => dot_block::<2, 2>(xp, wp, k, &mut lanes),
-                            _ => dot_block::<2, 1>(xp, wp, k, &mut lanes),
-                        }
-                        finish(&lanes, x, w, out, (i, j0, 2, jw), k, n, acc);
+                        let v = match jw {
+                            4 => dot_block::<2, 4>(xp, wp, k),
+                            3 => dot_block::<2, 3>(xp, wp, k),
+                            2 => dot_block::<2, 2>(xp, wp, k),
+                            _ => dot_block::<2, 1>(xp, wp, k),
+                        };
+                        finish(&v, x, w, out, (i, j0, 2, jw), k, n, acc);
                         j0 += jw;
                     }
                 } else {
                     let wp = w.as_ptr().add(j * k);
-                    match jb {
-                        8 => dot_block::<1, 8>(xp, wp, k, &mut lanes),
-                        7 => dot_block::<1, 7>(xp, wp, k, &mut lanes),
-                        6 => dot_block::<1, 6>(xp, wp, k, &mut lanes),
-                        5 => dot_block::<1, 5>(xp, wp, k, &mut lanes),
-                        4 => dot_block::<1, 4>(xp, wp, k, &mut lanes),
-                        3 => dot_block::<1, 3>(xp, wp, k, &mut lanes),
-                        2 => dot_block::<1, 2>(xp, wp, k, &mut lanes),
-                        _ => dot_block::<1, 1>(xp, wp, k, &mut lanes),
-                    }
-                    finish(&lanes, x, w, out, (i, j, 1, jb), k, n, acc);
+                    let v = match jb {
+                        8 => dot_block::<1, 8>(xp, wp, k),
+                        7 => dot_block::<1, 7>(xp, wp, k),
+                        6 => dot_block::<1, 6>(xp, wp, k),
+                        5 => dot_block::<1, 5>(xp, wp, k),
+                        4 => dot_block::<1, 4>(xp, wp, k),
+                        3 => dot_block::<1, 3>(xp, wp, k),
+                        2 => dot_block::<1, 2>(xp, wp, k),
+                        _ => dot_block::<1, 1>(xp, wp, k),
+                    };
+                    finish(&v, x, w, out, (i, j, 1, jb), k, n, acc);
                 }
                 i += ib;
             }
@@ -394,6 +444,20 @@ pub(super) mod simd {
         unsafe fn splat(x: f32) -> Self;
         /// a·b + self, rounded once.
         unsafe fn fma(self, a: Self, b: Self) -> Self;
+        unsafe fn add(self, b: Self) -> Self;
+        /// The first `cols` (< N) lanes from `p`, zero in the others.
+        unsafe fn load_first(p: *const f32, cols: usize) -> Self;
+        /// Writes the first `cols` (< N) lanes to `p`.
+        unsafe fn store_first(self, p: *mut f32, cols: usize);
+    }
+
+    /// A mask of the first `cols` of 8 lanes.
+    #[inline(always)]
+    unsafe fn first_lanes(cols: usize) -> __m256i {
+        _mm256_cmpgt_epi32(
+            _mm256_set1_epi32(cols as i32),
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        )
     }
 
     impl Lanes for __m256 {
@@ -417,6 +481,18 @@ pub(super) mod simd {
         #[inline(always)]
         unsafe fn fma(self, a: Self, b: Self) -> Self {
             _mm256_fmadd_ps(a, b, self)
+        }
+        #[inline(always)]
+        unsafe fn add(self, b: Self) -> Self {
+            _mm256_add_ps(self, b)
+        }
+        #[inline(always)]
+        unsafe fn load_first(p: *const f32, cols: usize) -> Self {
+            _mm256_maskload_ps(p, first_lanes(cols))
+        }
+        #[inline(always)]
+        unsafe fn store_first(self, p: *mut f32, cols: usize) {
+            _mm256_maskstore_ps(p, first_lanes(cols), self)
         }
     }
 
@@ -481,7 +557,7 @@ pub(super) mod simd {
             let mut c = 0;
             while c < full {
                 let left = (full - c) / V::N;
-                let q = [8, 4, 2, 1]
+                let q = [8, 4, 3, 2, 1]
                     .into_iter()
                     .find(|&q| q <= left && (ib * q <= ACC || q == 1))
                     .unwrap_or(1);
@@ -496,6 +572,7 @@ pub(super) mod simd {
                             $(
                                 ($ib, 8) => axpy_block::<V, $ib, 8>(ap, bp, op, k, n, acc),
                                 ($ib, 4) => axpy_block::<V, $ib, 4>(ap, bp, op, k, n, acc),
+                                ($ib, 3) => axpy_block::<V, $ib, 3>(ap, bp, op, k, n, acc),
                                 ($ib, 2) => axpy_block::<V, $ib, 2>(ap, bp, op, k, n, acc),
                                 ($ib, _) => axpy_block::<V, $ib, 1>(ap, bp, op, k, n, acc),
                             )*
@@ -519,7 +596,8 @@ pub(super) mod simd {
         }
     }
 
-    /// Two rows × 32 columns or one row × 64: eight accumulators, half the 16 ymm registers.
+    /// One row × 64 columns, two × 32, three × 24 or four × 16: eight or nine accumulators,
+    /// so up to four rows read the weights once.
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn rows_axpy(
         a: &[f32],
@@ -530,7 +608,7 @@ pub(super) mod simd {
         n: usize,
         acc: bool,
     ) {
-        rows_axpy_with::<__m256, 2, 8>(a, b, out, m, k, n, acc)
+        rows_axpy_with::<__m256, 4, 9>(a, b, out, m, k, n, acc)
     }
 }
 

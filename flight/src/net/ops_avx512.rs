@@ -28,6 +28,28 @@ impl Lanes for __m512 {
     unsafe fn fma(self, a: Self, b: Self) -> Self {
         _mm512_fmadd_ps(a, b, self)
     }
+    #[inline(always)]
+    unsafe fn add(self, b: Self) -> Self {
+        _mm512_add_ps(self, b)
+    }
+    #[inline(always)]
+    unsafe fn load_first(p: *const f32, cols: usize) -> Self {
+        _mm512_maskz_loadu_ps(first_lanes(cols), p)
+    }
+    #[inline(always)]
+    unsafe fn store_first(self, p: *mut f32, cols: usize) {
+        _mm512_mask_storeu_ps(p, first_lanes(cols), self)
+    }
+}
+
+/// A mask of the first `cols` of 16 lanes.
+#[inline(always)]
+fn first_lanes(cols: usize) -> __mmask16 {
+    if cols >= 16 {
+        !0
+    } else {
+        (1u16 << cols) - 1
+    }
 }
 
 /// `out[m×n] (+)= a[m×k] · b[k×n]`: up to 4 rows at a time against 64 columns (1–2 rows against
@@ -95,7 +117,7 @@ unsafe fn dot_panel<const R: usize>(
         }
         p += 8;
     }
-    let mask: __mmask16 = if cols == 16 { !0 } else { (1u16 << cols) - 1 };
+    let mask = first_lanes(cols);
     for r in 0..R {
         let v = &s[r];
         let mut t = _mm512_add_ps(
