@@ -1,10 +1,12 @@
 //! The nets' kernels timed at the shapes training runs them at (`cargo bench -p marq-flight
 //! --bench kernels`): the minibatch products through `net::gemm` beside `matrixmultiply`'s sgemm
 //! (whose bits they reproduce), and the recurrent step's row kernels against the 1024 × 256 LSTM
-//! weights, with the weight bytes streamed per second. Prints µs per call, best of 5 rounds.
+//! weights (f32, and bf16-exact ones held as bf16 row pairs), with the weight bytes streamed per
+//! second. Prints µs per call, best of 5 rounds.
 
+use flight::net::bf16;
 use flight::net::gemm::{gemm, View};
-use flight::net::ops::{matmul_ab, matmul_abt, matmul_abt_prepared, DotPanels};
+use flight::net::ops::{matmul_ab, matmul_ab_prepared, matmul_abt, matmul_abt_prepared, Prepared};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -74,32 +76,48 @@ fn main() {
             names[l]
         );
     }
-    println!("recurrent step, rows × the 1024 × 256 weights (1 MiB)");
+    println!("recurrent step, rows × the 1024 × 256 weights (1 MiB in f32, 512 KiB as bf16 pairs)");
     let (k, n) = (256, 1024);
     let w = data(k * n, 0.11);
-    let mut panels = DotPanels::default();
+    let w16: Vec<f32> = w.iter().map(|&v| bf16::round(v)).collect();
+    let mut panels = Prepared::default();
     let prepare = best_us(20, || panels.prepare(&w, n, k));
-    println!("  laying the weights out as panels: {prepare:.1} µs");
+    let mut pairs = Prepared::default();
+    let prepare16 = best_us(20, || pairs.prepare(&w16, n, k));
+    let mut pairs_t = Prepared::default();
+    pairs_t.prepare(&w16, n, k);
+    println!(
+        "  laying the weights out: f32 {prepare:.1} µs, bf16 pairs {prepare16:.1} µs (held as bf16: {})",
+        pairs.is_bf16()
+    );
+    let gbs = |us: f64, bytes: usize| bytes as f64 / us / 1e3;
     for m in 1..=3 {
         let x = data(m * k, 0.37);
         let mut out = vec![0.0f32; m * n];
-        let gbs = |us: f64| (k * n * 4) as f64 / us / 1e3;
         let dot = best_us(5000, || {
             matmul_abt(&x, &w, black_box(&mut out), m, k, n, true)
         });
         let packed = best_us(5000, || {
             matmul_abt_prepared(&x, &w, &panels, black_box(&mut out), m, k, n, true)
         });
+        let dot16 = best_us(5000, || {
+            matmul_abt_prepared(&x, &w16, &pairs, black_box(&mut out), m, k, n, true)
+        });
         let xb = data(m * n, 0.37);
         let mut ob = vec![0.0f32; m * k];
         let axpy = best_us(5000, || {
             matmul_ab(&xb, &w, black_box(&mut ob), m, n, k, false)
         });
+        let axpy16 = best_us(5000, || {
+            matmul_ab_prepared(&xb, &w16, &pairs_t, black_box(&mut ob), m, n, k, false)
+        });
+        let (f, h) = (k * n * 4, k * n * 2);
         println!(
-            "  {m} row(s): dot {dot:6.2} µs ({:4.1} GB/s), prepared dot {packed:6.2} µs ({:4.1} GB/s), axpy {axpy:6.2} µs ({:4.1} GB/s)",
-            gbs(dot),
-            gbs(packed),
-            gbs(axpy)
+            "  {m} row(s): dot {dot:6.2} µs ({:4.1} GB/s), prepared {packed:6.2} µs, bf16 {dot16:6.2} µs ({:4.1} GB/s); axpy {axpy:6.2} µs ({:4.1} GB/s), bf16 {axpy16:6.2} µs ({:4.1} GB/s)",
+            gbs(dot, f),
+            gbs(dot16, h),
+            gbs(axpy, f),
+            gbs(axpy16, h)
         );
     }
 }

@@ -267,6 +267,7 @@ mod tests {
                 ..ppo.clone()
             },
             lstm_hidden: 8,
+            bf16_recurrent: true,
         };
         let state = |batched: bool| {
             let mut l = RecurrentPpo::new(lstm.clone(), envs()).unwrap();

@@ -9,11 +9,16 @@ use crate::init;
 use crate::ppo::{self, PpoConfig};
 use crate::ppo_loss::{Minibatch, MinibatchStats};
 use crate::recurrent_ppo::RecurrentConfig;
-use flight::net::{self, io, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, Tensors};
+use flight::net::{self, bf16, io, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, Tensors};
 use rand_chacha::ChaCha8Rng;
 
 pub struct Branch {
+    /// What the rollouts and the minibatches compute with.
     pub lstm: Lstm,
+    /// With bf16 recurrent weights, the f32 parameters Adam updates: `lstm` holds them with
+    /// `weight_hh` rounded to bf16 ([`Branch::sync`]), so its recurrent products stream half
+    /// the bytes while every update still accumulates in f32.
+    master: Option<Vec<f32>>,
     pub head: Mlp,
     seq_ws: LstmSeqWork,
     head_ws: MlpWork,
@@ -27,22 +32,26 @@ pub struct Branch {
 }
 
 impl Branch {
+    #[allow(clippy::too_many_arguments)]
     fn new(
         obs_dim: usize,
         lstm_hidden: usize,
         hidden: &[usize],
         out: usize,
         out_gain: f32,
+        bf16_recurrent: bool,
         rng: &mut ChaCha8Rng,
     ) -> Self {
         let mut lstm = Lstm::new(obs_dim, lstm_hidden);
         init::init_lstm(&mut lstm, rng);
         let mut head = Mlp::new(&[&[lstm_hidden][..], hidden, &[out]].concat());
         init::init_mlp(&mut head, std::f32::consts::SQRT_2, out_gain, rng);
-        Branch {
+        let master = bf16_recurrent.then(|| lstm.params().to_vec());
+        let mut b = Branch {
             g_lstm: vec![0.0; lstm.n_params()],
             g_head: vec![0.0; head.n_params()],
             lstm,
+            master,
             head,
             seq_ws: LstmSeqWork::default(),
             head_ws: MlpWork::default(),
@@ -50,6 +59,30 @@ impl Branch {
             dh_real: Vec::new(),
             dhs: Vec::new(),
             dout: Vec::new(),
+        };
+        b.sync();
+        b
+    }
+
+    /// With bf16 recurrent weights, `lstm` from the master parameters: copied, `weight_hh`
+    /// rounded (nothing to do without).
+    fn sync(&mut self) {
+        let Some(master) = &self.master else {
+            return;
+        };
+        let hh = self.lstm.recurrent_range();
+        let p = self.lstm.params_mut();
+        p[..hh.start].copy_from_slice(&master[..hh.start]);
+        p[hh.end..].copy_from_slice(&master[hh.end..]);
+        bf16::round_into(&mut p[hh.clone()], &master[hh]);
+    }
+
+    /// The LSTM parameters Adam updates: the master copy with bf16 recurrent weights, else the
+    /// LSTM's own (fields, not `&mut self`, so the gradients can stay borrowed).
+    fn trained<'a>(lstm: &'a mut Lstm, master: &'a mut Option<Vec<f32>>) -> &'a mut [f32] {
+        match master {
+            Some(m) => m.as_mut_slice(),
+            None => lstm.params_mut(),
         }
     }
 
@@ -133,6 +166,9 @@ pub struct LstmAgent {
     g_log_std: Vec<f32>,
 }
 
+/// The checkpoint tensor of a branch's f32 master parameters: `{actor,critic}_lstm.master`.
+const MASTER: &str = "master";
+
 pub const LSTM_GROUPS: [&str; 5] = [
     net::ACTOR_LSTM,
     net::ACTOR,
@@ -149,13 +185,23 @@ impl LstmAgent {
         rng: &mut ChaCha8Rng,
     ) -> Self {
         let p = &cfg.ppo;
-        let actor = Branch::new(obs_dim, cfg.lstm_hidden, &p.hidden, act_dim, 0.01, rng);
+        let bf16 = cfg.bf16_recurrent;
+        let actor = Branch::new(
+            obs_dim,
+            cfg.lstm_hidden,
+            &p.hidden,
+            act_dim,
+            0.01,
+            bf16,
+            rng,
+        );
         let critic = Branch::new(
             obs_dim,
             cfg.lstm_hidden,
             &p.hidden,
             p.objectives.count(),
             1.0,
+            bf16,
             rng,
         );
         let adam = Adam::new(
@@ -177,6 +223,8 @@ impl LstmAgent {
         }
     }
 
+    /// The model: the networks as they compute (with bf16 recurrent weights, `weight_hh` holds
+    /// the rounded values, so an f32 LSTM loaded from it computes what training computed).
     pub fn tensors(&self) -> Tensors {
         let mut t = Tensors::new();
         io::put_lstm(&mut t, net::ACTOR_LSTM, &self.actor.lstm);
@@ -187,12 +235,36 @@ impl LstmAgent {
         t
     }
 
+    /// [`LstmAgent::tensors`] and, with bf16 recurrent weights, the f32 master parameters
+    /// (`{actor,critic}_lstm.master`), so that training resumes with the same bits.
+    pub(crate) fn checkpoint_tensors(&self) -> Tensors {
+        let mut t = self.tensors();
+        for (name, b) in [
+            (net::ACTOR_LSTM, &self.actor),
+            (net::CRITIC_LSTM, &self.critic),
+        ] {
+            if let Some(m) = &b.master {
+                t.insert(format!("{name}.{MASTER}"), vec![m.len()], m.clone());
+            }
+        }
+        t
+    }
+
     pub(crate) fn load_tensors(&mut self, t: &Tensors) -> Result<(), String> {
         let e = |e: net::NetError| e.to_string();
         let (od, hd) = (self.actor.lstm.input_dim(), self.actor.lstm.hidden_dim());
-        self.actor.lstm = io::get_lstm(t, net::ACTOR_LSTM, od, hd).map_err(e)?;
+        for (name, b) in [
+            (net::ACTOR_LSTM, &mut self.actor),
+            (net::CRITIC_LSTM, &mut self.critic),
+        ] {
+            b.lstm = io::get_lstm(t, name, od, hd).map_err(e)?;
+            if let Some(m) = &mut b.master {
+                let n = m.len();
+                m.copy_from_slice(t.expect(&format!("{name}.{MASTER}"), &[n]).map_err(e)?);
+                b.sync();
+            }
+        }
         self.actor.head = io::get_mlp(t, net::ACTOR, self.actor.head.sizes()).map_err(e)?;
-        self.critic.lstm = io::get_lstm(t, net::CRITIC_LSTM, od, hd).map_err(e)?;
         self.critic.head = io::get_mlp(t, net::CRITIC, self.critic.head.sizes()).map_err(e)?;
         self.log_std = t
             .expect(net::LOG_STD, &[self.log_std.len()])
@@ -267,15 +339,16 @@ impl LstmAgent {
         let (_, coef) = clip_coefficient(&grads, p.max_grad_norm);
         adam.step_scaled(
             &mut [
-                actor.lstm.params_mut(),
+                Branch::trained(&mut actor.lstm, &mut actor.master),
                 actor.head.params_mut(),
                 log_std,
-                critic.lstm.params_mut(),
+                Branch::trained(&mut critic.lstm, &mut critic.master),
                 critic.head.params_mut(),
             ],
             &grads,
             coef,
         );
+        rayon::join(|| actor.sync(), || critic.sync());
         st
     }
 
@@ -297,6 +370,8 @@ impl LstmAgent {
         ]
     }
 
+    /// The parameters the loss is computed with, by group (gradient checks: with bf16
+    /// recurrent weights, the next update starts again from the master copy).
     pub fn params_mut(&mut self, group: usize) -> &mut [f32] {
         match group {
             0 => self.actor.lstm.params_mut(),

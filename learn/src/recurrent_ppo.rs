@@ -27,6 +27,13 @@ pub struct RecurrentConfig {
     /// PPO settings; `hidden` are the head layers after the LSTM.
     pub ppo: PpoConfig,
     pub lstm_hidden: usize,
+    /// Keep the recurrent matrices (`weight_hh`) at bf16 values, rounded from f32 master
+    /// parameters after every update (the inputs, biases, heads, gradients, Adam and every sum
+    /// stay f32): each step of a sequence streams the recurrent matrix, and at 256 units it is
+    /// 1 MiB in f32 against 512 KiB of bf16, which a core's L2 can hold. Off, sb3-contrib's
+    /// f32 throughout.
+    #[serde(default)]
+    pub bf16_recurrent: bool,
 }
 
 impl Default for RecurrentConfig {
@@ -38,6 +45,7 @@ impl Default for RecurrentConfig {
                 ..PpoConfig::default()
             },
             lstm_hidden: 256,
+            bf16_recurrent: true,
         }
     }
 }
@@ -387,7 +395,7 @@ impl<E: Env> Learner for RecurrentPpo<E> {
     }
 
     fn save_state(&self) -> (Tensors, LearnerState) {
-        let mut t = self.agent.tensors();
+        let mut t = self.agent.checkpoint_tensors();
         ppo::save_adam(&mut t, &self.agent.adam, &LSTM_GROUPS);
         let state = self.progress.state(
             ALGO,
@@ -415,7 +423,7 @@ mod tests {
     use super::*;
     use crate::test_envs::Cue;
     use crate::train::evaluate;
-    use flight::net::Policy;
+    use flight::net::{self as net, bf16, Policy};
 
     fn cue_envs(seed: u64, n: usize, len: usize) -> Vec<Cue> {
         (0..n)
@@ -436,6 +444,7 @@ mod tests {
                 ..PpoConfig::default()
             },
             lstm_hidden: 4,
+            bf16_recurrent: true,
         }
     }
 
@@ -529,6 +538,7 @@ mod tests {
                 ..PpoConfig::default()
             },
             lstm_hidden: 32,
+            bf16_recurrent: true,
         };
         let eval = |card: ModelCard, t: Tensors| {
             let mut p = Policy::from_parts(card, &t).unwrap();
@@ -565,6 +575,7 @@ mod tests {
                 ..PpoConfig::default()
             },
             lstm_hidden: 12,
+            bf16_recurrent: true,
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -576,6 +587,43 @@ mod tests {
             r.iterate();
             r.agent.tensors()
         })
+    }
+
+    /// With bf16 recurrent weights the model's `weight_hh` are bf16 numbers (what the learner
+    /// computed with) and the checkpoint keeps the f32 master parameters, from which a restored
+    /// learner saves the same state again; without, the model is the f32 parameters.
+    #[test]
+    fn bf16_recurrent_weights_are_rounded_in_the_model_and_exact_in_the_checkpoint() {
+        for bf16 in [true, false] {
+            let mut cfg = tiny();
+            cfg.lstm_hidden = 32;
+            cfg.bf16_recurrent = bf16;
+            let mut r = RecurrentPpo::new(cfg.clone(), cue_envs(2, 2, 5)).unwrap();
+            r.iterate();
+            r.iterate();
+            let (_, model) = r.model();
+            let (t, s) = r.save_state();
+            for name in [net::ACTOR_LSTM, net::CRITIC_LSTM] {
+                let (_, w) = model.get(&format!("{name}.weight_hh")).unwrap();
+                let (_, ih) = model.get(&format!("{name}.weight_ih")).unwrap();
+                assert_eq!(w.iter().all(|&v| bf16::is_exact(v)), bf16, "{name}");
+                assert!(
+                    !ih.iter().all(|&v| bf16::is_exact(v)),
+                    "{name}: inputs stay f32"
+                );
+                let master = t.get(&format!("{name}.master"));
+                assert_eq!(master.is_some(), bf16);
+                if let Some((_, m)) = master {
+                    let hh = r.agent.actor.lstm.recurrent_range();
+                    assert!(m[hh.clone()].iter().zip(w).any(|(a, b)| a != b));
+                    assert!(m[hh].iter().zip(w).all(|(a, b)| bf16::round(*a) == *b));
+                }
+            }
+            let mut b = RecurrentPpo::new(cfg, cue_envs(2, 2, 5)).unwrap();
+            b.load_state(&t, &s).unwrap();
+            assert_eq!(b.save_state(), (t, s));
+            assert_eq!(b.model().1, model);
+        }
     }
 
     #[test]

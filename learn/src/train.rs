@@ -559,6 +559,7 @@ mod tests {
                 ..PpoConfig::default()
             },
             lstm_hidden: 8,
+            bf16_recurrent: true,
         };
         let mut c = cfg(&dir, 256, false);
         c.algo = Algo::Lstm(rc.clone());

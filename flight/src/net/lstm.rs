@@ -39,8 +39,8 @@ pub struct LstmSeqWork {
     /// Outputs h_t: `[R×H]`.
     hs: Vec<f32>,
     dgates: Vec<f32>,
-    /// The recurrent weights laid out for the per-step products.
-    w_hh: ops::DotPanels,
+    /// The recurrent weights laid out for the per-step products, forward and back.
+    w_hh: ops::Prepared,
     dh: Vec<f32>,
     dc: Vec<f32>,
     h: Vec<f32>,
@@ -84,6 +84,12 @@ impl Lstm {
         let hh = ih + g * self.input;
         let bih = hh + g * self.hidden;
         [ih, hh, bih, bih + g]
+    }
+
+    /// Where `weight_hh` (the recurrent matrix) sits in [`Lstm::params`].
+    pub fn recurrent_range(&self) -> std::ops::Range<usize> {
+        let [_, hh, bih, _] = self.offsets();
+        hh..bih
     }
 
     /// (name, shape, range) of the four tensors, named as in PyTorch's `nn.LSTM` (layer 0).
@@ -305,6 +311,7 @@ impl Lstm {
             dh,
             dc,
             offsets,
+            w_hh: prepared,
             ..
         } = ws;
         // Rows that join as t decreases (shorter sequences) start from zero: they were never
@@ -331,9 +338,10 @@ impl Lstm {
                     dc[s * hd + j] = dct * f;
                 }
             }
-            ops::matmul_ab(
+            ops::matmul_ab_prepared(
                 &dgates[r0 * g..r1 * g],
                 w_hh,
+                prepared,
                 &mut dh[..a * hd],
                 a,
                 g,

@@ -11,6 +11,7 @@
 // Index loops mirror the math (gates, layers, tensors) better than iterator chains here.
 #![allow(clippy::needless_range_loop)]
 
+pub mod bf16;
 pub mod card;
 pub mod dynamics;
 pub mod gemm;

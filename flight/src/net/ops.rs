@@ -21,35 +21,70 @@ pub fn matmul_abt(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: 
     gemm(m, k, n, View::new(x, k, 1), View::new(w, 1, k), out, acc);
 }
 
-/// A weight matrix `w[n×k]` laid out once for many [`matmul_abt_prepared`] products (the
-/// recurrent weights over a whole sequence): on AVX-512 the row kernel then runs 16 outputs per
-/// register with no horizontal reduction; elsewhere nothing is kept and `w` is used as it is.
+/// A weight matrix `w[rows×cols]` laid out once for the many few-row products of a sequence pass
+/// (the recurrent weights, forward by [`matmul_abt_prepared`] and backward by
+/// [`matmul_ab_prepared`]). Where its values are all bf16-exact and the CPU has AVX2 and FMA, as
+/// bf16 row pairs ([`super::bf16`]: half the bytes to stream per pass); else on AVX-512 as dot
+/// panels (16 outputs per register, no horizontal reduction; the forward product only); else
+/// nothing is kept and `w` is used as it is. Every layout gives the plain products' bits.
 #[derive(Clone, Debug, Default)]
-pub struct DotPanels {
+pub struct Prepared {
+    layout: Layout,
+    shape: (usize, usize),
     panels: Vec<f32>,
-    shape: Option<(usize, usize)>,
+    pairs: Vec<u32>,
 }
 
-impl DotPanels {
-    /// Lay out `w[n×k]`; call again whenever `w` changes.
-    pub fn prepare(&mut self, w: &[f32], n: usize, k: usize) {
-        self.shape = None;
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+enum Layout {
+    #[default]
+    Plain,
+    #[cfg(target_arch = "x86_64")]
+    Panels,
+    #[cfg(target_arch = "x86_64")]
+    Pairs,
+}
+
+impl Prepared {
+    /// Lay out `w[rows×cols]`; call again whenever `w` changes.
+    pub fn prepare(&mut self, w: &[f32], rows: usize, cols: usize) {
+        self.layout = Layout::Plain;
+        self.shape = (rows, cols);
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f")
-            && std::arch::is_x86_feature_detected!("fma")
         {
-            super::ops_avx512::pack_dot_panels(&w[..n * k], n, k, &mut self.panels);
-            self.shape = Some((n, k));
+            let fma = std::arch::is_x86_feature_detected!("fma");
+            if fma
+                && std::arch::is_x86_feature_detected!("avx2")
+                && super::bf16::pack_pairs(w, rows, cols, &mut self.pairs)
+            {
+                self.layout = Layout::Pairs;
+            } else if fma && std::arch::is_x86_feature_detected!("avx512f") {
+                super::ops_avx512::pack_dot_panels(&w[..rows * cols], rows, cols, &mut self.panels);
+                self.layout = Layout::Panels;
+            }
+        }
+    }
+
+    /// Whether the weights are held as bf16 pairs (benchmarks).
+    pub fn is_bf16(&self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.layout == Layout::Pairs
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
         }
     }
 }
 
-/// [`matmul_abt`] with `w` prepared in `panels` (for the same `w`, `n` and `k`): the same bits.
+/// [`matmul_abt`] with `w` prepared in `prep` (for the same `w`, n rows and k columns): the same
+/// bits.
 #[allow(clippy::too_many_arguments)]
 pub fn matmul_abt_prepared(
     x: &[f32],
     w: &[f32],
-    panels: &DotPanels,
+    prep: &Prepared,
     out: &mut [f32],
     m: usize,
     k: usize,
@@ -57,15 +92,51 @@ pub fn matmul_abt_prepared(
     acc: bool,
 ) {
     #[cfg(target_arch = "x86_64")]
-    if m <= SMALL_M && k >= SMALL_M_MIN_K && panels.shape == Some((n, k)) {
-        assert!(x.len() >= m * k && out.len() >= m * n);
-        // SAFETY: `shape` is set only where the CPU has AVX-512F and FMA, by packing an n×k
-        // matrix; the sizes of x and out are asserted above.
-        unsafe { super::ops_avx512::rows_dot_packed(x, &panels.panels, out, m, k, n, acc) };
+    if m <= SMALL_M && k >= SMALL_M_MIN_K && prep.shape == (n, k) {
+        assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
+        match prep.layout {
+            // SAFETY: `Pairs` is set only where the CPU has AVX2 and FMA, by packing this
+            // n×k matrix, whose values are bf16-exact; the sizes are asserted above.
+            Layout::Pairs => {
+                unsafe { super::bf16::simd::rows_dot(x, w, &prep.pairs, out, m, k, n, acc) };
+                return;
+            }
+            // SAFETY: `Panels` is set only where the CPU has AVX-512F and FMA, by packing an
+            // n×k matrix; the sizes are asserted above.
+            Layout::Panels => {
+                unsafe { super::ops_avx512::rows_dot_packed(x, &prep.panels, out, m, k, n, acc) };
+                return;
+            }
+            Layout::Plain => {}
+        }
+    }
+    let _ = prep;
+    matmul_abt(x, w, out, m, k, n, acc)
+}
+
+/// [`matmul_ab`] with `b` prepared in `prep` (for the same `b`, k rows and n columns): the same
+/// bits.
+#[allow(clippy::too_many_arguments)]
+pub fn matmul_ab_prepared(
+    a: &[f32],
+    b: &[f32],
+    prep: &Prepared,
+    out: &mut [f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    acc: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if m <= SMALL_M && k >= SMALL_M_MIN_K && prep.shape == (k, n) && prep.layout == Layout::Pairs {
+        assert!(a.len() >= m * k && b.len() >= k * n && out.len() >= m * n);
+        // SAFETY: `Pairs` is set only where the CPU has AVX2 and FMA, by packing this k×n
+        // matrix, whose values are bf16-exact; the sizes are asserted above.
+        unsafe { super::bf16::simd::rows_axpy(a, b, &prep.pairs, out, m, k, n, acc) };
         return;
     }
-    let _ = panels;
-    matmul_abt(x, w, out, m, k, n, acc)
+    let _ = prep;
+    matmul_ab(a, b, out, m, k, n, acc)
 }
 
 /// `out[m×n] (+)= a[m×k] · b[k×n]` — back-propagation of a delta through a layer's weights.
@@ -272,21 +343,38 @@ fn rows_axpy(a: &[f32], b: &[f32], out: &mut [f32], m: usize, k: usize, n: usize
 pub(super) mod simd {
     use std::arch::x86_64::*;
 
-    /// `IB` rows of x against `JB` rows of w: IB·JB ≤ 8 independent accumulator chains, each
-    /// a register of the 8 lane sums of one dot, returned row by row (zero past IB·JB).
+    /// Where the dot kernel's weights come from: `JB` registers of 8 consecutive values, rows
+    /// `j..j + JB` of the `[n×k]` weights at column `p` (f32 rows here, bf16 row pairs in
+    /// `net::bf16`, whose `j` is always even).
+    pub(in crate::net) trait WeightRows: Copy {
+        unsafe fn rows<const JB: usize>(self, j: usize, p: usize, k: usize) -> [__m256; JB];
+    }
+
+    /// The weights as f32 rows.
+    #[derive(Clone, Copy)]
+    struct F32Rows(*const f32);
+
+    impl WeightRows for F32Rows {
+        #[inline(always)]
+        unsafe fn rows<const JB: usize>(self, j: usize, p: usize, k: usize) -> [__m256; JB] {
+            std::array::from_fn(|jj| _mm256_loadu_ps(self.0.add((j + jj) * k + p)))
+        }
+    }
+
+    /// `IB` rows of x against `JB` rows of w from `j`: IB·JB ≤ 8 independent accumulator
+    /// chains, each a register of the 8 lane sums of one dot, returned row by row (zero past
+    /// IB·JB).
     #[inline(always)]
-    unsafe fn dot_block<const IB: usize, const JB: usize>(
+    unsafe fn dot_block<W: WeightRows, const IB: usize, const JB: usize>(
         x: *const f32,
-        w: *const f32,
+        w: W,
+        j: usize,
         k: usize,
     ) -> [__m256; 8] {
         let mut a = [[_mm256_setzero_ps(); JB]; IB];
         let mut p = 0;
         while p + 8 <= k {
-            let mut wv = [_mm256_setzero_ps(); JB];
-            for jj in 0..JB {
-                wv[jj] = _mm256_loadu_ps(w.add(jj * k + p));
-            }
+            let wv = w.rows::<JB>(j, p, k);
             for ii in 0..IB {
                 let xv = _mm256_loadu_ps(x.add(ii * k + p));
                 for jj in 0..JB {
@@ -325,7 +413,7 @@ pub(super) mod simd {
     /// Reduces the `ib × jw` dots of `v`, adds their tails and writes them to `out` at (i, j).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    unsafe fn finish(
+    unsafe fn finish_dots(
         v: &[__m256; 8],
         x: &[f32],
         w: &[f32],
@@ -393,6 +481,23 @@ pub(super) mod simd {
         n: usize,
         acc: bool,
     ) {
+        rows_dot_with(x, w, F32Rows(w.as_ptr()), out, m, k, n, acc)
+    }
+
+    /// [`rows_dot`] with the weights read through `rows`; `w` gives the f32 values of the
+    /// ragged tails (k not a multiple of 8).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(in crate::net) unsafe fn rows_dot_with<W: WeightRows>(
+        x: &[f32],
+        w: &[f32],
+        rows: W,
+        out: &mut [f32],
+        m: usize,
+        k: usize,
+        n: usize,
+        acc: bool,
+    ) {
         let mut j = 0;
         while j < n {
             let jb = (n - j).min(8);
@@ -404,29 +509,27 @@ pub(super) mod simd {
                     let mut j0 = j;
                     while j0 < j + jb {
                         let jw = (j + jb - j0).min(4);
-                        let wp = w.as_ptr().add(j0 * k);
                         let v = match jw {
-                            4 => dot_block::<2, 4>(xp, wp, k),
-                            3 => dot_block::<2, 3>(xp, wp, k),
-                            2 => dot_block::<2, 2>(xp, wp, k),
-                            _ => dot_block::<2, 1>(xp, wp, k),
+                            4 => dot_block::<W, 2, 4>(xp, rows, j0, k),
+                            3 => dot_block::<W, 2, 3>(xp, rows, j0, k),
+                            2 => dot_block::<W, 2, 2>(xp, rows, j0, k),
+                            _ => dot_block::<W, 2, 1>(xp, rows, j0, k),
                         };
-                        finish(&v, x, w, out, (i, j0, 2, jw), k, n, acc);
+                        finish_dots(&v, x, w, out, (i, j0, 2, jw), k, n, acc);
                         j0 += jw;
                     }
                 } else {
-                    let wp = w.as_ptr().add(j * k);
                     let v = match jb {
-                        8 => dot_block::<1, 8>(xp, wp, k),
-                        7 => dot_block::<1, 7>(xp, wp, k),
-                        6 => dot_block::<1, 6>(xp, wp, k),
-                        5 => dot_block::<1, 5>(xp, wp, k),
-                        4 => dot_block::<1, 4>(xp, wp, k),
-                        3 => dot_block::<1, 3>(xp, wp, k),
-                        2 => dot_block::<1, 2>(xp, wp, k),
-                        _ => dot_block::<1, 1>(xp, wp, k),
+                        8 => dot_block::<W, 1, 8>(xp, rows, j, k),
+                        7 => dot_block::<W, 1, 7>(xp, rows, j, k),
+                        6 => dot_block::<W, 1, 6>(xp, rows, j, k),
+                        5 => dot_block::<W, 1, 5>(xp, rows, j, k),
+                        4 => dot_block::<W, 1, 4>(xp, rows, j, k),
+                        3 => dot_block::<W, 1, 3>(xp, rows, j, k),
+                        2 => dot_block::<W, 1, 2>(xp, rows, j, k),
+                        _ => dot_block::<W, 1, 1>(xp, rows, j, k),
                     };
-                    finish(&v, x, w, out, (i, j, 1, jb), k, n, acc);
+                    finish_dots(&v, x, w, out, (i, j, 1, jb), k, n, acc);
                 }
                 i += ib;
             }
@@ -496,35 +599,75 @@ pub(super) mod simd {
         }
     }
 
-    /// `IB` output rows × `Q` registers of columns held over the whole k loop: each element the
-    /// chain of fused multiply-adds over k in order, from its old value or zero.
+    /// Where the axpy kernel's b comes from: rows `p0..p1` of the `[k×n]` b at columns
+    /// `c..c + Q·V::N`, each scaled by its element of each of `IB` rows of a (row stride `k`)
+    /// and added into the accumulators `r`, row after row in order (f32 rows here, bf16 row
+    /// pairs in `net::bf16`).
+    pub(in crate::net) trait AxpyRows<V: Lanes>: Copy {
+        /// Rows of b per block: what an L1 holds of a few hundred columns.
+        const BLOCK: usize;
+        /// `at` is (c, p0, p1).
+        unsafe fn accumulate<const IB: usize, const Q: usize>(
+            self,
+            a: *const f32,
+            k: usize,
+            r: &mut [[V; Q]; IB],
+            at: (usize, usize, usize),
+            n: usize,
+        );
+    }
+
+    /// b as f32 rows.
+    #[derive(Clone, Copy)]
+    pub(in crate::net) struct F32B(pub *const f32);
+
+    impl<V: Lanes> AxpyRows<V> for F32B {
+        const BLOCK: usize = 32;
+        #[inline(always)]
+        unsafe fn accumulate<const IB: usize, const Q: usize>(
+            self,
+            a: *const f32,
+            k: usize,
+            r: &mut [[V; Q]; IB],
+            (c, p0, p1): (usize, usize, usize),
+            n: usize,
+        ) {
+            for p in p0..p1 {
+                let bp = self.0.add(p * n + c);
+                let bv: [V; Q] = std::array::from_fn(|q| V::load(bp.add(V::N * q)));
+                for ii in 0..IB {
+                    let s = V::splat(*a.add(ii * k + p));
+                    for q in 0..Q {
+                        r[ii][q] = r[ii][q].fma(s, bv[q]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// `IB` output rows × `Q` registers of columns from `c` over rows `p0..p1` of b: each
+    /// element's chain of fused multiply-adds over those rows in order, continued from `o` (or
+    /// from zero: `fresh`) and written back to it.
     #[inline(always)]
-    unsafe fn axpy_block<V: Lanes, const IB: usize, const Q: usize>(
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn axpy_block<V: Lanes, B: AxpyRows<V>, const IB: usize, const Q: usize>(
         a: *const f32,
-        b: *const f32,
+        b: B,
         o: *mut f32,
+        at: (usize, usize, usize),
         k: usize,
         n: usize,
-        acc: bool,
+        fresh: bool,
     ) {
         let mut r = [[V::zero(); Q]; IB];
-        if acc {
+        if !fresh {
             for ii in 0..IB {
                 for q in 0..Q {
                     r[ii][q] = V::load(o.add(ii * n + V::N * q));
                 }
             }
         }
-        for p in 0..k {
-            let bp = b.add(p * n);
-            let bv: [V; Q] = std::array::from_fn(|q| V::load(bp.add(V::N * q)));
-            for ii in 0..IB {
-                let s = V::splat(*a.add(ii * k + p));
-                for q in 0..Q {
-                    r[ii][q] = r[ii][q].fma(s, bv[q]);
-                }
-            }
-        }
+        b.accumulate(a, k, &mut r, at, n);
         for ii in 0..IB {
             for q in 0..Q {
                 r[ii][q].store(o.add(ii * n + V::N * q));
@@ -532,18 +675,28 @@ pub(super) mod simd {
         }
     }
 
-    /// `out[m×n] (+)= a[m×k] · b[k×n]` with `V` registers: up to `MAX_IB` rows at a time
-    /// against as many registers of columns as keep at most `ACC` accumulators (so each pass
-    /// over b feeds several independent chains), the ragged right edge one element at a time.
+    /// `out[m×n] (+)= a[m×k] · b[k×n]` with `V` registers, b read through `rows` (`b` gives
+    /// the f32 values of the ragged right edge, one element at a time): up to `MAX_IB` rows at
+    /// a time against as many registers of columns as keep at most `ACC` accumulators (so
+    /// each pass over b feeds several independent chains); b's rows in blocks of `B::BLOCK`,
+    /// each swept by every strip of columns while it is in L1, the strips' sums carried in
+    /// `out` between blocks, so b is read once and in order whatever the number of strips.
     /// Which elements share a block never changes the operations on one element.
     ///
     /// # Safety
-    /// The CPU must have `V`'s features and FMA; `a`, `b`, `out` must hold m×k, k×n, m×n.
+    /// The CPU must have `V`'s features and FMA; `a`, `b`, `out` must hold m×k, k×n, m×n, and
+    /// `rows` read b.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(in crate::net) unsafe fn rows_axpy_with<V: Lanes, const MAX_IB: usize, const ACC: usize>(
+    pub(in crate::net) unsafe fn rows_axpy_with<
+        V: Lanes,
+        B: AxpyRows<V>,
+        const MAX_IB: usize,
+        const ACC: usize,
+    >(
         a: &[f32],
         b: &[f32],
+        rows: B,
         out: &mut [f32],
         m: usize,
         k: usize,
@@ -554,34 +707,37 @@ pub(super) mod simd {
         let mut i = 0;
         while i < m {
             let ib = (m - i).min(MAX_IB);
-            let mut c = 0;
-            while c < full {
-                let left = (full - c) / V::N;
-                let q = [8, 4, 3, 2, 1]
-                    .into_iter()
-                    .find(|&q| q <= left && (ib * q <= ACC || q == 1))
-                    .unwrap_or(1);
-                let (ap, bp, op) = (
-                    a.as_ptr().add(i * k),
-                    b.as_ptr().add(c),
-                    out.as_mut_ptr().add(i * n + c),
-                );
-                macro_rules! go {
-                    ($($ib:literal),*) => {
-                        match (ib, q) {
-                            $(
-                                ($ib, 8) => axpy_block::<V, $ib, 8>(ap, bp, op, k, n, acc),
-                                ($ib, 4) => axpy_block::<V, $ib, 4>(ap, bp, op, k, n, acc),
-                                ($ib, 3) => axpy_block::<V, $ib, 3>(ap, bp, op, k, n, acc),
-                                ($ib, 2) => axpy_block::<V, $ib, 2>(ap, bp, op, k, n, acc),
-                                ($ib, _) => axpy_block::<V, $ib, 1>(ap, bp, op, k, n, acc),
-                            )*
-                            _ => unreachable!("at most 4 rows per block"),
-                        }
-                    };
+            let mut p0 = 0;
+            while p0 < k {
+                let p1 = (p0 + B::BLOCK).min(k);
+                let fresh = p0 == 0 && !acc;
+                let mut c = 0;
+                while c < full {
+                    let left = (full - c) / V::N;
+                    let q = [8, 4, 3, 2, 1]
+                        .into_iter()
+                        .find(|&q| q <= left && (ib * q <= ACC || q == 1))
+                        .unwrap_or(1);
+                    let (ap, op) = (a.as_ptr().add(i * k), out.as_mut_ptr().add(i * n + c));
+                    let at = (c, p0, p1);
+                    macro_rules! go {
+                        ($($ib:literal),*) => {
+                            match (ib, q) {
+                                $(
+                                    ($ib, 8) => axpy_block::<V, B, $ib, 8>(ap, rows, op, at, k, n, fresh),
+                                    ($ib, 4) => axpy_block::<V, B, $ib, 4>(ap, rows, op, at, k, n, fresh),
+                                    ($ib, 3) => axpy_block::<V, B, $ib, 3>(ap, rows, op, at, k, n, fresh),
+                                    ($ib, 2) => axpy_block::<V, B, $ib, 2>(ap, rows, op, at, k, n, fresh),
+                                    ($ib, _) => axpy_block::<V, B, $ib, 1>(ap, rows, op, at, k, n, fresh),
+                                )*
+                                _ => unreachable!("at most 4 rows per block"),
+                            }
+                        };
+                    }
+                    go!(1, 2, 3, 4);
+                    c += V::N * q;
                 }
-                go!(1, 2, 3, 4);
-                c += V::N * q;
+                p0 = p1;
             }
             for ii in i..i + ib {
                 for c in full..n {
@@ -608,7 +764,7 @@ pub(super) mod simd {
         n: usize,
         acc: bool,
     ) {
-        rows_axpy_with::<__m256, 4, 9>(a, b, out, m, k, n, acc)
+        rows_axpy_with::<__m256, _, 4, 9>(a, b, F32B(b.as_ptr()), out, m, k, n, acc)
     }
 }
 
@@ -718,6 +874,9 @@ mod tests {
             (4, 1024, 256),
             (7, 40, 70),
             (6, 17, 200),
+            (2, 33, 9),
+            (5, 40, 17),
+            (1, 64, 1),
         ] {
             let a = data(m * k, 3);
             let bd = data(n * k, 4);
@@ -726,13 +885,35 @@ mod tests {
             rows_dot(&a, &bd, &mut o1, m, k, n, true);
             portable(true, &a, &bd, &mut o2, m, k, n, true);
             assert_eq!(o1, o2, "dot {m}x{k}x{n}");
-            let mut panels = DotPanels::default();
-            panels.prepare(&bd, n, k);
+            let mut prep = Prepared::default();
+            prep.prepare(&bd, n, k);
             for acc in [false, true] {
                 let (mut o1, mut o2) = (data(m * n, 7), data(m * n, 7));
-                matmul_abt_prepared(&a, &bd, &panels, &mut o1, m, k, n, acc);
+                matmul_abt_prepared(&a, &bd, &prep, &mut o1, m, k, n, acc);
                 matmul_abt(&a, &bd, &mut o2, m, k, n, acc);
                 assert_eq!(o1, o2, "prepared dot {m}x{k}x{n} acc {acc}");
+            }
+            // bf16-exact weights, held as row pairs where the CPU has AVX2: the same bits as
+            // the f32 kernels on the same values, forward (w as n×k) and backward (as k×n).
+            let b16: Vec<f32> = bd.iter().map(|&v| super::super::bf16::round(v)).collect();
+            let (mut fwd, mut bwd) = (Prepared::default(), Prepared::default());
+            fwd.prepare(&b16, n, k);
+            bwd.prepare(&b16, k, n);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                assert!(fwd.is_bf16() && bwd.is_bf16());
+            }
+            for acc in [false, true] {
+                let (mut o1, mut o2) = (data(m * n, 8), data(m * n, 8));
+                matmul_abt_prepared(&a, &b16, &fwd, &mut o1, m, k, n, acc);
+                matmul_abt(&a, &b16, &mut o2, m, k, n, acc);
+                assert_eq!(o1, o2, "bf16 dot {m}x{k}x{n} acc {acc}");
+                let (mut o1, mut o2) = (data(m * n, 9), data(m * n, 9));
+                matmul_ab_prepared(&a, &b16, &bwd, &mut o1, m, k, n, acc);
+                matmul_ab(&a, &b16, &mut o2, m, k, n, acc);
+                assert_eq!(o1, o2, "bf16 axpy {m}x{k}x{n} acc {acc}");
             }
             for (name, axpy) in &axpys {
                 for acc in [false, true] {

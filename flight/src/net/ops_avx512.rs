@@ -3,7 +3,7 @@
 //! in the same order as in the AVX2 and portable kernels, so the bits do not depend on which of
 //! them the CPU runs (tested in `ops`); wider registers only let more elements share a load.
 
-use super::ops::simd::{rows_axpy_with, Lanes};
+use super::ops::simd::{rows_axpy_with, Lanes, F32B};
 use std::arch::x86_64::*;
 
 impl Lanes for __m512 {
@@ -67,7 +67,7 @@ pub unsafe fn rows_axpy(
     n: usize,
     acc: bool,
 ) {
-    rows_axpy_with::<__m512, 4, 16>(a, b, out, m, k, n, acc)
+    rows_axpy_with::<__m512, _, 4, 16>(a, b, F32B(b.as_ptr()), out, m, k, n, acc)
 }
 
 /// Lays the weights `w[n×k]` out for [`rows_dot_packed`]: for each block of 16 outputs, a panel

@@ -32,7 +32,7 @@ use std::path::{Component, Path, PathBuf};
 use std::sync::Arc;
 
 /// The keys of a run file, in the order the card records them.
-pub const KEYS: [&str; 16] = [
+pub const KEYS: [&str; 17] = [
     "agent",
     "profile",
     "seed",
@@ -47,6 +47,7 @@ pub const KEYS: [&str; 16] = [
     "task",
     "ppo",
     "lstm_hidden",
+    "bf16_recurrent",
     "ideal_model",
     "checkpoint_every",
 ];
@@ -343,12 +344,18 @@ impl Settings {
                 if let Some(h) = field::<usize>(m, "lstm_hidden")? {
                     r.lstm_hidden = positive("lstm_hidden", h)?;
                 }
+                if let Some(b) = field::<bool>(m, "bf16_recurrent")? {
+                    r.bf16_recurrent = b;
+                }
                 &mut r.ppo
             }
         };
-        if !agent.recurrent() && m.contains_key("lstm_hidden") {
+        if let Some(k) = ["lstm_hidden", "bf16_recurrent"]
+            .into_iter()
+            .find(|k| !agent.recurrent() && m.contains_key(*k))
+        {
             return Err(format!(
-                "setting `lstm_hidden` is for the recurrent agent (lstm), not {}",
+                "setting `{k}` is for the recurrent agent (lstm), not {}",
                 agent.name()
             ));
         }
@@ -504,6 +511,7 @@ impl Settings {
             Algo::Mlp(p) => p,
             Algo::Lstm(r) => {
                 put("lstm_hidden", r.lstm_hidden.into());
+                put("bf16_recurrent", r.bf16_recurrent.into());
                 &r.ppo
             }
         };

@@ -103,17 +103,24 @@ fn every_knob_lands_in_the_learner_the_env_and_the_card() {
     assert_eq!(again.record(None), s.record(None));
     // Reward weights and the recurrent learner's own knobs.
     let s = Settings::resolve(&json!({
-        "agent": "lstm", "reward": { "err": 0.25 }, "lstm_hidden": 32, "ppo": { "n_steps": 64 }
+        "agent": "lstm", "reward": { "err": 0.25 }, "lstm_hidden": 32, "ppo": { "n_steps": 64 },
+        "bf16_recurrent": false
     }))
     .unwrap();
     assert_eq!(s.reward.err, 0.25);
     match &s.algo {
         Algo::Lstm(r) => assert_eq!(
-            (r.lstm_hidden, r.ppo.n_steps, r.ppo.batch_size),
-            (32, 64, 128)
+            (
+                r.lstm_hidden,
+                r.ppo.n_steps,
+                r.ppo.batch_size,
+                r.bf16_recurrent
+            ),
+            (32, 64, 128, false)
         ),
         _ => panic!("lstm trains the recurrent learner"),
     }
+    assert_eq!(s.record(None)["bf16_recurrent"], json!(false));
     let c = s.train_config(PathBuf::from("x"), Path::new("x"));
     assert_eq!((c.card.lstm_hidden, c.card.reward.err), (Some(32), 0.25));
 }
@@ -164,6 +171,10 @@ fn mistakes_get_one_line_that_says_what_to_do() {
         (json!({ "agent": "dist", "wind": { "Gale": 1 } }), "wind:"),
         (
             json!({ "agent": "dist", "lstm_hidden": 8 }),
+            "recurrent agent",
+        ),
+        (
+            json!({ "agent": "dist", "bf16_recurrent": true }),
             "recurrent agent",
         ),
         (
