@@ -14,9 +14,10 @@
 // must stay in the scalar path's order.
 #![allow(clippy::needless_range_loop)]
 
-use crate::config::{ExecutorConfig, PidGains, Vehicle};
+use crate::config::{ExecutorConfig, PidGains, RateError, Vehicle};
 use crate::executor::{Action, Mode};
 use crate::plant::PlantError;
+use nalgebra::{Quaternion, UnitQuaternion};
 
 use marq_lanes::{load, rotation, store, width};
 pub use marq_lanes::{padded, LANES};
@@ -60,6 +61,9 @@ pub trait BatchPlant {
     /// Hold `rpm[motor][i]` for one control period on every vehicle whose `active[i]` is set; the
     /// others do not advance.
     fn actuate(&mut self, rpm: &[Vec<f64>; 4], active: &[bool]) -> Result<(), PlantError>;
+    /// One control period on every vehicle with no applied force at all (`Plant::coast`: the
+    /// executor's force-free step).
+    fn coast(&mut self) -> Result<(), PlantError>;
 }
 
 /// Where each vehicle's PID should take it: position, velocity, and the cosine and sine of the
@@ -108,23 +112,23 @@ pub struct PidBatch {
     dt: f64,
     pub i_pos: [Vec<f64>; 3],
     pub i_att: [Vec<f64>; 3],
+    /// Euler angles at each vehicle's previous control step (`RateError::EulerDifference`
+    /// only, as `Pid`'s).
+    pub last_rpy: [Vec<f64>; 3],
 }
 
 impl PidBatch {
     /// `n` PIDs that run every `dt` seconds.
     pub fn new(vehicle: Vehicle, gains: PidGains, dt: f64, n: usize) -> PidBatch {
-        assert_eq!(
-            gains.rate_error,
-            crate::config::RateError::BodyRates,
-            "the batched PID differentiates body rates only (the paper-code profile flies the scalar Pid)"
-        );
+        let z = || std::array::from_fn(|_| vec![0.0; padded(n)]);
         PidBatch {
             n,
             vehicle,
             gains,
             dt,
-            i_pos: std::array::from_fn(|_| vec![0.0; padded(n)]),
-            i_att: std::array::from_fn(|_| vec![0.0; padded(n)]),
+            i_pos: z(),
+            i_att: z(),
+            last_rpy: z(),
         }
     }
 
@@ -136,11 +140,12 @@ impl PidBatch {
         self.n == 0
     }
 
-    /// Clear vehicle `i`'s integrators.
+    /// Clear vehicle `i`'s integrators and remembered Euler angles (`Pid::reset`).
     pub fn reset(&mut self, i: usize) {
         for a in 0..3 {
             self.i_pos[a][i] = 0.0;
             self.i_att[a][i] = 0.0;
+            self.last_rpy[a][i] = 0.0;
         }
     }
 
@@ -232,11 +237,13 @@ impl PidBatch {
             }
             let mut i_pos = load(&self.i_pos, at);
             let mut i_att = load(&self.i_att, at);
+            let quat = load(&est.quat, at);
+            let e_rate = self.rate_error(&quat, &load(&est.rates, at), at, &keep);
             let out = self.chunk(
                 &load(&est.pos, at),
-                &load(&est.quat, at),
+                &quat,
                 &load(&est.vel, at),
-                &load(&est.rates, at),
+                &e_rate,
                 &load(&target.pos, at),
                 &load(&target.vel, at),
                 &target.yaw_cos[at..at + W].try_into().expect("padded"),
@@ -250,7 +257,47 @@ impl PidBatch {
         }
     }
 
-    /// `Pid::control` lane by lane.
+    /// The attitude loop's rate error of the chunk at `at`: minus the body rates, or (the
+    /// reference's `RateError::EulerDifference`) minus the change of the Euler angles since the
+    /// vehicle's last control step over the period, its angles then remembered for the next. The
+    /// angles come from nalgebra lane by lane, as `Estimate::rpy` computes them (libm's asin,
+    /// cos and atan2, which no lane loop can call).
+    #[inline(always)]
+    fn rate_error<const W: usize>(
+        &mut self,
+        quat: &[[f64; W]; 4],
+        rates: &[[f64; W]; 3],
+        at: usize,
+        keep: &[bool; W],
+    ) -> [[f64; W]; 3] {
+        let mut e = [[0.0; W]; 3];
+        match self.gains.rate_error {
+            RateError::BodyRates => {
+                for a in 0..3 {
+                    for l in 0..W {
+                        e[a][l] = -rates[a][l];
+                    }
+                }
+            }
+            RateError::EulerDifference => {
+                let mut last = load(&self.last_rpy, at);
+                for l in (0..W).filter(|&l| keep[l]) {
+                    let att = UnitQuaternion::new_unchecked(Quaternion::new(
+                        quat[3][l], quat[0][l], quat[1][l], quat[2][l],
+                    ));
+                    let (r, p, y) = att.euler_angles();
+                    for (a, v) in [r, p, y].into_iter().enumerate() {
+                        e[a][l] = -(v - last[a][l]) / self.dt;
+                        last[a][l] = v;
+                    }
+                }
+                store(&mut self.last_rpy, at, &last, keep);
+            }
+        }
+        e
+    }
+
+    /// `Pid::control` lane by lane, with the rate error of [`PidBatch::rate_error`].
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn chunk<const W: usize>(
@@ -258,7 +305,7 @@ impl PidBatch {
         pos: &[[f64; W]; 3],
         quat: &[[f64; W]; 4],
         vel: &[[f64; W]; 3],
-        rates: &[[f64; W]; 3],
+        e_rate: &[[f64; W]; 3],
         t_pos: &[[f64; W]; 3],
         t_vel: &[[f64; W]; 3],
         yaw_cos: &[f64; W],
@@ -334,7 +381,7 @@ impl PidBatch {
             };
             let e_rot = [m(2, 1), m(0, 2), m(1, 0)];
             for k in 0..3 {
-                let e_rate = -rates[k][l];
+                let e_rate = e_rate[k][l];
                 i_att[k][l] = clamp(
                     i_att[k][l] - e_rot[k] * dt,
                     -g.i_att_clip[k],
@@ -424,10 +471,6 @@ pub struct BatchExecutor {
 
 impl BatchExecutor {
     pub fn new(cfg: ExecutorConfig, mode: Mode, n: usize) -> BatchExecutor {
-        assert!(
-            !cfg.force_free_step,
-            "the batched executor has no force-free step (the paper-code profile flies the scalar Executor)"
-        );
         BatchExecutor {
             cfg,
             mode,
@@ -505,6 +548,9 @@ impl BatchExecutor {
                 }
             }
         }
+        if self.cfg.force_free_step {
+            plant.coast()?;
+        }
         plant.estimates(&mut self.est);
         Ok((0..n)
             .map(|i| BatchOutcome {
@@ -526,11 +572,17 @@ mod tests {
     use nalgebra::{UnitQuaternion, Vector3};
 
     /// The batched PID against `Pid::control`, bit for bit, over 40 vehicles (a ragged last
-    /// chunk; and 3 and 6, the narrow chunks) at varied attitudes, errors and integrator states (clips reached), 200 steps, with
-    /// one vehicle sitting out every other step and a non-zero yaw target.
+    /// chunk; and 3 and 6, the narrow chunks) at varied attitudes, errors and integrator states
+    /// (clips reached), 200 steps, with one vehicle sitting out every other step and a non-zero
+    /// yaw target; in the DSL, flight and paper-code configurations (the last differentiates
+    /// the Euler angles).
     #[test]
     fn batched_pid_is_bit_identical_to_the_scalar_pid() {
-        for c in [crate::Config::default(), crate::Config::flight()] {
+        for c in [
+            crate::Config::default(),
+            crate::Config::flight(),
+            crate::Config::paper_code(),
+        ] {
             // A ragged full-width batch, and the 4- and 8-lane chunks of small ones.
             for n in [40, 3, 6] {
                 pid_matches(&c, n);
@@ -599,9 +651,11 @@ mod tests {
                     }
                 }
                 let (ip, ia) = scalar[i].integrals();
+                let rpy = scalar[i].last_rpy();
                 for a in 0..3 {
                     assert_eq!(batch.i_pos[a][i].to_bits(), ip[a].to_bits());
                     assert_eq!(batch.i_att[a][i].to_bits(), ia[a].to_bits());
+                    assert_eq!(batch.last_rpy[a][i].to_bits(), rpy[a].to_bits());
                 }
             }
         }

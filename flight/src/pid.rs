@@ -87,6 +87,16 @@ impl Pid {
         self.i_att = i_att;
     }
 
+    /// The Euler angles remembered for `RateError::EulerDifference` (zero under `BodyRates`).
+    pub fn last_rpy(&self) -> Vector3<f64> {
+        self.last_rpy
+    }
+
+    /// Set the remembered Euler angles: a batched PID's state handed back to this one.
+    pub fn set_last_rpy(&mut self, rpy: Vector3<f64>) {
+        self.last_rpy = rpy;
+    }
+
     /// The force the position integral adds [N, world frame]: what the loop has learnt of a steady
     /// disturbance such as wind.
     pub fn integral_force(&self) -> Vector3<f64> {

@@ -10,21 +10,20 @@
 //! the scalar ones bit for bit, so a run's trajectories and weights are those of the scalar path
 //! (tested here and in `ppo`).
 //!
-//! The envs are split into one group per rayon thread, each group one batch. What the batched
-//! path does not model it declines, and the envs step one by one: a wind in the body frame (per
-//! step: the flight task draws it per episode), envs whose physics, autopilot or executor differ,
-//! and any profile other than the physical and flight ones.
+//! The envs are split into one group per rayon thread, each group one batch. Every profile flies
+//! through it, the paper-code one too (PyBullet's damped rigid body, the Euler-difference rate
+//! term, the force-free step after each action, the wind in the body frame, the integrators and
+//! remembered angles kept across episodes). What it declines, and the envs then step one by one:
+//! envs whose physics, autopilot or executor differ from each other.
 
 use crate::batch_plant::SimBatchPlant;
 use crate::env::{Env, QuadEnv, Step};
 use crate::vec_env::BatchEngine;
 use flight::batch::{BatchExecutor, PidBatch};
-use flight::config::RateError;
-use flight::{Action, Outcome, Profile};
+use flight::{Action, Outcome};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use sim::batch::Trig;
-use sim::Frame;
 
 /// One batch: the envs `envs[start..start + len]`.
 struct Group {
@@ -41,11 +40,6 @@ pub struct BatchedQuadEnvs {
     per_group: usize,
 }
 
-/// The profiles whose RL step is `QuadEnv::step_full` with nothing but what the batched path flies.
-fn supported(profile: Profile) -> bool {
-    matches!(profile, Profile::Physical | Profile::Flight)
-}
-
 impl BatchedQuadEnvs {
     /// The engine for `envs`, or `None` where the batched path cannot fly them (module docs).
     pub fn for_envs(envs: &[QuadEnv]) -> Option<Self> {
@@ -53,14 +47,7 @@ impl BatchedQuadEnvs {
         let f = &first.cfg;
         let alike = envs.iter().all(|e| {
             let c = &e.cfg;
-            supported(c.profile)
-                // What the batched PID, executor and physics do not fly (a run file can set
-                // these in any profile): the Euler-difference rate term, the force-free step
-                // after each action, Bullet's damping.
-                && c.autopilot.pid.rate_error == RateError::BodyRates
-                && !c.autopilot.executor.force_free_step
-                && c.physics.bullet_damping.is_none()
-                && c.physics == f.physics
+            c.physics == f.physics
                 && c.mode == f.mode
                 && c.autopilot.vehicle == f.autopilot.vehicle
                 && c.autopilot.pid == f.autopilot.pid
@@ -83,6 +70,7 @@ impl BatchedQuadEnvs {
                 let mut plant =
                     SimBatchPlant::new(f.physics.clone(), &starts, winds, ap.executor.control_hz);
                 plant.trig = Trig::Libm;
+                plant.frames = chunk.iter().map(|e| e.world().wind_frame).collect();
                 Group {
                     plant,
                     pid: PidBatch::new(
@@ -118,10 +106,13 @@ impl Group {
             if self.plant.winds[i] != w.wind {
                 self.plant.winds[i] = w.wind.clone();
             }
+            self.plant.frames[i] = w.wind_frame;
             let (ip, ia) = stepper.pid.integrals();
+            let rpy = stepper.pid.last_rpy();
             for a in 0..3 {
                 self.pid.i_pos[a][i] = ip[a];
                 self.pid.i_att[a][i] = ia[a];
+                self.pid.last_rpy[a][i] = rpy[a];
             }
         }
         let actions: Vec<Action> = prepared.iter().map(|p| p.action).collect();
@@ -143,6 +134,7 @@ impl Group {
                 stepper
                     .pid
                     .set_integrals(pick(&self.pid.i_pos), pick(&self.pid.i_att));
+                stepper.pid.set_last_rpy(pick(&self.pid.last_rpy));
                 let outcome = Outcome {
                     start: o.start.into(),
                     target: o.target.into(),
@@ -160,10 +152,7 @@ impl Group {
 impl BatchEngine<QuadEnv> for BatchedQuadEnvs {
     fn step(&mut self, envs: &mut [QuadEnv], actions: &[f32]) -> Option<Vec<Step>> {
         let n: usize = self.groups.iter().map(|g| g.pid.len()).sum();
-        if envs.len() != n
-            || actions.len() != 4 * n
-            || envs.iter().any(|e| e.world().wind_frame != Frame::World)
-        {
+        if envs.len() != n || actions.len() != 4 * n {
             return None;
         }
         let per = self.per_group;
@@ -205,12 +194,22 @@ mod tests {
         let cases = [
             (Agent::DistErr, EnvConfig::training(Agent::DistErr), 7, 230),
             (Agent::Ser, EnvConfig::flight(), 5, 60),
+            (
+                Agent::DistErr,
+                EnvConfig::paper_code(Agent::DistErr),
+                3,
+                230,
+            ),
+            (Agent::Lstm, EnvConfig::paper_code(Agent::Lstm), 1, 110),
         ];
         for (agent, cfg, n, steps) in cases {
             let make = || envs_from(agent, &cfg, None, 3, n);
             let mut scalar = VecEnv::new(make()).unwrap();
             scalar.set_batched(false);
             let mut batched = VecEnv::new(make()).unwrap();
+            // A lone env steps by itself unless asked.
+            assert_eq!(batched.batched(), n > 1);
+            batched.set_batched(true);
             assert!(batched.batched() && !scalar.batched());
             let mut ends = 0;
             for k in 0..steps {
@@ -235,8 +234,8 @@ mod tests {
     }
 
     /// Same seed and env count, same weights: two PPO iterations on dist-err's envs (and one of
-    /// recurrent PPO) through the batch engine and one by one end with the same parameters, Adam
-    /// moments and RNG position.
+    /// recurrent PPO; and two on the paper-code profile's one env) through the batch engine and
+    /// one by one end with the same parameters, Adam moments and RNG position.
     #[test]
     fn ppo_trains_the_same_weights_through_the_batch_engine() {
         use crate::learner::Learner;
@@ -252,15 +251,15 @@ mod tests {
             n_epochs: 2,
             ..PpoConfig::default()
         };
-        let state = |batched: bool| {
-            let mut l = Ppo::new(ppo.clone(), envs()).unwrap();
+        let mlp = |cfg: &PpoConfig, envs: Vec<QuadEnv>, batched: bool| {
+            let mut l = Ppo::new(cfg.clone(), envs).unwrap();
             l.set_batched(batched);
             assert_eq!(l.batched(), batched);
             l.iterate();
             l.iterate();
             l.save_state()
         };
-        assert_eq!(state(true), state(false));
+        assert_eq!(mlp(&ppo, envs(), true), mlp(&ppo, envs(), false));
         let lstm = RecurrentConfig {
             ppo: PpoConfig {
                 n_steps: 16,
@@ -276,11 +275,23 @@ mod tests {
             l.save_state()
         };
         assert_eq!(state(true), state(false));
+        // The paper-code profile: its one env, as its learner runs it.
+        let paper = EnvConfig::paper_code(Agent::DistErr);
+        let one = PpoConfig {
+            n_envs: 1,
+            n_steps: 128,
+            batch_size: 64,
+            ..ppo.clone()
+        };
+        let env = || envs_from(Agent::DistErr, &paper, None, 2, 1);
+        assert_eq!(mlp(&one, env(), true), mlp(&one, env(), false));
     }
 
-    /// What the batched path does not fly it declines: a body-frame wind, envs that differ.
+    /// What the batched path does not fly it declines: envs that differ, a call with the wrong
+    /// number of envs or actions. The paper-code profile, and each of its pieces set alone in
+    /// the physical one, it flies.
     #[test]
-    fn the_engine_declines_what_it_does_not_model() {
+    fn the_engine_declines_only_envs_that_differ() {
         let cfg = EnvConfig::training(Agent::DistErr);
         let mut envs = envs_from(Agent::DistErr, &cfg, None, 0, 3);
         let mut other = cfg.clone();
@@ -289,24 +300,23 @@ mod tests {
         mixed.push(QuadEnv::new(other));
         assert!(BatchedQuadEnvs::for_envs(&mixed).is_none());
         let mut engine = BatchedQuadEnvs::for_envs(&envs).expect("alike envs");
-        envs[1].reset();
-        let mut body = envs.clone();
-        body[2].parts().0.world.wind_frame = Frame::Body;
-        assert!(engine.step(&mut body, &actions(3, 0)).is_none());
-        assert_eq!(body[2].world().steps(), 0, "nothing was stepped");
+        let mut fewer = envs[..2].to_vec();
+        assert!(engine.step(&mut fewer, &actions(2, 0)).is_none());
+        assert!(engine.step(&mut envs, &actions(2, 0)).is_none());
+        assert_eq!(envs[0].world().steps(), 0, "nothing was stepped");
         assert!(engine.step(&mut envs, &actions(3, 0)).is_some());
-        // The paper-code profile, and its pieces set one by one in the physical profile.
         let paper = EnvConfig::paper_code(Agent::DistErr);
-        assert!(BatchedQuadEnvs::for_envs(&[QuadEnv::new(paper.clone())]).is_none());
-        let pieces: [fn(&mut EnvConfig); 3] = [
-            |c| c.autopilot.pid.rate_error = RateError::EulerDifference,
+        assert!(BatchedQuadEnvs::for_envs(&[QuadEnv::new(paper)]).is_some());
+        let pieces: [fn(&mut EnvConfig); 4] = [
+            |c| c.autopilot.pid.rate_error = flight::config::RateError::EulerDifference,
             |c| c.autopilot.executor.force_free_step = true,
             |c| c.physics.bullet_damping = Some(0.04),
+            |c| c.wind_frame = sim::Frame::Body,
         ];
         for piece in pieces {
             let mut c = cfg.clone();
             piece(&mut c);
-            assert!(BatchedQuadEnvs::for_envs(&[QuadEnv::new(c)]).is_none());
+            assert!(BatchedQuadEnvs::for_envs(&[QuadEnv::new(c)]).is_some());
         }
     }
 }

@@ -3,9 +3,10 @@
 //! returns the training curve reports. Both PPO learners collect their rollouts through it.
 //!
 //! Where the env kind has a batch engine ([`Env::batch_engine`]: the quadrotor env's flies every
-//! env's action through the batched PID, executor and physics at once, `crate::batch_env`) the
-//! envs step through it, with the results of stepping each one by one, bit for bit (tested); the
-//! scalar loop stays the reference and steps whatever the engine declines.
+//! env's action through the batched PID, executor and physics at once, `crate::batch_env`) and
+//! there are at least two envs, the envs step through it, with the results of stepping each one
+//! by one, bit for bit (tested); the scalar loop stays the reference and steps a lone env and
+//! whatever the engine declines.
 
 use crate::env::{Env, Step};
 use rayon::prelude::*;
@@ -64,7 +65,9 @@ impl<E: Env> VecEnv<E> {
             obs.extend(o);
         }
         let n = envs.len();
-        let engine = E::batch_engine(&envs);
+        // A batch of one env flies slower than the env by itself (the paper-code profile's
+        // learner, measured in docs/sim.md); `set_batched` still asks for it.
+        let engine = if n > 1 { E::batch_engine(&envs) } else { None };
         Ok(VecEnv {
             envs,
             engine,

@@ -1,5 +1,6 @@
 //! N CF2X drones stepped together: the physics of [`crate::physics::step`] (rotor thrust and
-//! torque, drag, ground effect, the floor, motor lag, an external force) on a structure of arrays,
+//! torque, drag, ground effect, Bullet's damping, the floor, motor lag, an external force) on a
+//! structure of arrays,
 //! [`LANES`] drones per chunk, compiled for AVX-512 and AVX2 as well as the baseline and picked at
 //! run time.
 //!
@@ -125,6 +126,7 @@ struct Consts {
     weight: f64,
     inertia: [f64; 3],
     lag: Option<f64>,
+    damping: Option<f64>,
     dt: f64,
     /// As asked, except that [`Trig::Libm`] is [`Trig::LibmCalls`] where this platform's libm is
     /// not what [`trig`] writes out.
@@ -138,10 +140,6 @@ pub struct StepConsts(Consts);
 
 impl StepConsts {
     pub fn new(p: &Params, dt: f64, trig: Trig) -> StepConsts {
-        assert!(
-            p.bullet_damping.is_none(),
-            "the batched physics does not model Bullet's damping (Params::cf2x_pybullet): step those drones with physics::step"
-        );
         StepConsts(Consts {
             kf: p.kf,
             km: p.km,
@@ -156,6 +154,7 @@ impl StepConsts {
             weight: p.weight(),
             inertia: p.inertia,
             lag: p.motor_tau.map(|tau| 1.0 - (-dt / tau).exp()),
+            damping: p.bullet_damping,
             dt,
             trig: match trig {
                 Trig::Libm if !trig::matches_libm() => Trig::LibmCalls,
@@ -407,12 +406,23 @@ fn chunk<const W: usize>(
                 force[a] -= omega_sum * (c.drag_coeff[a] * vel[a][l]);
             }
         }
-        // Euler's equation.
         let j = c.inertia;
         let (wx, wy, wz) = (w[0][l], w[1][l], w[2][l]);
+        let mut torque = [tx, ty, tz];
+        if let Some(k) = c.damping {
+            // Bullet's base damping as `physics::wrench` applies it, the norms summed as
+            // nalgebra sums them: −m·v·(k + k‖v‖), −I·ω·(k + k‖ω‖).
+            let (vx, vy, vz) = (vel[0][l], vel[1][l], vel[2][l]);
+            let sv = k + k * (vx * vx + vy * vy + vz * vz).sqrt();
+            let sw = k + k * (wx * wx + wy * wy + wz * wz).sqrt();
+            for a in 0..3 {
+                force[a] -= c.mass * vel[a][l] * sv;
+                torque[a] -= j[a] * w[a][l] * sw;
+            }
+        }
+        // Euler's equation.
         let (jx, jy, jz) = (j[0] * wx, j[1] * wy, j[2] * wz);
         let cross = [wy * jz - wz * jy, wz * jx - wx * jz, wx * jy - wy * jx];
-        let torque = [tx, ty, tz];
         // Semi-implicit Euler.
         for a in 0..3 {
             let omega_dot = (torque[a] - cross[a]) / j[a];
@@ -622,7 +632,7 @@ mod tests {
     }
 
     /// With libm's sin and cos the batch is the scalar path, bit for bit: every effect on
-    /// (drag, ground effect, the floor, motor lag, wind), 37 drones (a ragged last vector),
+    /// (drag, ground effect, Bullet's damping, the floor, motor lag, wind), 37 drones (a ragged last vector),
     /// 2000 steps, and batches of 3 and 7 (4- and 8-lane chunks), 300 steps; libm's bits written
     /// out in the lanes and libm called per lane alike.
     #[test]
@@ -634,6 +644,12 @@ mod tests {
                 Params {
                     motor_tau: Some(0.03),
                     ..Params::cf2x()
+                },
+                // The paper's code: PyBullet's rigid body with its damping, at 50 Hz and 240.
+                Params::cf2x_pybullet(50.0),
+                Params {
+                    drag: true,
+                    ..Params::cf2x_pybullet(240.0)
                 },
             ] {
                 // 37 at full width; 3 and 7 at the narrow chunk widths small batches run at.
