@@ -4,12 +4,12 @@
 
 #![allow(clippy::needless_range_loop)] // index loops follow the equations
 
-use crate::adam::{clip_coefficient, Adam};
+use crate::adam::{clip_from_sums, Adam, StepScalars};
 use crate::init;
 use crate::ppo::{self, PpoConfig};
 use crate::ppo_loss::{Minibatch, MinibatchStats};
 use crate::recurrent_ppo::RecurrentConfig;
-use flight::net::{self, bf16, io, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, Tensors};
+use flight::net::{self, bf16, io, ops, Lstm, LstmSeqWork, LstmStepWork, Mlp, MlpWork, Tensors};
 use rand_chacha::ChaCha8Rng;
 
 pub struct Branch {
@@ -77,13 +77,23 @@ impl Branch {
         bf16::round_into(&mut p[hh.clone()], &master[hh]);
     }
 
-    /// The LSTM parameters Adam updates: the master copy with bf16 recurrent weights, else the
-    /// LSTM's own (fields, not `&mut self`, so the gradients can stay borrowed).
-    fn trained<'a>(lstm: &'a mut Lstm, master: &'a mut Option<Vec<f32>>) -> &'a mut [f32] {
-        match master {
+    /// This branch's Adam step (the LSTM's moments, the head's) on gradients scaled by `coef`:
+    /// the LSTM's master copy with bf16 recurrent weights (then [`Branch::sync`]), else its own
+    /// parameters.
+    fn adam_step(
+        &mut self,
+        sc: &StepScalars,
+        coef: f32,
+        (m_lstm, v_lstm): (&mut [f32], &mut [f32]),
+        (m_head, v_head): (&mut [f32], &mut [f32]),
+    ) {
+        let lstm = match &mut self.master {
             Some(m) => m.as_mut_slice(),
-            None => lstm.params_mut(),
-        }
+            None => self.lstm.params_mut(),
+        };
+        sc.update(lstm, &self.g_lstm, coef, m_lstm, v_lstm);
+        sc.update(self.head.params_mut(), &self.g_head, coef, m_head, v_head);
+        self.sync();
     }
 
     /// Runs the packed sequences from `h0`/`c0` and the head on every step; returns the head
@@ -273,13 +283,15 @@ impl LstmAgent {
         Ok(())
     }
 
-    /// Gradients of the PPO loss of one minibatch into the branches' and `g_log_std` buffers.
+    /// Gradients of the PPO loss of one minibatch into the branches' and `g_log_std` buffers,
+    /// and each group's sum of squares ([`LSTM_GROUPS`] order), taken on the thread that
+    /// computed the group, where it is in cache.
     fn compute_gradients(
         &mut self,
         seq: &Sequences,
         mb: &Minibatch,
         p: &PpoConfig,
-    ) -> MinibatchStats {
+    ) -> (MinibatchStats, [f64; 5]) {
         let LstmAgent {
             actor,
             critic,
@@ -287,7 +299,7 @@ impl LstmAgent {
             g_log_std,
             ..
         } = self;
-        let (pg, value_loss) = rayon::join(
+        let ((pg, a), (value_loss, c)) = rayon::join(
             || {
                 let mean = actor.forward(seq, &seq.actor_h0, &seq.actor_c0).to_vec();
                 actor.dout.resize(mean.len(), 0.0);
@@ -302,26 +314,41 @@ impl LstmAgent {
                     g_log_std,
                 );
                 actor.backward(seq);
-                pg
+                let sums = [
+                    ops::sum_sq(&actor.g_lstm),
+                    ops::sum_sq(&actor.g_head),
+                    ops::sum_sq(g_log_std),
+                ];
+                (pg, sums)
             },
             || {
                 let values = critic.forward(seq, &seq.critic_h0, &seq.critic_c0).to_vec();
                 critic.dout.resize(values.len(), 0.0);
                 let vl = ppo::value_loss_grad(&values, &mb.returns, p.vf_coef, &mut critic.dout);
                 critic.backward(seq);
-                vl
+                (
+                    vl,
+                    [ops::sum_sq(&critic.g_lstm), ops::sum_sq(&critic.g_head)],
+                )
             },
         );
-        MinibatchStats { pg, value_loss }
+        (
+            MinibatchStats { pg, value_loss },
+            [a[0], a[1], a[2], c[0], c[1]],
+        )
     }
 
+    /// One minibatch update: the gradients, the global-norm clip, Adam, and with bf16
+    /// recurrent weights the rounded copy; each branch's update (and the log-std's, with the
+    /// actor) on its own thread, as its gradients were.
     pub fn update_minibatch(
         &mut self,
         seq: &Sequences,
         mb: &Minibatch,
         p: &PpoConfig,
     ) -> MinibatchStats {
-        let st = self.compute_gradients(seq, mb, p);
+        let (st, sums) = self.compute_gradients(seq, mb, p);
+        let (_, coef) = clip_from_sums(&sums, p.max_grad_norm);
         let LstmAgent {
             actor,
             critic,
@@ -329,32 +356,24 @@ impl LstmAgent {
             adam,
             g_log_std,
         } = self;
-        let grads: [&[f32]; 5] = [
-            &actor.g_lstm,
-            &actor.g_head,
-            g_log_std,
-            &critic.g_lstm,
-            &critic.g_head,
-        ];
-        let (_, coef) = clip_coefficient(&grads, p.max_grad_norm);
-        adam.step_scaled(
-            &mut [
-                Branch::trained(&mut actor.lstm, &mut actor.master),
-                actor.head.params_mut(),
-                log_std,
-                Branch::trained(&mut critic.lstm, &mut critic.master),
-                critic.head.params_mut(),
-            ],
-            &grads,
-            coef,
+        let sc = adam.begin();
+        let ([m0, m1, m2, m3, m4], [v0, v1, v2, v3, v4]) = (&mut adam.m[..], &mut adam.v[..])
+        else {
+            unreachable!("the agent's Adam has its five groups (LSTM_GROUPS)")
+        };
+        rayon::join(
+            || {
+                actor.adam_step(&sc, coef, (m0, v0), (m1, v1));
+                sc.update(log_std, g_log_std, coef, m2, v2);
+            },
+            || critic.adam_step(&sc, coef, (m3, v3), (m4, v4)),
         );
-        rayon::join(|| actor.sync(), || critic.sync());
         st
     }
 
     /// Total loss at the current parameters (gradient checks).
     pub fn loss(&mut self, seq: &Sequences, mb: &Minibatch, p: &PpoConfig) -> f64 {
-        let st = self.compute_gradients(seq, mb, p);
+        let (st, _) = self.compute_gradients(seq, mb, p);
         st.pg.loss - p.ent_coef as f64 * st.pg.entropy + p.vf_coef as f64 * st.value_loss
     }
 
