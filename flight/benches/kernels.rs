@@ -2,7 +2,7 @@
 //! --bench kernels`): the minibatch products through `net::gemm` beside `matrixmultiply`'s sgemm
 //! (whose bits they reproduce), and the recurrent step's row kernels against the 1024 × 256 LSTM
 //! weights (f32, and bf16-exact ones held as bf16 row pairs), with the weight bytes streamed per
-//! second. Prints µs per call, best of 5 rounds.
+//! second. Prints µs per call, the best of many rounds of about a millisecond.
 
 use flight::net::bf16;
 use flight::net::gemm::{gemm, View};
@@ -10,16 +10,23 @@ use flight::net::ops::{matmul_ab, matmul_ab_prepared, matmul_abt, matmul_abt_pre
 use std::hint::black_box;
 use std::time::Instant;
 
-/// Best µs per call of `f` over 5 rounds of `iters`.
+/// Best µs per call of `f` over rounds of about a millisecond for as many rounds as `iters`
+/// calls make (at least 40): on a shared machine some rounds run without being preempted, and
+/// the best of them is the call's own cost.
 fn best_us(iters: usize, mut f: impl FnMut()) -> f64 {
     f();
-    (0..5)
+    let t = Instant::now();
+    f();
+    let once = t.elapsed().as_secs_f64();
+    let per_round = ((1e-3 / once) as usize).clamp(1, iters);
+    let rounds = (iters / per_round).max(40);
+    (0..rounds)
         .map(|_| {
             let t = Instant::now();
-            for _ in 0..iters {
+            for _ in 0..per_round {
                 f();
             }
-            t.elapsed().as_secs_f64() * 1e6 / iters as f64
+            t.elapsed().as_secs_f64() * 1e6 / per_round as f64
         })
         .fold(f64::INFINITY, f64::min)
 }
@@ -98,10 +105,10 @@ fn main() {
             matmul_abt(&x, &w, black_box(&mut out), m, k, n, true)
         });
         let packed = best_us(5000, || {
-            matmul_abt_prepared(&x, &w, &panels, black_box(&mut out), m, k, n, true)
+            matmul_abt_prepared(&x, &w, &panels, black_box(&mut out), m, k, n, true, false)
         });
         let dot16 = best_us(5000, || {
-            matmul_abt_prepared(&x, &w16, &pairs, black_box(&mut out), m, k, n, true)
+            matmul_abt_prepared(&x, &w16, &pairs, black_box(&mut out), m, k, n, true, false)
         });
         let xb = data(m * n, 0.37);
         let mut ob = vec![0.0f32; m * k];
@@ -111,6 +118,16 @@ fn main() {
         let axpy16 = best_us(5000, || {
             matmul_ab_prepared(&xb, &w16, &pairs_t, black_box(&mut ob), m, n, k, false)
         });
+        // Alternating the direction of the blocks from pass to pass, as a sequence does.
+        let mut down = false;
+        let snake = best_us(5000, || {
+            down = !down;
+            matmul_abt_prepared(&x, &w, &panels, black_box(&mut out), m, k, n, true, down)
+        });
+        let snake16 = best_us(5000, || {
+            down = !down;
+            matmul_abt_prepared(&x, &w16, &pairs, black_box(&mut out), m, k, n, true, down)
+        });
         let (f, h) = (k * n * 4, k * n * 2);
         println!(
             "  {m} row(s): dot {dot:6.2} µs ({:4.1} GB/s), prepared {packed:6.2} µs, bf16 {dot16:6.2} µs ({:4.1} GB/s); axpy {axpy:6.2} µs ({:4.1} GB/s), bf16 {axpy16:6.2} µs ({:4.1} GB/s)",
@@ -118,6 +135,9 @@ fn main() {
             gbs(dot16, h),
             gbs(axpy, f),
             gbs(axpy16, h)
+        );
+        println!(
+            "             dot with the direction alternating: prepared {snake:6.2} µs, bf16 {snake16:6.2} µs"
         );
     }
 }

@@ -144,7 +144,8 @@ pub(super) mod simd {
     }
 
     /// `out[m×n] (+)= x[m×k] · w[n×k]ᵀ` with `w` bf16-exact and `pairs` its packing: the bits
-    /// of `ops::simd::rows_dot` on `w` (whose f32 values the ragged tails read).
+    /// of `ops::simd::rows_dot` on `w` (whose f32 values the ragged tails read), its blocks in
+    /// the same order.
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA; `x` m×k, `w` n×k, `out` m×n elements, `pairs` the
@@ -160,8 +161,10 @@ pub(super) mod simd {
         k: usize,
         n: usize,
         acc: bool,
+        descending: bool,
     ) {
-        rows_dot_with(x, w, PairRows(pairs.as_ptr()), out, m, k, n, acc)
+        let rows = PairRows(pairs.as_ptr());
+        rows_dot_with(x, w, rows, out, m, k, n, acc, descending)
     }
 
     /// b as row pairs.

@@ -361,8 +361,13 @@ mod simd {
             while i0 < m {
                 let r = (m - i0).min(MR_AVX2);
                 for (p, dst) in panel.chunks_exact_mut(MR_AVX2).enumerate() {
-                    for (ii, d) in dst[..r].iter_mut().enumerate() {
-                        *d = a.at(i0 + ii, p);
+                    if a.rs == 1 {
+                        // The tile's rows of a transposed a sit side by side.
+                        dst[..r].copy_from_slice(&a.data[i0 + p * a.cs..][..r]);
+                    } else {
+                        for (ii, d) in dst[..r].iter_mut().enumerate() {
+                            *d = a.at(i0 + ii, p);
+                        }
                     }
                 }
                 let ap = View::new(panel, 1, MR_AVX2);

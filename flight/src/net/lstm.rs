@@ -272,7 +272,9 @@ impl Lstm {
             ws.h_prev[sl.clone()].copy_from_slice(&ws.h[..a * hd]);
             ws.c_prev[sl.clone()].copy_from_slice(&ws.c[..a * hd]);
             let gt = &mut ws.gates[r0 * g..r1 * g];
-            ops::matmul_abt_prepared(&ws.h_prev[sl.clone()], w_hh, &ws.w_hh, gt, a, hd, g, true);
+            let h = &ws.h_prev[sl.clone()];
+            // Every other step from the last rows back: each pass starts where the last ended.
+            ops::matmul_abt_prepared(h, w_hh, &ws.w_hh, gt, a, hd, g, true, t % 2 == 1);
             Self::cell(
                 hd,
                 gt,

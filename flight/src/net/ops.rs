@@ -15,7 +15,7 @@ const SMALL_M_MIN_K: usize = 32;
 pub fn matmul_abt(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
     debug_assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
     if m <= SMALL_M && k >= SMALL_M_MIN_K {
-        rows_dot(x, w, out, m, k, n, acc);
+        rows_dot(x, w, out, m, k, n, acc, false);
         return;
     }
     gemm(m, k, n, View::new(x, k, 1), View::new(w, 1, k), out, acc);
@@ -79,7 +79,9 @@ impl Prepared {
 }
 
 /// [`matmul_abt`] with `w` prepared in `prep` (for the same `w`, n rows and k columns): the same
-/// bits.
+/// bits. With `descending` the row kernels take w's blocks of rows from the last one back (which
+/// changes no output's arithmetic): alternated between the steps of a sequence, each pass begins
+/// with the rows the previous one ended with, still in cache.
 #[allow(clippy::too_many_arguments)]
 pub fn matmul_abt_prepared(
     x: &[f32],
@@ -90,27 +92,27 @@ pub fn matmul_abt_prepared(
     k: usize,
     n: usize,
     acc: bool,
+    descending: bool,
 ) {
-    #[cfg(target_arch = "x86_64")]
     if m <= SMALL_M && k >= SMALL_M_MIN_K && prep.shape == (n, k) {
         assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
         match prep.layout {
             // SAFETY: `Pairs` is set only where the CPU has AVX2 and FMA, by packing this
             // n×k matrix, whose values are bf16-exact; the sizes are asserted above.
-            Layout::Pairs => {
-                unsafe { super::bf16::simd::rows_dot(x, w, &prep.pairs, out, m, k, n, acc) };
-                return;
-            }
+            #[cfg(target_arch = "x86_64")]
+            Layout::Pairs => unsafe {
+                super::bf16::simd::rows_dot(x, w, &prep.pairs, out, m, k, n, acc, descending)
+            },
             // SAFETY: `Panels` is set only where the CPU has AVX-512F and FMA, by packing an
             // n×k matrix; the sizes are asserted above.
-            Layout::Panels => {
-                unsafe { super::ops_avx512::rows_dot_packed(x, &prep.panels, out, m, k, n, acc) };
-                return;
-            }
-            Layout::Plain => {}
+            #[cfg(target_arch = "x86_64")]
+            Layout::Panels => unsafe {
+                super::ops_avx512::rows_dot_packed(x, &prep.panels, out, m, k, n, acc)
+            },
+            Layout::Plain => rows_dot(x, w, out, m, k, n, acc, descending),
         }
+        return;
     }
-    let _ = prep;
     matmul_abt(x, w, out, m, k, n, acc)
 }
 
@@ -267,14 +269,25 @@ unsafe fn tanh_slice_avx2(v: &mut [f32]) {
     v.iter_mut().for_each(|x| *x = tanh(*x));
 }
 
-fn rows_dot(x: &[f32], w: &[f32], out: &mut [f32], m: usize, k: usize, n: usize, acc: bool) {
+#[allow(clippy::too_many_arguments)]
+fn rows_dot(
+    x: &[f32],
+    w: &[f32],
+    out: &mut [f32],
+    m: usize,
+    k: usize,
+    n: usize,
+    acc: bool,
+    descending: bool,
+) {
     assert!(x.len() >= m * k && w.len() >= n * k && out.len() >= m * n);
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above); bounds asserted above.
-        unsafe { simd::rows_dot(x, w, out, m, k, n, acc) };
+        unsafe { simd::rows_dot(x, w, out, m, k, n, acc, descending) };
         return;
     }
+    let _ = descending;
     for j in 0..n {
         for i in 0..m {
             let d = dot(&x[i * k..(i + 1) * k], &w[j * k..(j + 1) * k]);
@@ -469,9 +482,11 @@ pub(super) mod simd {
         }
     }
 
-    /// Blocks of 8 weight rows (L1-resident while every x row passes over them); x rows in
-    /// pairs against 4 weight rows, a single x row against all 8: always 8 independent chains.
+    /// Blocks of 8 weight rows (L1-resident while every x row passes over them), first to last
+    /// or (`descending`) last to first; x rows in pairs against 4 weight rows, a single x row
+    /// against all 8: always 8 independent chains.
     #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
     pub unsafe fn rows_dot(
         x: &[f32],
         w: &[f32],
@@ -480,8 +495,9 @@ pub(super) mod simd {
         k: usize,
         n: usize,
         acc: bool,
+        descending: bool,
     ) {
-        rows_dot_with(x, w, F32Rows(w.as_ptr()), out, m, k, n, acc)
+        rows_dot_with(x, w, F32Rows(w.as_ptr()), out, m, k, n, acc, descending)
     }
 
     /// [`rows_dot`] with the weights read through `rows`; `w` gives the f32 values of the
@@ -497,9 +513,11 @@ pub(super) mod simd {
         k: usize,
         n: usize,
         acc: bool,
+        descending: bool,
     ) {
-        let mut j = 0;
-        while j < n {
+        let blocks = n.div_ceil(8);
+        for b in 0..blocks {
+            let j = 8 * if descending { blocks - 1 - b } else { b };
             let jb = (n - j).min(8);
             let mut i = 0;
             while i < m {
@@ -533,7 +551,6 @@ pub(super) mod simd {
                 }
                 i += ib;
             }
-            j += jb;
         }
     }
 
@@ -882,16 +899,19 @@ mod tests {
             let bd = data(n * k, 4);
             let mut o1 = data(m * n, 5);
             let mut o2 = o1.clone();
-            rows_dot(&a, &bd, &mut o1, m, k, n, true);
+            rows_dot(&a, &bd, &mut o1, m, k, n, true, false);
             portable(true, &a, &bd, &mut o2, m, k, n, true);
             assert_eq!(o1, o2, "dot {m}x{k}x{n}");
             let mut prep = Prepared::default();
             prep.prepare(&bd, n, k);
-            for acc in [false, true] {
+            for (acc, desc) in [(false, false), (true, false), (true, true)] {
                 let (mut o1, mut o2) = (data(m * n, 7), data(m * n, 7));
-                matmul_abt_prepared(&a, &bd, &prep, &mut o1, m, k, n, acc);
+                matmul_abt_prepared(&a, &bd, &prep, &mut o1, m, k, n, acc, desc);
                 matmul_abt(&a, &bd, &mut o2, m, k, n, acc);
-                assert_eq!(o1, o2, "prepared dot {m}x{k}x{n} acc {acc}");
+                assert_eq!(
+                    o1, o2,
+                    "prepared dot {m}x{k}x{n} acc {acc} descending {desc}"
+                );
             }
             // bf16-exact weights, held as row pairs where the CPU has AVX2: the same bits as
             // the f32 kernels on the same values, forward (w as n×k) and backward (as k×n).
@@ -907,7 +927,7 @@ mod tests {
             }
             for acc in [false, true] {
                 let (mut o1, mut o2) = (data(m * n, 8), data(m * n, 8));
-                matmul_abt_prepared(&a, &b16, &fwd, &mut o1, m, k, n, acc);
+                matmul_abt_prepared(&a, &b16, &fwd, &mut o1, m, k, n, acc, acc);
                 matmul_abt(&a, &b16, &mut o2, m, k, n, acc);
                 assert_eq!(o1, o2, "bf16 dot {m}x{k}x{n} acc {acc}");
                 let (mut o1, mut o2) = (data(m * n, 9), data(m * n, 9));
