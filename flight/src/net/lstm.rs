@@ -340,6 +340,10 @@ impl Lstm {
                     dc[s * hd + j] = dct * f;
                 }
             }
+            if t == 0 {
+                // What would flow on into the initial states, which are dropped.
+                break;
+            }
             ops::matmul_ab_prepared(
                 &dgates[r0 * g..r1 * g],
                 w_hh,
