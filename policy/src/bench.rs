@@ -343,15 +343,44 @@ fn timed_here<L: Learner>(mut learner: L, steps: u64) -> TrainRun {
 /// alternating, best of 5 rounds of `steps_per_env` each: the rollout's env cost without the
 /// policy and with the least of what else the machine ran.
 pub fn env_steps_per_s(steps_per_env: usize) -> (f64, f64) {
-    use crate::agents::{envs, Run};
-    let run = Run::new(learn::env::Agent::DistErr, flight::Profile::Physical);
+    let profile = flight::Profile::Physical;
+    env_rates(profile, crate::agents::n_envs(profile), steps_per_env)
+}
+
+/// [`env_steps_per_s`] for `n` dist-err envs of `profile`.
+pub fn env_rates(profile: flight::Profile, n: usize, steps_per_env: usize) -> (f64, f64) {
+    use crate::agents::Run;
+    let run = Run::new(learn::env::Agent::DistErr, profile);
     let mk = |batched: bool| {
-        let mut v =
-            learn::vec_env::VecEnv::new(envs(&run, 0).expect("dist-err's envs")).expect("8 envs");
+        let envs = learn::seeding::envs_from(run.agent, &run.env(), None, 0, n);
+        let mut v = learn::vec_env::VecEnv::new(envs).expect("dist-err's envs");
         v.set_batched(batched);
         v
     };
     rayon::scope(|_| env_rates_here(mk(false), mk(true), steps_per_env))
+}
+
+/// The paper-code profile's env steps per second, scalar and batched, for its learner's one env
+/// and for 8 (what a run with `--envs 8`, or several seeds' envs stepped together, would see).
+#[derive(Clone, Debug, Serialize)]
+pub struct PaperCodeEnvs {
+    pub one_env_scalar: f64,
+    pub one_env_batched: f64,
+    pub eight_envs_scalar: f64,
+    pub eight_envs_batched: f64,
+}
+
+/// [`PaperCodeEnvs`], `steps_per_env` a round (its actions fly 101 physics steps each).
+pub fn paper_code_envs(steps_per_env: usize) -> PaperCodeEnvs {
+    let profile = flight::Profile::PaperCode;
+    let (one_env_scalar, one_env_batched) = env_rates(profile, 1, steps_per_env);
+    let (eight_envs_scalar, eight_envs_batched) = env_rates(profile, 8, steps_per_env);
+    PaperCodeEnvs {
+        one_env_scalar,
+        one_env_batched,
+        eight_envs_scalar,
+        eight_envs_batched,
+    }
 }
 
 fn env_rates_here(

@@ -412,6 +412,7 @@ struct BenchFigures {
     cost: Option<policy::train_cost::TrainCost>,
     mlp_train: Option<policy::bench::TrainSpeed>,
     lstm_train: Option<policy::bench::TrainSpeed>,
+    paper_code_envs: Option<policy::bench::PaperCodeEnvs>,
 }
 
 /// `policy bench`: measure, record the training-cost file when asked, print JSON or lines.
@@ -456,6 +457,7 @@ fn measure_bench(a: &BenchArgs) -> Result<BenchFigures, String> {
         cost,
         mlp_train: speed(learn::env::Agent::DistErr, a.train)?,
         lstm_train: speed(learn::env::Agent::Lstm, a.train_lstm)?,
+        paper_code_envs: (a.train > 0).then(|| policy::bench::paper_code_envs(300)),
     })
 }
 
@@ -469,6 +471,10 @@ fn bench_json(f: &BenchFigures) -> serde_json::Value {
         ("learner", f.learner.as_ref().map(value)),
         ("train_dist_err", f.mlp_train.as_ref().map(value)),
         ("train_lstm", f.lstm_train.as_ref().map(value)),
+        (
+            "paper_code_env_steps_per_s",
+            f.paper_code_envs.as_ref().map(value),
+        ),
     ] {
         if let Some(p) = part {
             v[key] = p;
@@ -521,6 +527,12 @@ fn print_bench(f: &BenchFigures) {
                 m.speedup
             );
         }
+    }
+    if let Some(p) = &f.paper_code_envs {
+        println!(
+            "paper-code env steps/s: 1 env scalar {:.0}, batched {:.0}; 8 envs scalar {:.0}, batched {:.0}",
+            p.one_env_scalar, p.one_env_batched, p.eight_envs_scalar, p.eight_envs_batched
+        );
     }
     if let Some(c) = &f.cost {
         println!(

@@ -230,7 +230,8 @@ pub(crate) struct BenchArgs {
     #[arg(long, value_name = "FILE", requires = "train_ratio")]
     pub record: Option<PathBuf>,
     /// Train dist-err PPO (8 envs) for STEPS through the scalar envs and through the batch
-    /// engine, back to back, and report both wall times per 1M steps (0: skip; 1000000 for
+    /// engine, back to back, and report both wall times per 1M steps, and the env steps per
+    /// second of the physical and paper-code profiles' envs both ways (0: skip; 1000000 for
     /// the full run, ~1 min).
     #[arg(long, value_name = "STEPS", default_value_t = 204_800)]
     pub train: u64,
