@@ -101,6 +101,18 @@ fn main() {
         pairs.is_bf16()
     );
     let gbs = |us: f64, bytes: usize| bytes as f64 / us / 1e3;
+    // The same one-row pass when the weights do not have to be streamed: 64 of the rows (32 KiB
+    // of bf16, which stay in L1), scaled to 1024.
+    let (x, mut o) = (data(k, 0.37), vec![0.0f32; 64]);
+    let mut small = Prepared::default();
+    small.prepare(&w16[..64 * k], 64, k);
+    let l1 = best_us(50_000, || {
+        matmul_abt_prepared(&x, &w16, &small, black_box(&mut o), 1, k, 64, true, false)
+    });
+    println!(
+        "  1 row against 64 of the rows held in L1, bf16: {:.2} µs per 1024 rows",
+        l1 * 16.0
+    );
     for m in 1..=3 {
         let x = data(m * k, 0.37);
         let mut out = vec![0.0f32; m * n];
