@@ -288,9 +288,10 @@ impl Lstm {
         &ws.hs[..rows * hd]
     }
 
-    /// Back-propagation through time for the last [`Lstm::forward_seq`] on the same `xs`:
-    /// `dhs [R×H]` is ∂L/∂h per row. Adds ∂L/∂params into `grad`. The gradient into the
-    /// initial states is dropped (they are stored rollout states).
+    /// Back-propagation through time for the last [`Lstm::forward_seq`] on the same `xs` and
+    /// the same parameters (it reuses the recurrent weights that pass laid out): `dhs [R×H]`
+    /// is ∂L/∂h per row. Adds ∂L/∂params into `grad`. The gradient into the initial states is
+    /// dropped (they are stored rollout states).
     pub fn backward_seq(
         &self,
         xs: &[f32],
