@@ -39,8 +39,8 @@ pub struct LstmSeqWork {
     /// Outputs h_t: `[R×H]`.
     hs: Vec<f32>,
     dgates: Vec<f32>,
-    /// The recurrent weights laid out for the per-step products.
-    w_hh: ops::DotPanels,
+    /// The recurrent weights laid out for the per-step products, forward and back.
+    w_hh: ops::Prepared,
     dh: Vec<f32>,
     dc: Vec<f32>,
     h: Vec<f32>,
@@ -84,6 +84,12 @@ impl Lstm {
         let hh = ih + g * self.input;
         let bih = hh + g * self.hidden;
         [ih, hh, bih, bih + g]
+    }
+
+    /// Where `weight_hh` (the recurrent matrix) sits in [`Lstm::params`].
+    pub fn recurrent_range(&self) -> std::ops::Range<usize> {
+        let [_, hh, bih, _] = self.offsets();
+        hh..bih
     }
 
     /// (name, shape, range) of the four tensors, named as in PyTorch's `nn.LSTM` (layer 0).
@@ -266,7 +272,9 @@ impl Lstm {
             ws.h_prev[sl.clone()].copy_from_slice(&ws.h[..a * hd]);
             ws.c_prev[sl.clone()].copy_from_slice(&ws.c[..a * hd]);
             let gt = &mut ws.gates[r0 * g..r1 * g];
-            ops::matmul_abt_prepared(&ws.h_prev[sl.clone()], w_hh, &ws.w_hh, gt, a, hd, g, true);
+            let h = &ws.h_prev[sl.clone()];
+            // Every other step from the last rows back: each pass starts where the last ended.
+            ops::matmul_abt_prepared(h, w_hh, &ws.w_hh, gt, a, hd, g, true, t % 2 == 1);
             Self::cell(
                 hd,
                 gt,
@@ -280,9 +288,10 @@ impl Lstm {
         &ws.hs[..rows * hd]
     }
 
-    /// Back-propagation through time for the last [`Lstm::forward_seq`] on the same `xs`:
-    /// `dhs [R×H]` is ∂L/∂h per row. Adds ∂L/∂params into `grad`. The gradient into the
-    /// initial states is dropped (they are stored rollout states).
+    /// Back-propagation through time for the last [`Lstm::forward_seq`] on the same `xs` and
+    /// the same parameters (it reuses the recurrent weights that pass laid out): `dhs [R×H]`
+    /// is ∂L/∂h per row. Adds ∂L/∂params into `grad`. The gradient into the initial states is
+    /// dropped (they are stored rollout states).
     pub fn backward_seq(
         &self,
         xs: &[f32],
@@ -305,6 +314,7 @@ impl Lstm {
             dh,
             dc,
             offsets,
+            w_hh: prepared,
             ..
         } = ws;
         // Rows that join as t decreases (shorter sequences) start from zero: they were never
@@ -331,9 +341,14 @@ impl Lstm {
                     dc[s * hd + j] = dct * f;
                 }
             }
-            ops::matmul_ab(
+            if t == 0 {
+                // What would flow on into the initial states, which are dropped.
+                break;
+            }
+            ops::matmul_ab_prepared(
                 &dgates[r0 * g..r1 * g],
                 w_hh,
+                prepared,
                 &mut dh[..a * hd],
                 a,
                 g,
