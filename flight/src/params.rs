@@ -62,7 +62,7 @@ pub const PLN_HOLD_RAD: &str = "PLN_HOLD_RAD";
 pub const DEFAULT_V_MAX_MPS: f64 = 3.0;
 
 /// PLN_HOLD_RAD's default [m]: the paper's convergence radius.
-pub const DEFAULT_HOLD_RAD_M: f64 = 0.05;
+pub const DEFAULT_HOLD_RAD_M: f64 = 0.1;
 
 impl Default for Params {
     fn default() -> Self {

@@ -16,6 +16,11 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 use sim::{Frame, Wind};
 
+/// The classical planner the flight planner's residual corrects: the trajectory follower at the
+/// grid's fastest setting that arrives everywhere (`policy arrival --fronts`), so a zero output
+/// flies classical control at its best and what the network learns is only what beats it.
+pub const RESIDUAL_BASE: &str = "follower:cruise=3,accel=6,jerk=40";
+
 /// What an episode of the flight task draws.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Draw {
@@ -140,9 +145,9 @@ impl Default for FlightTask {
             arrival_bonus: 1.0,
             crash_penalty: 25.0,
             residual_cost: 0.01,
-            lambda: 1.0,
+            lambda: 5.0,
             residual: true,
-            residual_base: None,
+            residual_base: Some(RESIDUAL_BASE.into()),
         }
     }
 }

@@ -1,6 +1,6 @@
 """Env steps per second through Python: one `MarqEnv` stepped from a Python loop (Gymnasium's
 wrappers off), and `MarqVectorEnv` stepping N envs per call in Rust on every core, for the paper's
-env (dist-err, 2 s actions, training wind) and the flight profile's (0.75 s actions). Random actions
+env (dist-err, 2 s actions, training wind) and the flight profile's (0.2 s actions). Random actions
 in [-1, 1], episodes reset as they end; the action sampling is outside the timed loop.
 
     python -m marq.bench [--json] [--seconds S] [--num-envs N]
@@ -67,7 +67,7 @@ def main() -> None:
     if a.json:
         print(json.dumps(m))
         return
-    for name, what in [("paper", "paper env (dist-err, 2 s actions)"), ("flight", "flight env (0.75 s actions)")]:
+    for name, what in [("paper", "paper env (dist-err, 2 s actions)"), ("flight", "flight env (0.2 s actions)")]:
         print(f"{what:<36} one env {m[name + '_single_steps_per_s']:>9.0f} steps/s   "
               f"{m['num_envs']} envs {m[name + '_vector_steps_per_s']:>9.0f} steps/s ({m['threads']} threads)")
 

@@ -8,7 +8,7 @@ run file (TOML/JSON, or a model directory's card.json), in that order of precede
 vehicle cannot fly against, or a start or goal outside the arena, is refused with the range.
 
 Observations are float32 (12-d kinematic for baseline/dist, 15-d with the action errors for
-dist-err/dist-err-u/lstm/dist-err-learned, 16-d with the preference w for ser, 20-d for the
+dist-err/dist-err-u/lstm/dist-err-learned, 16-d with the preference w for ser, 30-d for the
 flight profile); actions are [dx, dy, dz, speed] in [-1, 1] (clipped), shape (4,). `info` holds
 the vector reward [R_nav, R_err] (`objectives`; `vector_reward=True` returns it as the reward, as
 MO-Gymnasium's envs do, with `reward_space`), the vehicle's `position`, the `goal`, the
@@ -51,7 +51,7 @@ _SEED_BOUND = 2**63
 #: A run file's path, or its settings as a mapping.
 Config = Union[str, "os.PathLike[str]", Mapping[str, Any], None]
 #: Frames per second a recorded video plays at: one frame per RL step, so the physical profile's
-#: 2 s actions play 20× faster than they flew, the flight profile's 0.75 s ones 7.5×.
+#: 2 s actions play 20× faster than they flew, the flight profile's 0.2 s ones 2×.
 RENDER_FPS = 10
 RENDER_SIZE = (480, 360)
 _FACT_KEYS = ("position", "goal", "distance", "is_success", "crashed", "out_of_fence", "action_error", "wind")

@@ -42,8 +42,8 @@ def test_every_paper_agent_s_env_passes_gymnasium_s_checker(agent):
 def test_the_flight_profile_and_the_registered_ids():
     env = gym.make("marq/Flight-v0")
     checked(env.unwrapped)
-    assert env.observation_space.shape == (20,)
-    assert env.unwrapped.action_s == 0.75
+    assert env.observation_space.shape == (30,)
+    assert env.unwrapped.action_s == 0.2
     assert marq.make("dist-err").action_s == 2.0
     for name, dim in [("Baseline", 12), ("DistErr", 15), ("Ser", 16)]:
         assert gym.make(f"marq/{name}-v0").observation_space.shape == (dim,)

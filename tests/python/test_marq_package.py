@@ -66,7 +66,7 @@ def test_info_reports_where_the_vehicle_is_and_why_the_episode_ended():
 
 def test_the_spec_says_the_episode_length_and_no_time_limit_wrapper_cuts_it():
     assert gym.make("marq/DistErr-v0").spec.max_episode_steps == 102
-    assert gym.make("marq/Flight-v0").spec.max_episode_steps == 53
+    assert gym.make("marq/Flight-v0").spec.max_episode_steps == 75
     env = gym.make("marq/DistErr-v0", episode_steps=150)
     assert env.spec.max_episode_steps == 150
     env.reset(seed=0)
