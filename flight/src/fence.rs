@@ -16,6 +16,14 @@ impl Fence {
         p.xy().norm() <= self.radius_m && p.z >= 0.0 && p.z <= self.alt_m
     }
 
+    /// How far outside the fence `p` is [m]: past the radius or above the ceiling, whichever is
+    /// more (0 inside; the floor is not a wall).
+    pub fn excess(&self, p: &Vector3<f64>) -> f64 {
+        (p.xy().norm() - self.radius_m)
+            .max(p.z - self.alt_m)
+            .max(0.0)
+    }
+
     /// The nearest point to `p` inside the fence shrunk by `margin` (the floor is not shrunk: the
     /// vehicle may rest on it). A non-finite `p` maps to home.
     pub fn clamp(&self, p: &Vector3<f64>, margin: f64) -> Vector3<f64> {
@@ -47,6 +55,9 @@ mod tests {
         assert!(!f.contains(&Vector3::new(3.0, 4.1, 1.0)));
         assert!(!f.contains(&Vector3::new(0.0, 0.0, 3.01)));
         assert!(!f.contains(&Vector3::new(0.0, 0.0, -0.01)));
+        assert_eq!(f.excess(&Vector3::new(3.0, 4.0, 1.0)), 0.0);
+        assert!((f.excess(&Vector3::new(6.0, 8.0, 1.0)) - 5.0).abs() < 1e-12);
+        assert!((f.excess(&Vector3::new(0.0, 0.0, 3.5)) - 0.5).abs() < 1e-12);
         let c = f.clamp(&Vector3::new(6.0, 8.0, 9.0), 0.5);
         assert!((c - Vector3::new(2.7, 3.6, 2.5)).norm() < 1e-12, "{c:?}");
         assert_eq!(

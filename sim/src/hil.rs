@@ -5,13 +5,22 @@
 //! HIL_ACTUATOR_CONTROLS carrying that sample's `time_usec`; until then the same sample is resent
 //! every `resend` without advancing, so a slow or restarting autopilot never loses simulated time.
 //! Real time (`--realtime`): the world advances on the wall clock with the latest motor command
-//! held, and `--loss`/`--latency` inject faults on both directions of the link.
+//! held, paced by absolute deadlines (`pace`: periods a late wake-up missed are flown at once, each
+//! sample still sent, so the vehicle clock keeps the wall clock's on a busy machine), with a line on
+//! stderr every ten seconds giving the real-time factor achieved and a warning when the sim falls
+//! behind; `--loss`/`--latency` inject faults on both directions of the link. A motor watchdog
+//! stops the motors when no actuator command has come for `motor_timeout_s` of vehicle time (a
+//! Crazyflie's commander watchdog cuts the motors when its setpoints stop), so a dead autopilot
+//! leaves a vehicle on the ground, not one hovering on its last command.
 //!
-//! The peer is whoever last sent a valid HEARTBEAT as the autopilot (system 1, component 1); other
-//! traffic and every malformed datagram is counted and dropped.
+//! The peer is the first sender of a valid HEARTBEAT as the autopilot (system 1, component 1), and
+//! it keeps the link while it talks: another one takes over only after the peer has been silent
+//! for `peer_silence` (a restarted autopilot), so a stray socket claiming to be 1/1 cannot seize the
+//! motors. Other traffic and every malformed datagram is counted and dropped.
 
 use crate::hilmsg::{self, Truth};
 use crate::link::{Counters, Decoder, Encoder, MAX_DATAGRAM};
+use crate::pace::{Due, Pacer, Window};
 use crate::World;
 use mavlink::dialects::common::MavMessage;
 use nalgebra::Vector3;
@@ -39,11 +48,28 @@ pub struct HilConfig {
     pub report_every: Duration,
     /// Control periods per RL step, for step-indexed wind schedules (`RL_STEP_S` of control).
     pub periods_per_rl_step: u64,
+    /// Real time: stop the motors after this long without an actuator command [s of vehicle time].
+    pub motor_timeout_s: f64,
+    /// Another autopilot may take the link over once the peer has been silent this long (wall).
+    pub peer_silence: Duration,
+    /// Real time: report the real-time factor this often (wall).
+    pub rate_report_every: Duration,
 }
 
 /// How long an RL step lasts for the sim's step-indexed wind schedules [s]: the paper's 2 s
 /// closed-loop action (the sim cannot see where the autopilot's actions begin).
 pub const RL_STEP_S: f64 = 2.0;
+
+/// The motor watchdog's timeout [s of vehicle time]: well inside the half second a dead autopilot
+/// may leave its motors running, and far beyond a lost datagram or two at 240 Hz.
+pub const MOTOR_TIMEOUT_S: f64 = 0.3;
+
+/// Real time: a backlog up to this long is flown at once; a longer one (a suspended process) is
+/// given up [s].
+const MAX_BEHIND_S: f64 = 1.0;
+
+/// Real time: lateness that is worth a warning rather than only the periodic count [s].
+const WARN_LATE_S: f64 = 0.05;
 
 impl HilConfig {
     pub fn new(listen: SocketAddr) -> Self {
@@ -57,6 +83,9 @@ impl HilConfig {
             resend: Duration::from_millis(250),
             report_every: Duration::from_secs(2),
             periods_per_rl_step: 96,
+            motor_timeout_s: MOTOR_TIMEOUT_S,
+            peer_silence: Duration::from_secs(1),
+            rate_report_every: Duration::from_secs(10),
         }
     }
 }
@@ -69,6 +98,10 @@ pub struct HilStats {
     pub counters: Counters,
     pub lost_out: u64,
     pub lost_in: u64,
+    /// HEARTBEATs as the autopilot from a socket other than the live peer, ignored.
+    pub foreign_heartbeats: u64,
+    /// Times the motor watchdog stopped the motors.
+    pub motor_stops: u64,
 }
 
 /// splitmix64: a tiny deterministic generator for the loss injection (no dependency needed).
@@ -103,7 +136,14 @@ pub struct HilServer {
     decoder: Decoder,
     encoder: Encoder,
     peer: Option<SocketAddr>,
+    /// When the peer was last heard (wall).
+    peer_heard: Instant,
     command: Command,
+    /// Vehicle time [s] of the last actuator command, and whether the watchdog has stopped the
+    /// motors since.
+    last_command_t: f64,
+    motors_stopped: bool,
+    last_foreign_report: Option<Instant>,
     prev_vel: Vector3<f64>,
     rng: Rng,
     out_queue: VecDeque<(Instant, Vec<u8>)>,
@@ -141,7 +181,11 @@ impl HilServer {
             decoder: Decoder::new(false, None),
             encoder: Encoder::new(hilmsg::AUTOPILOT_SYSID, hilmsg::SIM_COMPID, None),
             peer: None,
+            peer_heard: Instant::now(),
             command: Command::default(),
+            last_command_t: 0.0,
+            motors_stopped: true,
+            last_foreign_report: None,
             prev_vel: world.state.vel,
             rng,
             out_queue: VecDeque::new(),
@@ -242,8 +286,8 @@ impl HilServer {
         }
     }
 
-    /// Wait up to `timeout` for one datagram and return the motor command it carries, if it is a
-    /// valid one from the peer. Heartbeats latch the peer.
+    /// Wait up to `timeout` for one datagram (lockstep) and return the motor command it carries, if
+    /// it is a valid one from the peer.
     fn receive(&mut self, timeout: Duration, buf: &mut [u8]) -> Option<(u64, Command)> {
         self.serve_gcs();
         self.set_timeout(timeout);
@@ -258,8 +302,38 @@ impl HilServer {
                 return None;
             }
         };
+        self.datagram(&buf[..n], src)
+    }
+
+    /// Every datagram waiting, without blocking (real time, the socket non-blocking); each command
+    /// from the peer is held from now (or after the injected latency).
+    fn drain(&mut self, buf: &mut [u8]) {
+        self.serve_gcs();
+        // Bounded, so a flood cannot stall the clock.
+        for _ in 0..256 {
+            let (n, src) = match self.socket.recv_from(buf) {
+                Ok(x) => x,
+                Err(e) if e.kind() == ErrorKind::WouldBlock => return,
+                // ECONNREFUSED from an earlier send to a dead peer: not data; look again.
+                Err(_) => continue,
+            };
+            if let Some((_, command)) = self.datagram(&buf[..n], src) {
+                if self.cfg.latency.is_zero() {
+                    self.hold(command);
+                } else {
+                    self.in_queue
+                        .push_back((Instant::now() + self.cfg.latency, command));
+                }
+            }
+        }
+    }
+
+    /// One received datagram: heartbeats as the autopilot latch the peer (or are ignored while
+    /// another peer is alive); an actuator command from the peer is returned with the `time_usec`
+    /// it answers.
+    fn datagram(&mut self, data: &[u8], src: SocketAddr) -> Option<(u64, Command)> {
         self.report_drops();
-        let frames = self.decoder.decode(&buf[..n]).ok()?;
+        let frames = self.decoder.decode(data).ok()?;
         if self.cfg.realtime && self.cfg.loss > 0.0 && self.rng.next_f64() < self.cfg.loss {
             self.stats.lost_in += 1;
             return None;
@@ -272,16 +346,9 @@ impl HilServer {
                 continue;
             }
             match f.message {
-                Some(MavMessage::HEARTBEAT(_)) if self.peer != Some(src) => {
-                    eprintln!("sim: autopilot at {src}");
-                    self.peer = Some(src);
-                    if !self.cfg.realtime {
-                        // A new (or restarted) autopilot gets the pending sample at once.
-                        let data = self.sample();
-                        self.send_now(&data);
-                    }
-                }
+                Some(MavMessage::HEARTBEAT(_)) => self.heartbeat_from(src),
                 Some(MavMessage::HIL_ACTUATOR_CONTROLS(a)) if self.peer == Some(src) => {
+                    self.peer_heard = Instant::now();
                     command = Some((
                         a.time_usec,
                         Command {
@@ -294,6 +361,74 @@ impl HilServer {
             }
         }
         command
+    }
+
+    /// A HEARTBEAT as the autopilot from `src`: the peer's keeps its link alive; another's takes
+    /// the link over only when there is no peer or the peer has gone silent.
+    fn heartbeat_from(&mut self, src: SocketAddr) {
+        let now = Instant::now();
+        if self.peer == Some(src) {
+            self.peer_heard = now;
+            return;
+        }
+        let silent = now.duration_since(self.peer_heard);
+        match self.peer {
+            Some(old) if silent < self.cfg.peer_silence => {
+                self.stats.foreign_heartbeats += 1;
+                if self
+                    .last_foreign_report
+                    .is_none_or(|t| now.duration_since(t) >= self.cfg.report_every)
+                {
+                    eprintln!(
+                        "sim: a HEARTBEAT as the autopilot from {src} ignored: the autopilot at {old} holds the link (another takes over after {:.1} s of silence)",
+                        self.cfg.peer_silence.as_secs_f64()
+                    );
+                    self.last_foreign_report = Some(now);
+                }
+                return;
+            }
+            Some(old) => eprintln!(
+                "sim: autopilot at {src} (the one at {old} was silent {:.1} s)",
+                silent.as_secs_f64()
+            ),
+            None => eprintln!("sim: autopilot at {src}"),
+        }
+        self.peer = Some(src);
+        self.peer_heard = now;
+        if !self.cfg.realtime {
+            // A new (or restarted) autopilot gets the pending sample at once.
+            let data = self.sample();
+            self.send_now(&data);
+        }
+    }
+
+    /// Fly `command` from now on (real time).
+    fn hold(&mut self, command: Command) {
+        self.command = command;
+        self.last_command_t = self.world.time();
+        if self.motors_stopped {
+            self.motors_stopped = false;
+            if self.stats.motor_stops > 0 {
+                eprintln!("sim: motor commands again at {:.3} s", self.last_command_t);
+            }
+        }
+    }
+
+    /// The motor watchdog (real time): no command for `motor_timeout_s` of vehicle time stops the
+    /// motors (the wind still blows).
+    fn watchdog(&mut self) {
+        let silent = self.world.time() - self.last_command_t;
+        if self.motors_stopped || silent < self.cfg.motor_timeout_s {
+            return;
+        }
+        self.command = Command::default();
+        self.motors_stopped = true;
+        self.stats.motor_stops += 1;
+        eprintln!(
+            "sim: no motor command for {silent:.3} s of vehicle time (the last at {:.3} s): motors stopped at {:.3} s",
+            self.last_command_t,
+            self.world.time()
+        );
     }
 
     /// A ground station's wind set replaces the wind with that constant force from now on.
@@ -330,6 +465,7 @@ impl HilServer {
     }
 
     fn run_lockstep(&mut self, stop: &AtomicBool, buf: &mut [u8]) {
+        let _ = self.socket.set_nonblocking(false);
         let mut last_sent = Instant::now();
         while !stop.load(Ordering::Relaxed) {
             let wait = self.cfg.resend.saturating_sub(last_sent.elapsed());
@@ -357,49 +493,88 @@ impl HilServer {
     }
 
     fn run_realtime(&mut self, stop: &AtomicBool, buf: &mut [u8]) {
-        let period = Duration::from_secs_f64(self.period());
-        let mut next = Instant::now() + period;
+        if let Err(e) = self.socket.set_nonblocking(true) {
+            eprintln!("sim: cannot make the HIL socket non-blocking: {e}");
+            return;
+        }
+        let period = self.period();
+        let mut pacer = Pacer::new(period, MAX_BEHIND_S);
+        let anchor = Instant::now();
+        let (mut window, mut window_start) = (Window::default(), anchor);
+        let mut warned: Option<Instant> = None;
         while !stop.load(Ordering::Relaxed) {
+            self.drain(buf);
             let now = Instant::now();
-            while self.out_queue.front().is_some_and(|(t, _)| *t <= now) {
-                if let Some((_, d)) = self.out_queue.pop_front() {
-                    self.send_now(&d);
-                }
+            self.release_queued(now);
+            let due = pacer.due(now.duration_since(anchor).as_secs_f64());
+            window.record(&due, period);
+            if due.skipped > 0 || due.late_s > WARN_LATE_S {
+                self.warn_late(&due, period, &mut warned, now);
             }
-            while self.in_queue.front().is_some_and(|(t, _)| *t <= now) {
-                if let Some((_, command)) = self.in_queue.pop_front() {
-                    self.command = command;
-                }
-            }
-            if now >= next {
+            for _ in 0..due.advance {
+                self.watchdog();
                 self.advance();
                 self.send_sample();
-                next += period;
-                if next < now {
-                    // Fell behind (suspended, overloaded): do not try to catch up in a burst.
-                    next = now + period;
-                }
-                continue;
             }
-            let mut wake = next;
-            for t in self
-                .out_queue
-                .front()
-                .map(|x| x.0)
-                .into_iter()
-                .chain(self.in_queue.front().map(|x| x.0))
-            {
-                wake = wake.min(t);
-            }
-            if let Some((_, command)) = self.receive(wake.saturating_duration_since(now), buf) {
-                if self.cfg.latency.is_zero() {
-                    self.command = command;
-                } else {
-                    self.in_queue
-                        .push_back((Instant::now() + self.cfg.latency, command));
-                }
+            let wall = now.duration_since(window_start);
+            if wall >= self.cfg.rate_report_every {
+                eprintln!("sim: {}", window.summary(wall.as_secs_f64()));
+                (window, window_start) = (Window::default(), now);
             }
             self.stats.counters = self.decoder.counters;
+            // Sleep (a timer, not a socket timeout: those round up to the scheduler tick) until the
+            // next deadline or the next delayed datagram; with injected latency, look at the socket
+            // every millisecond so a datagram's delay counts from its arrival.
+            let mut wake = anchor + Duration::from_secs_f64(pacer.next_deadline_s());
+            let queued = self.out_queue.front().map(|x| x.0);
+            for t in queued.into_iter().chain(self.in_queue.front().map(|x| x.0)) {
+                wake = wake.min(t);
+            }
+            if !self.cfg.latency.is_zero() {
+                wake = wake.min(now + Duration::from_millis(1));
+            }
+            let left = wake.saturating_duration_since(Instant::now());
+            if !left.is_zero() {
+                std::thread::sleep(left);
+            }
+        }
+        let wall = Instant::now().duration_since(window_start).as_secs_f64();
+        eprintln!("sim: {}", window.summary(wall));
+    }
+
+    /// Delayed datagrams whose time has come (real time with `--latency`).
+    fn release_queued(&mut self, now: Instant) {
+        while self.out_queue.front().is_some_and(|(t, _)| *t <= now) {
+            if let Some((_, d)) = self.out_queue.pop_front() {
+                self.send_now(&d);
+            }
+        }
+        while self.in_queue.front().is_some_and(|(t, _)| *t <= now) {
+            if let Some((_, command)) = self.in_queue.pop_front() {
+                self.hold(command);
+            }
+        }
+    }
+
+    /// The sim is behind the wall clock by more than a blink: say so, at most every
+    /// `report_every`.
+    fn warn_late(&mut self, due: &Due, period: f64, warned: &mut Option<Instant>, now: Instant) {
+        if warned.is_some_and(|t| now.duration_since(t) < self.cfg.report_every) {
+            return;
+        }
+        *warned = Some(now);
+        if due.skipped > 0 {
+            eprintln!(
+                "sim: warning: {:.2} s behind the wall clock (suspended, or the machine cannot give the sim its share): {:.2} s of vehicle time given up",
+                due.late_s,
+                due.skipped as f64 * period
+            );
+        } else {
+            eprintln!(
+                "sim: warning: {:.0} ms behind the wall clock (a busy machine): caught up {} periods at once",
+                due.late_s * 1000.0,
+                due.advance
+            );
         }
     }
 }
@@ -412,15 +587,174 @@ mod tests {
     use std::sync::Arc;
 
     fn sample_time(sock: &UdpSocket, dec: &mut Decoder) -> Option<u64> {
+        sample(sock, dec).map(|s| s.time_usec)
+    }
+
+    /// The next HIL_SENSOR to arrive (None after the socket's timeout).
+    fn sample(sock: &UdpSocket, dec: &mut Decoder) -> Option<HIL_SENSOR_DATA> {
         let mut buf = [0u8; 4096];
         let (n, _) = sock.recv_from(&mut buf).ok()?;
         dec.decode(&buf[..n])
             .ok()?
             .into_iter()
             .find_map(|f| match f.message {
-                Some(MavMessage::HIL_SENSOR(s)) => Some(s.time_usec),
+                Some(MavMessage::HIL_SENSOR(s)) => Some(s),
                 _ => None,
             })
+    }
+
+    /// The newest HIL_SENSOR waiting (blocking for the first).
+    fn newest(sock: &UdpSocket, dec: &mut Decoder) -> Option<HIL_SENSOR_DATA> {
+        let mut s = sample(sock, dec)?;
+        sock.set_nonblocking(true).unwrap();
+        while let Some(n) = sample(sock, dec) {
+            s = n;
+        }
+        sock.set_nonblocking(false).unwrap();
+        Some(s)
+    }
+
+    fn heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    /// A socket that speaks as the autopilot (system 1, component 1) to `server`.
+    struct Peer {
+        sock: UdpSocket,
+        enc: Encoder,
+        dec: Decoder,
+        server: SocketAddr,
+    }
+
+    impl Peer {
+        fn new(server: SocketAddr) -> Peer {
+            let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+            sock.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+            Peer {
+                sock,
+                enc: Encoder::new(1, 1, None),
+                dec: Decoder::new(false, None),
+                server,
+            }
+        }
+
+        fn send(&mut self, m: &MavMessage) {
+            let mut out = Vec::new();
+            self.enc.encode(m, &mut out);
+            self.sock.send_to(&out, self.server).unwrap();
+        }
+    }
+
+    fn spawn(server: HilServer) -> (Arc<AtomicBool>, std::thread::JoinHandle<HilStats>) {
+        let mut server = server;
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        (stop, std::thread::spawn(move || server.run(&flag)))
+    }
+
+    /// A real-time sim whose autopilot stops answering: the last command is held for the
+    /// watchdog's timeout, then the motors stop and the vehicle falls, within half a second of
+    /// vehicle time.
+    #[test]
+    fn the_motor_watchdog_stops_the_motors_when_commands_stop() {
+        let mut cfg = HilConfig::new("127.0.0.1:0".parse().unwrap());
+        cfg.realtime = true;
+        cfg.control_hz = 240.0;
+        let params = Params::cf2x();
+        let hover = params.hover_rpm();
+        let full_scale =
+            hilmsg::full_scale_rpm(params.thrust2weight, params.mass, params.g, params.kf);
+        let world = World::new(params.clone(), Vector3::new(0.0, 0.0, 20.0), Wind::Calm);
+        let server = HilServer::bind(cfg, world).unwrap();
+        let mut ap = Peer::new(server.local_addr().unwrap());
+        let (stop, handle) = spawn(server);
+        ap.send(&heartbeat());
+        // Answer the newest sample at hover for half a second of vehicle time.
+        let mut last = 0;
+        let mut s = newest(&ap.sock, &mut ap.dec).expect("samples in real time");
+        while s.time_usec <= 500_000 {
+            ap.send(&hilmsg::actuator_message(
+                s.time_usec,
+                &[hover; 4],
+                full_scale,
+                true,
+            ));
+            last = s.time_usec;
+            s = newest(&ap.sock, &mut ap.dec).expect("samples in real time");
+        }
+        // From here on nothing answers: the sim holds the last command, then the watchdog.
+        let mut stopped_at = None;
+        loop {
+            // FRD: hovering, the accelerometer reads −g on z; falling freely, about 0.
+            if stopped_at.is_none() && s.zacc > -params.g as f32 / 2.0 {
+                stopped_at = Some(s.time_usec);
+            }
+            if s.time_usec > last + 1_000_000 {
+                break;
+            }
+            s = sample(&ap.sock, &mut ap.dec).expect("samples in real time");
+        }
+        stop.store(true, Ordering::Relaxed);
+        let stats = handle.join().unwrap();
+        let stopped_at = stopped_at.expect("the motors never stopped");
+        let after = (stopped_at as f64 - last as f64) * 1e-6;
+        assert!(
+            (MOTOR_TIMEOUT_S - 0.01..=0.5).contains(&after),
+            "motors stopped {after:.3} s of vehicle time after the last command"
+        );
+        assert_eq!(stats.motor_stops, 1);
+    }
+
+    /// A second socket that heartbeats as the autopilot gets nothing while the first one talks,
+    /// and takes over once the first has been silent for `peer_silence`.
+    #[test]
+    fn the_link_stays_with_the_live_autopilot() {
+        let mut cfg = HilConfig::new("127.0.0.1:0".parse().unwrap());
+        cfg.resend = Duration::from_millis(40);
+        let world = World::new(Params::cf2x(), Vector3::new(2.0, 0.0, 0.0), Wind::Calm);
+        let server = HilServer::bind(cfg, world).unwrap();
+        let addr = server.local_addr().unwrap();
+        let (stop, handle) = spawn(server);
+        let mut ap = Peer::new(addr);
+        let mut rogue = Peer::new(addr);
+        rogue
+            .sock
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .unwrap();
+        ap.send(&heartbeat());
+        assert_eq!(sample_time(&ap.sock, &mut ap.dec), Some(0));
+        // While the autopilot answers, the rogue's heartbeats and zero motors change nothing.
+        let mut t = 0;
+        for _ in 0..5 {
+            rogue.send(&heartbeat());
+            rogue.send(&hilmsg::actuator_message(t, &[0.0; 4], 21_702.6, false));
+            ap.send(&hilmsg::actuator_message(t, &[0.0; 4], 21_702.6, false));
+            let mut next = sample_time(&ap.sock, &mut ap.dec);
+            while next == Some(t) {
+                next = sample_time(&ap.sock, &mut ap.dec);
+            }
+            t = next.expect("the live autopilot keeps its samples");
+        }
+        assert_eq!(
+            sample_time(&rogue.sock, &mut rogue.dec),
+            None,
+            "nothing for the rogue"
+        );
+        // The autopilot goes silent; after the silence the other one is the autopilot.
+        std::thread::sleep(Duration::from_millis(1200));
+        rogue.send(&heartbeat());
+        assert_eq!(sample_time(&rogue.sock, &mut rogue.dec), Some(t));
+        stop.store(true, Ordering::Relaxed);
+        let stats = handle.join().unwrap();
+        assert!(stats.foreign_heartbeats >= 5, "{stats:?}");
+        assert_eq!(stats.control_periods, 5);
     }
 
     #[test]
@@ -428,48 +762,28 @@ mod tests {
         let mut cfg = HilConfig::new("127.0.0.1:0".parse().unwrap());
         cfg.resend = Duration::from_millis(40);
         let world = World::new(Params::cf2x(), Vector3::new(2.0, 0.0, 0.0), Wind::Calm);
-        let mut server = HilServer::bind(cfg, world).unwrap();
-        let addr = server.local_addr().unwrap();
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let handle = std::thread::spawn(move || server.run(&flag));
-
-        let ap = UdpSocket::bind("127.0.0.1:0").unwrap();
-        ap.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
-        let mut enc = Encoder::new(1, 1, None);
-        let mut dec = Decoder::new(false, None);
-        let send = |enc: &mut Encoder, m: MavMessage| {
-            let mut out = Vec::new();
-            enc.encode(&m, &mut out);
-            ap.send_to(&out, addr).unwrap();
-        };
-        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_QUADROTOR,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        });
-        send(&mut enc, hb);
+        let server = HilServer::bind(cfg, world).unwrap();
+        let mut ap = Peer::new(server.local_addr().unwrap());
+        let (stop, handle) = spawn(server);
+        ap.send(&heartbeat());
         assert_eq!(
-            sample_time(&ap, &mut dec),
+            sample_time(&ap.sock, &mut ap.dec),
             Some(0),
             "the first sample at t = 0"
         );
         // Unanswered: the same sample comes again, time does not move.
-        assert_eq!(sample_time(&ap, &mut dec), Some(0));
+        assert_eq!(sample_time(&ap.sock, &mut ap.dec), Some(0));
         let answer = |t: u64| hilmsg::actuator_message(t, &[0.0; 4], 21_702.6, false);
-        send(&mut enc, answer(0));
-        let mut next = sample_time(&ap, &mut dec);
+        ap.send(&answer(0));
+        let mut next = sample_time(&ap.sock, &mut ap.dec);
         while next == Some(0) {
-            next = sample_time(&ap, &mut dec);
+            next = sample_time(&ap.sock, &mut ap.dec);
         }
         assert_eq!(next, Some(20_833), "one control period = 5 steps at 240 Hz");
         // A stale answer (for t = 0) does not advance; garbage is counted.
-        send(&mut enc, answer(0));
-        ap.send_to(b"not mavlink", addr).unwrap();
-        assert_eq!(sample_time(&ap, &mut dec), Some(20_833));
+        ap.send(&answer(0));
+        ap.sock.send_to(b"not mavlink", ap.server).unwrap();
+        assert_eq!(sample_time(&ap.sock, &mut ap.dec), Some(20_833));
         stop.store(true, Ordering::Relaxed);
         let stats = handle.join().unwrap();
         assert_eq!(stats.control_periods, 1);

@@ -6,6 +6,12 @@
 //! only means "motors idle on the ground"), AUTO 3 (the RL planner flies the uploaded mission, leg by
 //! leg, as GUIDED flies a goal), GUIDED 4 (the RL planner flies to the goal), LOITER 5 (the PID holds
 //! a point), LAND 9 (descend, disarm on touchdown).
+//!
+//! The floor ends what cannot go on: a vehicle holding a point above the floor that is pressed onto
+//! it (a downdraft or a wind it cannot fight) lands rather than be dragged along the floor with its
+//! motors fighting; LAND on the floor disarms whether or not the wind still pushes it; and a fence
+//! breach on the floor disarms at once. With the floor's friction that stops a vehicle the wind
+//! would otherwise blow away, so a breach ends disarmed on the ground in any wind (`check_fence`).
 
 use crate::fence::Fence;
 use crate::mission::Mission;
@@ -148,6 +154,12 @@ pub struct Fsm {
     pub(crate) mission_params: Vec<(&'static str, f64)>,
     /// The mode the GCS-loss failsafe interrupted, resumed when the GCS comes back during the hold.
     resume: Option<FlightMode>,
+    /// The heading to fly [rad, ENU: from east toward north; 0 faces east], set by whatever goal
+    /// or command carries one (a MAVLink heading converts with `home::yaw_from_heading_deg`).
+    pub yaw: f64,
+    /// Where a landing the fence failsafe hurried goes: inside the fence, on the floor, flown by
+    /// the PID's hold at full authority rather than at LAND_SPEED.
+    descend_to: Option<Vector3<f64>>,
 }
 
 impl Default for Fsm {
@@ -174,6 +186,8 @@ impl Default for Fsm {
             mission: Mission::default(),
             mission_params: Vec::new(),
             resume: None,
+            yaw: 0.0,
+            descend_to: None,
         }
     }
 }
@@ -191,6 +205,8 @@ const FLOOR_S: f64 = 1.0;
 const FLOOR_SINK_MPS: f64 = 0.05;
 /// How far inside the fence a breach holds [m].
 const FENCE_HOLD_MARGIN_M: f64 = 0.5;
+/// A vehicle the breach hold cannot stop, this far past the fence, lands at once [m].
+const FENCE_LAND_MARGIN_M: f64 = 0.2;
 
 impl Fsm {
     /// Whether a flight started from the ground since the last call: then PID, observer and
@@ -234,7 +250,7 @@ impl Fsm {
             }
             FlightMode::Loiter => self.hold.map_or(Activity::Off, Activity::Hold),
             FlightMode::Land if self.landed => Activity::Off,
-            FlightMode::Land => Activity::Land,
+            FlightMode::Land => self.descend_to.map_or(Activity::Land, Activity::Hold),
         }
     }
 
@@ -315,6 +331,7 @@ impl Fsm {
             self.say(Severity::Warning, "land refused: not armed");
             return Verdict::Denied;
         }
+        self.descend_to = None;
         if self.mode != FlightMode::Land {
             self.mode = FlightMode::Land;
             self.interrupt();
@@ -335,8 +352,9 @@ impl Fsm {
         if mode == self.mode {
             return Verdict::Accepted;
         }
-        // A mode the operator chose ends whatever the failsafe would have resumed.
+        // A mode the operator chose ends whatever the failsafe would have resumed or hurried.
         self.resume = None;
+        self.descend_to = None;
         match mode {
             FlightMode::Stabilize if self.flying() => {
                 self.say(
@@ -405,15 +423,24 @@ impl Fsm {
         if self.landed && self.armed && flying_activity && pos.z > AIRBORNE_Z {
             self.landed = false;
         }
-        let resting = pos.z < GROUND_Z && vel.norm() < REST_V;
+        let on_floor = pos.z < GROUND_Z;
+        let resting = on_floor && vel.norm() < REST_V;
+        self.check_contact(pos);
         let landing = self.mode == FlightMode::Land && self.armed && !self.landed;
+        if landing && on_floor && self.fence_failsafe == FenceFailsafe::Landing {
+            // The fence's landing ends on the floor at once: the wind may still be dragging it.
+            self.disarm_on_ground(resting, "fence breached: on the floor, disarmed");
+            return;
+        }
         // Motors idle and not sinking: on the ground, or held up by an updraft the idle thrust
         // cannot beat; either way LAND is over.
         let stalled = landing && self.motors_at_floor && vel.z > -FLOOR_SINK_MPS;
         self.floor_s = if stalled { self.floor_s + dt } else { 0.0 };
-        if landing && resting {
+        // On the floor is touchdown even while a wind drags the vehicle along it: disarmed, the
+        // floor holds it. A hop off the floor does not start the count again; a climb does.
+        if landing && on_floor {
             self.touchdown_s += dt;
-        } else {
+        } else if !landing || pos.z > AIRBORNE_Z {
             self.touchdown_s = 0.0;
         }
         if landing && (self.touchdown_s >= TOUCHDOWN_S || self.floor_s >= FLOOR_S) {
@@ -422,25 +449,60 @@ impl Fsm {
             } else {
                 "landed (motors at their floor, not descending), disarmed"
             };
-            self.landed = resting;
-            self.armed = false;
-            self.goal = None;
-            self.hold = None;
-            self.gcs_failsafe = GcsFailsafe::Clear;
-            self.fence_failsafe = FenceFailsafe::Clear;
-            self.touchdown_s = 0.0;
-            self.floor_s = 0.0;
-            self.interrupt();
-            self.say(Severity::Info, how);
+            self.disarm_on_ground(resting, how);
         }
         if !self.armed && resting {
             self.landed = true;
         }
     }
 
-    /// The geofence failsafe, once per control period at sim time `now` [s]: the vehicle outside
+    /// A hold (LOITER, a failsafe's hold, a takeoff) that was airborne and touches the floor
+    /// cannot hold its point: it lands, rather than drag the vehicle along the floor with its
+    /// motors fighting (pressed down, it hops along at the speed of the wind).
+    fn check_contact(&mut self, pos: &Vector3<f64>) {
+        let holding_above = matches!(self.activity(), Activity::Hold(h) if h.z > AIRBORNE_Z);
+        if !holding_above || self.landed || pos.z >= GROUND_Z {
+            return;
+        }
+        // A failsafe that was holding is landing now.
+        if matches!(self.fence_failsafe, FenceFailsafe::Holding(_)) {
+            self.fence_failsafe = FenceFailsafe::Landing;
+        }
+        if matches!(self.gcs_failsafe, GcsFailsafe::Holding(_)) {
+            self.gcs_failsafe = GcsFailsafe::Landing;
+        }
+        self.land_now("pressed onto the floor, cannot hold: landing");
+    }
+
+    /// A failsafe's landing: LAND from now, the running action stopped, the reason said.
+    fn land_now(&mut self, why: &str) {
+        self.mode = FlightMode::Land;
+        self.interrupt();
+        self.say(Severity::Critical, why);
+    }
+
+    /// Disarm a vehicle on the floor (touchdown, or a breach there): motors off, goals and
+    /// failsafes cleared.
+    fn disarm_on_ground(&mut self, resting: bool, how: &str) {
+        self.landed = resting;
+        self.armed = false;
+        self.goal = None;
+        self.hold = None;
+        self.gcs_failsafe = GcsFailsafe::Clear;
+        self.fence_failsafe = FenceFailsafe::Clear;
+        self.touchdown_s = 0.0;
+        self.floor_s = 0.0;
+        self.descend_to = None;
+        self.interrupt();
+        self.say(Severity::Info, how);
+    }
+
+    /// The geofence failsafe, once per control period at sim time `now` [s]. The vehicle outside
     /// the fence (FENCE_RAD, FENCE_ALT) holds at the nearest point half a metre inside, then lands
-    /// after FS_LAND_TMO, as the GCS-loss failsafe does.
+    /// after FS_LAND_TMO, as the GCS-loss failsafe does; sooner when the hold cannot stop it (half a
+    /// metre further out: the wind is stronger than the vehicle). A breach on the floor disarms at
+    /// once, and so does the floor during the hold or the landing (see `update`): in a wind no hold
+    /// can fight, the vehicle ends disarmed on the ground close to where it crossed the fence.
     pub fn check_fence(&mut self, now: f64, pos: &Vector3<f64>, p: &Params) {
         if !self.flying() {
             return;
@@ -451,6 +513,15 @@ impl Fsm {
         };
         match self.fence_failsafe {
             FenceFailsafe::Clear if !fence.contains(pos) => {
+                let at = format!("{:.1} {:.1} {:.1}", pos.x, pos.y, pos.z);
+                if pos.z < GROUND_Z {
+                    self.say(
+                        Severity::Critical,
+                        format!("fence breached at {at}: on the floor"),
+                    );
+                    self.disarm_on_ground(false, "fence breached on the floor: disarmed");
+                    return;
+                }
                 let inside = fence.clamp(pos, FENCE_HOLD_MARGIN_M);
                 self.fence_failsafe = FenceFailsafe::Holding(now);
                 self.mode = FlightMode::Loiter;
@@ -458,17 +529,20 @@ impl Fsm {
                 self.interrupt();
                 self.say(
                     Severity::Critical,
-                    format!(
-                        "fence breached at {:.1} {:.1} {:.1}: holding",
-                        pos.x, pos.y, pos.z
-                    ),
+                    format!("fence breached at {at}: holding"),
                 );
+            }
+            FenceFailsafe::Holding(_) if fence.excess(pos) > FENCE_LAND_MARGIN_M => {
+                // Down to the floor inside the fence as fast as the PID goes: every second in
+                // the air is another metre or more of drift.
+                let inside = fence.clamp(pos, FENCE_HOLD_MARGIN_M);
+                self.descend_to = Some(Vector3::new(inside.x, inside.y, 0.0));
+                self.fence_failsafe = FenceFailsafe::Landing;
+                self.land_now("fence breached, the hold cannot stop it: landing");
             }
             FenceFailsafe::Holding(since) if now - since > p.get(params::FS_LAND_TMO) => {
                 self.fence_failsafe = FenceFailsafe::Landing;
-                self.mode = FlightMode::Land;
-                self.interrupt();
-                self.say(Severity::Critical, "fence breached: landing");
+                self.land_now("fence breached: landing");
             }
             _ => {}
         }
@@ -545,9 +619,7 @@ impl Fsm {
             GcsFailsafe::Holding(since) => {
                 if now - since > p.get(params::FS_LAND_TMO) && self.armed {
                     self.gcs_failsafe = GcsFailsafe::Landing;
-                    self.mode = FlightMode::Land;
-                    self.interrupt();
-                    self.say(Severity::Critical, "GCS heartbeat lost: landing");
+                    self.land_now("GCS heartbeat lost: landing");
                 }
             }
             GcsFailsafe::Landing => {}

@@ -274,3 +274,112 @@ fn sim_loss_stops_commanding_and_a_restart_starts_over() {
     assert!(!f.armed && f.landed);
     assert!(f.notices.iter().any(|n| n.text.contains("restarted")));
 }
+
+/// Airborne in LOITER, holding (2, 0, 1), with the FS_LAND_TMO of `land_tmo`.
+fn holding_in_the_air(land_tmo: f32) -> (Fsm, Params) {
+    let mut p = Params::default();
+    p.set(params::FS_LAND_TMO, land_tmo).unwrap();
+    let mut f = ready();
+    f.arm();
+    f.takeoff(1.0, &GROUND, &p);
+    f.update(&Vector3::new(2.0, 0.0, 0.8), &Vector3::zeros(), 1.0 / 240.0);
+    assert!(f.flying());
+    (f, p)
+}
+
+#[test]
+fn a_hold_pressed_onto_the_floor_lands_and_disarms_though_the_wind_drags_it() {
+    let (mut f, _) = holding_in_the_air(10.0);
+    // A downdraft presses it onto the floor while a wind drags it along: no more holding.
+    let dragged = Vector3::new(0.8, 0.8, 0.0);
+    f.update(&Vector3::new(2.2, 0.1, 0.01), &dragged, 1.0 / 240.0);
+    assert_eq!(f.mode, FlightMode::Land);
+    assert!(f
+        .notices
+        .iter()
+        .any(|n| n.text == "pressed onto the floor, cannot hold: landing"));
+    // On the floor is touchdown though it still slides: disarmed after TOUCHDOWN_S (counted
+    // from the contact).
+    let mut t = 1.0 / 240.0;
+    while f.armed {
+        f.update(&Vector3::new(2.2 + t, 0.1, 0.0), &dragged, 1.0 / 240.0);
+        t += 1.0 / 240.0;
+        assert!(t < 0.5, "still armed after {t} s on the floor");
+    }
+    assert!(t >= TOUCHDOWN_S - 1e-9, "{t}");
+    assert_eq!(f.activity(), Activity::Off);
+    // A take-off from the floor is not a hold pressed onto it: it has not been airborne yet.
+    let p = Params::default();
+    let mut g = ready();
+    g.arm();
+    g.takeoff(1.0, &GROUND, &p);
+    for _ in 0..100 {
+        g.update(&GROUND, &Vector3::zeros(), 1.0 / 240.0);
+    }
+    assert_eq!(g.mode, FlightMode::Loiter);
+}
+
+#[test]
+fn a_breach_on_the_floor_disarms_at_once() {
+    let (mut f, p) = holding_in_the_air(10.0);
+    // Dragged along the floor across the fence (its hold above the floor, say, not yet noticed).
+    let out = Vector3::new(5.1, 0.0, 0.0);
+    f.check_fence(20.0, &out, &p);
+    assert!(!f.armed);
+    assert_eq!(f.activity(), Activity::Off);
+    assert!(f
+        .notices
+        .iter()
+        .any(|n| n.text == "fence breached on the floor: disarmed"));
+    assert!(!f.critical(), "over: disarmed on the ground");
+}
+
+#[test]
+fn a_breach_the_hold_cannot_stop_goes_straight_down_inside_and_disarms_on_the_floor() {
+    let (mut f, p) = holding_in_the_air(10.0);
+    let dt = 1.0 / 240.0;
+    f.check_fence(20.0, &Vector3::new(5.05, 0.0, 0.8), &p);
+    assert!(matches!(f.fence_failsafe, FenceFailsafe::Holding(_)));
+    // Still inside the margin: the hold goes on.
+    f.check_fence(20.1, &Vector3::new(5.15, 0.0, 0.7), &p);
+    assert_eq!(f.mode, FlightMode::Loiter);
+    // Pushed further out: the wind is stronger than the hold. Land now, not after FS_LAND_TMO,
+    // and at the PID's full authority toward the floor inside the fence.
+    let epoch = f.epoch;
+    f.check_fence(20.2, &Vector3::new(5.3, 0.0, 0.6), &p);
+    assert_eq!(f.mode, FlightMode::Land);
+    assert!(f.epoch > epoch);
+    let Activity::Hold(to) = f.activity() else {
+        panic!("a hurried landing is flown as a hold: {:?}", f.activity())
+    };
+    assert!((to - Vector3::new(4.5, 0.0, 0.0)).norm() < 1e-9, "{to:?}");
+    // The floor ends it at once, sliding or not.
+    f.update(
+        &Vector3::new(5.4, 0.0, 0.3),
+        &Vector3::new(1.0, 0.0, -2.0),
+        dt,
+    );
+    assert!(f.armed);
+    f.update(
+        &Vector3::new(5.5, 0.0, 0.0),
+        &Vector3::new(1.0, 0.0, 0.0),
+        dt,
+    );
+    assert!(!f.armed);
+    assert!(f
+        .notices
+        .iter()
+        .any(|n| n.text == "fence breached: on the floor, disarmed"));
+    // Within FS_LAND_TMO, whatever the wind.
+    let (mut g, p) = holding_in_the_air(2.0);
+    g.check_fence(20.0, &Vector3::new(5.05, 0.0, 0.8), &p);
+    g.check_fence(22.1, &Vector3::new(5.0, 0.0, 0.8), &p);
+    assert_eq!(g.mode, FlightMode::Land, "FS_LAND_TMO after the breach");
+    assert_eq!(g.activity(), Activity::Land, "a plain landing where it is");
+    g.update(
+        &Vector3::new(5.0, 0.0, 0.0),
+        &Vector3::new(0.5, 0.0, 0.0),
+        dt,
+    );
+    assert!(!g.armed, "the fence's landing ends on the floor");
+}
