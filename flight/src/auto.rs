@@ -46,6 +46,7 @@ impl Fsm {
                     self.goal_reached = false;
                 }
                 Effect::Param(name, v) => self.mission_params.push((name, v)),
+                Effect::Heading(yaw) => self.yaw = yaw,
                 Effect::Land => {
                     self.say(Severity::Info, "mission: NAV_LAND");
                     self.land();

@@ -8,9 +8,9 @@
 //!
 //! | command | params used | what AUTO does |
 //! |---|---|---|
-//! | NAV_TAKEOFF (22) | z = altitude | climb straight up to z above home |
-//! | NAV_WAYPOINT (16) | p1 hold [s], p2 acceptance radius [m] (0: ARR_TOL), x/y/z | fly there with the RL planner |
-//! | NAV_LAND (21) | x/y (0, 0: here) | fly over x/y, then LAND mode (descend, disarm on touchdown) |
+//! | NAV_TAKEOFF (22) | p4 heading, z = altitude | climb straight up to z above home |
+//! | NAV_WAYPOINT (16) | p1 hold [s], p2 acceptance radius [m] (0: ARR_TOL), p4 heading, x/y/z | fly there with the RL planner |
+//! | NAV_LAND (21) | p4 heading, x/y (0, 0: here) | fly over x/y, then LAND mode (descend, disarm on touchdown) |
 //! | DO_CHANGE_SPEED (178) | p2 speed [m/s] (−1: unchanged) | V_MAX for the rest of the flight |
 //! | USER_1 (31010) | p1 SER_W in [0, 1] | the planner's preference from here on |
 //!
@@ -18,7 +18,9 @@
 //! station will not show the vehicle as flying through this item", its example being a set-parameter
 //! item), where MAV_CMD_DO_SET_PARAMETER is deprecated and addresses a parameter by its index.
 //! Positions are global (GLOBAL[_INT] above mean sea level, GLOBAL_RELATIVE_ALT[_INT] above home),
-//! converted around the fixed home (`home`); every position must lie inside the geofence.
+//! converted around the fixed home (`home`); every position must lie inside the geofence. A NAV
+//! item's param 4 is the heading to face from that item on (compass degrees; NaN keeps the one
+//! flown).
 
 // The _INT frame names are superseded in common.xml, but QGroundControl, MAVSDK and MAVProxy send them.
 #![allow(deprecated)]
@@ -110,8 +112,19 @@ impl Step {
         if seq == 0 {
             return Ok(Step::Home);
         }
-        let [p1, p2, _, _] = w.params;
+        let [p1, p2, _, p4] = w.params;
         let position = |need_alt: bool| position(seq, w, params, need_alt);
+        let nav = matches!(
+            w.command,
+            MavCmd::MAV_CMD_NAV_TAKEOFF | MavCmd::MAV_CMD_NAV_WAYPOINT | MavCmd::MAV_CMD_NAV_LAND
+        );
+        if nav && p4.is_infinite() {
+            return Err(refuse(
+                MAV_MISSION_INVALID_PARAM4,
+                seq,
+                "heading (param 4) must be degrees or NaN",
+            ));
+        }
         match w.command {
             MavCmd::MAV_CMD_NAV_TAKEOFF => takeoff(seq, w, params),
             MavCmd::MAV_CMD_NAV_WAYPOINT => waypoint(seq, w, position(true)?),
@@ -244,6 +257,18 @@ pub struct Item {
     pub step: Step,
 }
 
+impl Item {
+    /// The heading a NAV item asks for (param 4, compass degrees) as marq's yaw [rad, ENU].
+    pub fn heading(&self) -> Option<f64> {
+        let nav = matches!(
+            self.step,
+            Step::Takeoff { .. } | Step::Waypoint { .. } | Step::Land { .. }
+        );
+        let h = self.wire.params[3];
+        (nav && h.is_finite()).then(|| home::yaw_from_heading_deg(h as f64))
+    }
+}
+
 /// What the vehicle should do about the mission's progress.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Effect {
@@ -253,6 +278,8 @@ pub enum Effect {
     Land,
     /// Set a parameter for the rest of the flight (not saved to the parameter file).
     Param(&'static str, f64),
+    /// Face this heading from now on [rad, ENU].
+    Heading(f64),
     /// The last item is done: hold.
     Complete,
 }
@@ -387,7 +414,8 @@ impl Mission {
         Ok(self.enter(pos, on_ground))
     }
 
-    /// Run the current item: DO items apply and pass at once; a NAV item yields its leg.
+    /// Run the current item: DO items apply and pass at once; a NAV item yields its leg (and its
+    /// heading, when it gives one).
     fn enter(&mut self, pos: &Vector3<f64>, on_ground: bool) -> Vec<Effect> {
         let mut out = Vec::new();
         loop {
@@ -396,6 +424,9 @@ impl Mission {
                 out.push(Effect::Complete);
                 return out;
             };
+            if let Some(yaw) = item.heading() {
+                out.push(Effect::Heading(yaw));
+            }
             match item.step {
                 Step::Home => {}
                 Step::Speed(v) => {
@@ -515,21 +546,59 @@ mod tests {
 
     use MavCmd::*;
 
+    /// A NAV item's params with its heading (param 4) NaN: the heading flown is kept.
+    const NAV: [f32; 4] = [0.0, 0.0, 0.0, f32::NAN];
+
     fn three_waypoints() -> Vec<WireItem> {
         vec![
-            item(MAV_CMD_NAV_WAYPOINT, [0.0; 4], [0.0, 0.0, 0.0]),
-            item(MAV_CMD_NAV_TAKEOFF, [0.0; 4], [0.0, 0.0, 1.0]),
+            item(MAV_CMD_NAV_WAYPOINT, NAV, [0.0, 0.0, 0.0]),
+            item(MAV_CMD_NAV_TAKEOFF, NAV, [0.0, 0.0, 1.0]),
             item(MAV_CMD_USER_1, [0.9, 0.0, 0.0, 0.0], [0.0; 3]),
-            item(MAV_CMD_NAV_WAYPOINT, [0.0, 0.2, 0.0, 0.0], [1.0, 0.0, 1.0]),
+            item(
+                MAV_CMD_NAV_WAYPOINT,
+                [0.0, 0.2, 0.0, f32::NAN],
+                [1.0, 0.0, 1.0],
+            ),
             item(MAV_CMD_DO_CHANGE_SPEED, [1.0, 0.3, -1.0, 0.0], [0.0; 3]),
-            item(MAV_CMD_NAV_WAYPOINT, [1.0, 0.2, 0.0, 0.0], [1.0, 1.0, 1.0]),
-            item(MAV_CMD_NAV_WAYPOINT, [0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 1.5]),
+            item(
+                MAV_CMD_NAV_WAYPOINT,
+                [1.0, 0.2, 0.0, f32::NAN],
+                [1.0, 1.0, 1.0],
+            ),
+            item(MAV_CMD_NAV_WAYPOINT, NAV, [0.0, 1.0, 1.5]),
             WireItem {
                 x: 0,
                 y: 0,
-                ..item(MAV_CMD_NAV_LAND, [0.0; 4], [0.0, 0.0, 0.0])
+                ..item(MAV_CMD_NAV_LAND, NAV, [0.0, 0.0, 0.0])
             },
         ]
+    }
+
+    #[test]
+    fn a_nav_item_with_a_heading_turns_the_vehicle_from_there_on() {
+        let mut wires = three_waypoints();
+        wires[1].params[3] = 0.0; // take off facing north
+        wires[3].params[3] = 90.0; // the first waypoint facing east
+        let mut m = load(&wires).unwrap();
+        let ground = Vector3::new(0.0, 0.0, 0.0);
+        let e = m.begin(&ground, true).unwrap();
+        assert_eq!(e[0], Effect::Heading(std::f64::consts::FRAC_PI_2));
+        assert!(matches!(e[1], Effect::Fly(_)));
+        let up = Vector3::new(0.0, 0.0, 1.0);
+        let e = m.step(&up, &up, 1.0, 0.05);
+        assert!(e.contains(&Effect::Heading(0.0)), "{e:?}");
+        // NaN keeps the heading: no Heading effect for the next legs.
+        let Some(&Effect::Fly(wp1)) = e.last() else {
+            panic!("{e:?}")
+        };
+        let e = m.step(&wp1, &wp1, 2.0, 0.05);
+        assert!(!e.iter().any(|x| matches!(x, Effect::Heading(_))), "{e:?}");
+        // An infinite heading is no heading: the item is refused.
+        let mut bad = three_waypoints();
+        bad[3].params[3] = f32::INFINITY;
+        let r = load(&bad).unwrap_err();
+        assert_eq!(r.result, MavMissionResult::MAV_MISSION_INVALID_PARAM4);
+        assert!(r.text.contains("item 3 heading"), "{}", r.text);
     }
 
     #[test]
@@ -657,7 +726,7 @@ mod tests {
     fn land_with_a_position_flies_there_first() {
         let mut w = three_waypoints();
         w.truncate(2);
-        w.push(item(MAV_CMD_NAV_LAND, [0.0; 4], [1.0, 1.0, 0.0]));
+        w.push(item(MAV_CMD_NAV_LAND, NAV, [1.0, 1.0, 0.0]));
         let mut m = load(&w).unwrap();
         m.set_current(2).unwrap();
         let air = Vector3::new(0.0, 0.0, 1.0);

@@ -5,7 +5,8 @@
 //! measured body rates instead of finite differences of Euler angles, which spike at yaw wrap-around
 //! and on the first call after a reset (`RateError::EulerDifference` restores the reference's, for
 //! the paper-code profile). Everything else (gains, clips, PWM limits, the un-halved rotation error)
-//! is kept.
+//! is kept, but for a heading commanded exactly behind the nose, which the rotation error cannot see
+//! (`off_the_dead_point`; never for the yaw-0 targets training flies).
 //!
 //! Two switches, off in the DSL configuration and on in the flight profile's (`PidGains`): a tilt
 //! limit on the position loop's force, and a desaturating mixer that keeps the torques when a
@@ -128,6 +129,7 @@ impl Pid {
             Vector3::z()
         };
         let x_c = Vector3::new(target.yaw.cos(), target.yaw.sin(), 0.0);
+        let x_c = off_the_dead_point(x_c, &r, target.yaw);
         let y_d = z_d.cross(&x_c);
         let y_d = if y_d.norm() > 1e-9 {
             y_d.normalize()
@@ -167,6 +169,22 @@ impl Pid {
         }
         pwm.map(|p| v.pwm2rpm_scale * p.clamp(v.min_pwm, v.max_pwm) + v.pwm2rpm_const)
     }
+}
+
+/// The yaw loop's one blind spot: a heading exactly opposite the nose. The rotation error is
+/// 2·sin(180°) = 0 there, so a vehicle that faces exactly away from its target heading (a sim that
+/// starts at yaw 0 told to face west) never starts to turn; one a hair off it turns the short way,
+/// as every other heading does, wrap-around included. So the target is moved a milliradian
+/// counter-clockwise when it is within 45 µrad of the dead point. Only for a non-zero target yaw:
+/// every target the training env and the batched PID fly has yaw 0, and keeps the reference's bits.
+fn off_the_dead_point(x_c: Vector3<f64>, r: &Matrix3<f64>, yaw: f64) -> Vector3<f64> {
+    const NUDGE_RAD: f64 = 1e-3;
+    let nose = Vector3::new(r[(0, 0)], r[(1, 0)], 0.0);
+    if yaw == 0.0 || nose.norm() < 1e-6 || nose.normalize().dot(&x_c) > -1.0 + 1e-9 {
+        return x_c;
+    }
+    let (s, c) = NUDGE_RAD.sin_cos();
+    Vector3::new(c * x_c.x - s * x_c.y, s * x_c.x + c * x_c.y, 0.0)
 }
 
 /// The force with its horizontal part scaled down so its direction is within `tilt` of vertical,
@@ -280,5 +298,76 @@ mod tests {
             reference.control(&est(0.01, 0.0), &target),
             gyro_still.control(&est(0.01, 0.0), &target)
         );
+    }
+
+    /// Fly the flight profile's PID on the sim holding (0, 0, 1) facing `yaw`, from rest there
+    /// facing `from` [rad], for `seconds`: the heading error at the end [rad], when it last came
+    /// within 1° [s], and the worst position error on the way [m].
+    fn fly_heading(from: f64, yaw: f64, seconds: f64) -> (f64, f64, f64) {
+        use crate::home::wrap_pi;
+        use nalgebra::UnitQuaternion;
+        let cfg = crate::Config::flight();
+        let dt = 1.0 / 240.0;
+        let mut pid = Pid::new(cfg.vehicle, cfg.pid, dt);
+        let hold = Vector3::new(0.0, 0.0, 1.0);
+        let mut w = sim::World::new(sim::Params::cf2x(), hold, sim::Wind::Calm);
+        w.state.att = UnitQuaternion::from_euler_angles(0.0, 0.0, from);
+        let target = Target {
+            yaw,
+            ..Target::hold(hold)
+        };
+        let (mut worst, mut within_since) = (0.0f64, f64::NAN);
+        for k in 0..(seconds / dt).round() as usize {
+            let e = Estimate {
+                pos: w.state.pos,
+                att: w.state.att,
+                vel: w.state.vel,
+                body_rates: w.state.body_rates,
+                time: w.time(),
+            };
+            let rpm = pid.control(&e, &target);
+            w.step(&rpm);
+            worst = worst.max((w.state.pos - hold).norm());
+            let err = wrap_pi(w.state.att.euler_angles().2 - yaw).abs();
+            if err >= 1f64.to_radians() {
+                within_since = f64::NAN;
+            } else if within_since.is_nan() {
+                within_since = (k + 1) as f64 * dt;
+            }
+        }
+        let end = wrap_pi(w.state.att.euler_angles().2 - yaw);
+        (end, within_since, worst)
+    }
+
+    /// The yaw loop flies a commanded heading the short way round, across ±180° too, and holds
+    /// the point while it turns; a heading exactly behind the nose turns as well.
+    #[test]
+    fn the_yaw_loop_turns_to_any_heading_the_short_way() {
+        let deg = f64::to_radians;
+        for (from, to) in [
+            (0.0, 90.0),
+            (0.0, -90.0),
+            (170.0, -170.0),
+            (-170.0, 170.0),
+            (0.0, 179.0),
+            (0.0, 180.0),
+            (90.0, -90.0),
+        ] {
+            let (end, within, worst) = fly_heading(deg(from), deg(to), 8.0);
+            assert!(
+                end.abs() < deg(0.5),
+                "{from}° → {to}°: {:.2}° off",
+                end.to_degrees()
+            );
+            assert!(
+                within < 4.0,
+                "{from}° → {to}°: within 1° only after {within} s"
+            );
+            assert!(worst < 0.01, "{from}° → {to}°: {worst} m off the point");
+        }
+        // Across ±180° the short way is 20°: as quick as any 20° turn.
+        let (_, across, _) = fly_heading(deg(170.0), deg(-170.0), 8.0);
+        let (_, plain, _) = fly_heading(deg(10.0), deg(30.0), 8.0);
+        assert!((across - plain).abs() < 0.05, "{across} vs {plain}");
     }
 }
