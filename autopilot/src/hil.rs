@@ -3,6 +3,10 @@
 //! exchange (wire convention in `hilmsg`). `step` is the `Plant::actuate` of a flight: send the
 //! command answering the current sample, return when the next sample has arrived.
 //!
+//! A real-time sim sends a sample every period whether answered or not, so when the autopilot was
+//! slower than a period (a busy machine) several wait in the socket: all are read and the newest is
+//! flown, so the estimate is never older than the last sample that arrived.
+//!
 //! Faults: a sample that repeats (the lockstep sim resending because our answer was lost) is
 //! answered again; a sample older than the last one means the sim restarted; no new sample within
 //! the timeout means the link is lost. The socket is connected, so the kernel drops datagrams from
@@ -160,17 +164,29 @@ impl HilLink {
     /// Wait up to `timeout` for one datagram; return the sample it carries, if any.
     fn receive(&mut self, timeout: Duration) -> Option<hilmsg::Truth> {
         self.set_timeout(timeout);
-        let n = match self.socket.recv(&mut self.buf) {
-            Ok(n) => n,
-            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                return None
-            }
+        match self.socket.recv(&mut self.buf) {
+            Ok(n) => self.truth(n),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => None,
             Err(_) => {
                 // ECONNREFUSED: the sim is not (yet) there. Not data; wait instead of spinning.
                 std::thread::sleep(timeout.min(Duration::from_millis(20)));
-                return None;
+                None
             }
-        };
+        }
+    }
+
+    /// One datagram already waiting (the socket non-blocking): `None` when there is none,
+    /// `Some(None)` for one that carries no sample.
+    fn receive_waiting(&mut self) -> Option<Option<hilmsg::Truth>> {
+        match self.socket.recv(&mut self.buf) {
+            Ok(n) => Some(self.truth(n)),
+            Err(e) if e.kind() == ErrorKind::WouldBlock => None,
+            Err(_) => Some(None),
+        }
+    }
+
+    /// The sample in the `n` bytes received, if they are one.
+    fn truth(&mut self, n: usize) -> Option<hilmsg::Truth> {
         let frames = self.decoder.decode(&self.buf[..n]).ok()?;
         let mut truth = None;
         for f in frames {
@@ -206,6 +222,7 @@ impl HilLink {
             }
             if let Some(t) = self.receive(left.min(NUDGE)) {
                 let restarted = self.estimate.is_some() && t.time_usec < self.time_usec;
+                let (t, _) = self.newest_after(t);
                 self.accept(&t);
                 return if restarted {
                     Err(HilError::Restarted)
@@ -215,6 +232,39 @@ impl HilLink {
             }
             self.heartbeat(true);
         }
+    }
+
+    /// `first` and whatever samples are already waiting behind it, without blocking: the newest
+    /// of them. Each step between consecutive samples is checked against the control period; a
+    /// sample older than its predecessor (a sim restarted meanwhile) ends the reading with that
+    /// sample and `Restarted`.
+    fn newest_after(&mut self, first: hilmsg::Truth) -> (hilmsg::Truth, Option<HilError>) {
+        let mut newest = first;
+        if self.socket.set_nonblocking(true).is_err() {
+            return (newest, None);
+        }
+        let mut result = None;
+        // Bounded: a second of samples at 240 Hz is more than a socket buffer holds.
+        for _ in 0..256 {
+            let Some(datagram) = self.receive_waiting() else {
+                break;
+            };
+            let Some(t) = datagram else { continue };
+            if t.time_usec < newest.time_usec {
+                newest = t;
+                result = Some(HilError::Restarted);
+                break;
+            }
+            if t.time_usec > newest.time_usec {
+                result = self.check_rate(t.time_usec - newest.time_usec).err();
+                newest = t;
+                if result.is_some() {
+                    break;
+                }
+            }
+        }
+        let _ = self.socket.set_nonblocking(false);
+        (newest, result)
     }
 
     /// A sim step shorter than the period, or no step of one period in `RATE_SAMPLES`, is a sim at
@@ -260,8 +310,9 @@ impl HilLink {
             match self.receive(left.min(NUDGE)) {
                 Some(t) if t.time_usec > self.time_usec => {
                     self.check_rate(t.time_usec - self.time_usec)?;
+                    let (t, failed) = self.newest_after(t);
                     self.accept(&t);
-                    return Ok(());
+                    return failed.map_or(Ok(()), Err);
                 }
                 Some(t) if t.time_usec < self.time_usec => {
                     self.accept(&t);

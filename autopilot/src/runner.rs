@@ -571,7 +571,11 @@ impl Autopilot {
                 plant.io.pace_anchor = None;
             }
             Activity::Hold(p) => {
-                let rpm = self.guided.stepper.pid.control(&est, &Target::hold(p));
+                let target = Target {
+                    yaw: plant.io.fsm.yaw,
+                    ..Target::hold(p)
+                };
+                let rpm = self.guided.stepper.pid.control(&est, &target);
                 let _ = plant.period(&rpm);
             }
             Activity::Land => {
@@ -580,7 +584,7 @@ impl Autopilot {
                 let target = Target {
                     pos: self.land_target,
                     vel: Vector3::new(0.0, 0.0, -speed),
-                    yaw: 0.0,
+                    yaw: plant.io.fsm.yaw,
                 };
                 let rpm = self.guided.stepper.pid.control(&est, &target);
                 let _ = plant.period(&rpm);

@@ -1,5 +1,6 @@
 //! One Rust ground station for marq: the MAVLink 2 client that `sil --demo`, `sil bench` and the
-//! end-to-end tests fly the autopilot with. Heartbeats, commands with their COMMAND_ACK (retried),
+//! end-to-end tests fly the autopilot with. Heartbeats, commands with their COMMAND_ACK (retried;
+//! an ack addressed to another station is not ours and is set aside, as MAVSDK does),
 //! goals in marq's ENU frame, parameters with their echo, STATUSTEXT reassembled from MAVLink 2
 //! chunks, and waits that end early when a supervisor says the vehicle died.
 
@@ -10,11 +11,16 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 use wire::link::{Decoder, Encoder};
 
-/// A ground station: MAVLink 2 as system 255 / component 190, heartbeats twice a second while it
-/// waits, an inbox of what the autopilot said and not yet waited past, and a history of all of it.
+/// A ground station: MAVLink 2 as system 255 / component 190 (or another identity), heartbeats
+/// twice a second while it waits, an inbox of what the autopilot said and not yet waited past, and
+/// a history of all of it.
 pub struct Station {
     pub socket: UdpSocket,
     pub autopilot: Option<SocketAddr>,
+    /// This station's (system, component).
+    pub id: (u8, u8),
+    /// COMMAND_ACKs addressed to another station, set aside: (command, result, target).
+    pub foreign_acks: Vec<(u16, u8, (u8, u8))>,
     enc: Encoder,
     dec: Decoder,
     pub inbox: VecDeque<MavMessage>,
@@ -39,13 +45,20 @@ pub struct Station {
 
 impl Station {
     pub fn new(socket: UdpSocket, key: Option<[u8; 32]>) -> Station {
+        Station::with_id(socket, key, (255, 190))
+    }
+
+    /// A station speaking as `id` (system, component): two stations on one link need two.
+    pub fn with_id(socket: UdpSocket, key: Option<[u8; 32]>, id: (u8, u8)) -> Station {
         socket
             .set_read_timeout(Some(Duration::from_millis(20)))
             .expect("read timeout");
         Station {
             socket,
             autopilot: None,
-            enc: Encoder::new(255, 190, key),
+            id,
+            foreign_acks: Vec::new(),
+            enc: Encoder::new(id.0, id.1, key),
             dec: Decoder::new(false, key),
             inbox: VecDeque::new(),
             last_heartbeat: None,
@@ -124,9 +137,19 @@ impl Station {
                     if f.header.system_id == 1 && f.header.component_id == 1 {
                         self.autopilot = Some(src);
                     }
-                    if f.msgid == 77 && f.message.is_none() && f.payload.len() >= 3 {
-                        let cmd = u16::from_le_bytes([f.payload[0], f.payload[1]]);
-                        self.raw_acks.push((cmd, f.payload[2]));
+                    if f.msgid == 77 {
+                        // The extension bytes the dialect's struct drops: whom the ack is for
+                        // (MAVLink 2 trims trailing zeros: a missing byte is 0, "anyone").
+                        let byte = |i: usize| f.payload.get(i).copied().unwrap_or(0);
+                        let cmd = u16::from_le_bytes([byte(0), byte(1)]);
+                        let to = (byte(8), byte(9));
+                        if to.0 != 0 && (to.0 != self.id.0 || (to.1 != 0 && to.1 != self.id.1)) {
+                            self.foreign_acks.push((cmd, byte(2), to));
+                            continue;
+                        }
+                        if f.message.is_none() {
+                            self.raw_acks.push((cmd, byte(2)));
+                        }
                     }
                     if let Some(m) = f.message {
                         if let MavMessage::STATUSTEXT(t) = &m {

@@ -1,5 +1,5 @@
-//! COMMAND_LONG and COMMAND_INT: every command addressed to us gets a COMMAND_ACK, with the reason
-//! for a refusal in a STATUSTEXT beside it.
+//! COMMAND_LONG and COMMAND_INT: every command addressed to us gets a COMMAND_ACK addressed to its
+//! sender, with the reason for a refusal in a STATUSTEXT beside it.
 
 use super::telemetry::{autopilot_version, build, telemetry};
 use super::{for_us, say, setpoint, Ctx, Reply};
@@ -8,40 +8,51 @@ use flight::params;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 
-/// A command as either message carries it. COMMAND_INT's x/y stay exact (degrees × 1e7 would lose
-/// a third of a metre as the f32 params of COMMAND_LONG).
+/// A command as either message carries it, and who sent it. COMMAND_INT's x/y stay exact (degrees
+/// × 1e7 would lose a third of a metre as the f32 params of COMMAND_LONG).
 pub struct Cmd {
     pub command: MavCmd,
     pub p: [f32; 7],
     /// COMMAND_INT only: its frame and x, y as integers.
     pub int: Option<(MavFrame, i32, i32)>,
+    /// The sender (system, component): the ack is addressed to it.
+    pub from: (u8, u8),
 }
 
 impl Cmd {
-    pub fn long(command: MavCmd, p: [f32; 7]) -> Cmd {
+    pub fn long(command: MavCmd, p: [f32; 7], from: (u8, u8)) -> Cmd {
         Cmd {
             command,
             p,
             int: None,
+            from,
         }
     }
 
-    pub fn int(c: &COMMAND_INT_DATA) -> Cmd {
+    pub fn int(c: &COMMAND_INT_DATA, from: (u8, u8)) -> Cmd {
         Cmd {
             command: c.command,
             p: [
                 c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
             ],
             int: Some((c.frame, c.x, c.y)),
+            from,
         }
+    }
+
+    fn ack(&self, result: MavResult) -> Reply {
+        ack(self.command as u16, result, self.from)
     }
 }
 
-pub(crate) fn ack(cmd: MavCmd, result: MavResult) -> Reply {
-    Reply::Msg(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-        command: cmd,
+/// COMMAND_ACK for command id `command` (raw, so ids the dialect cannot name are answered too),
+/// addressed to `to` (system, component), so each of several ground stations can tell its own.
+pub(crate) fn ack(command: u16, result: MavResult, to: (u8, u8)) -> Reply {
+    Reply::Ack {
+        command,
         result,
-    }))
+        to,
+    }
 }
 
 pub(crate) fn verdict_result(v: Verdict) -> MavResult {
@@ -122,6 +133,7 @@ fn run(c: &Cmd, ctx: &mut Ctx, out: &mut Vec<Reply>) {
             }
         }
         MavCmd::MAV_CMD_DO_REPOSITION => setpoint::reposition(c, ctx, out),
+        MavCmd::MAV_CMD_CONDITION_YAW => setpoint::condition_yaw(c, ctx, out),
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => match whole(p[0]) {
             None => MavResult::MAV_RESULT_DENIED,
             Some(id) => match ctx.rates.set_interval_us(id, p[1]) {
@@ -135,7 +147,7 @@ fn run(c: &Cmd, ctx: &mut Ctx, out: &mut Vec<Reply>) {
         MavCmd::MAV_CMD_REQUEST_MESSAGE => {
             match whole(p[0]).and_then(|id| telemetry(id, ctx.snapshot)) {
                 Some(m) => {
-                    out.push(ack(cmd, MavResult::MAV_RESULT_ACCEPTED));
+                    out.push(c.ack(MavResult::MAV_RESULT_ACCEPTED));
                     out.push(m);
                     return;
                 }
@@ -143,18 +155,25 @@ fn run(c: &Cmd, ctx: &mut Ctx, out: &mut Vec<Reply>) {
             }
         }
         MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
-            out.push(ack(cmd, MavResult::MAV_RESULT_ACCEPTED));
+            out.push(c.ack(MavResult::MAV_RESULT_ACCEPTED));
             out.push(Reply::Msg(MavMessage::AUTOPILOT_VERSION(
                 autopilot_version(),
             )));
             return;
         }
         MavCmd::MAV_CMD_GET_HOME_POSITION => {
-            out.push(ack(cmd, MavResult::MAV_RESULT_ACCEPTED));
+            out.push(c.ack(MavResult::MAV_RESULT_ACCEPTED));
             out.extend(build(HOME_POSITION_DATA::ID, ctx.snapshot).map(Reply::Msg));
             return;
         }
-        _ => MavResult::MAV_RESULT_UNSUPPORTED,
+        other => {
+            say(
+                out,
+                Severity::Notice,
+                format!("command {} not supported", other as u32),
+            );
+            MavResult::MAV_RESULT_UNSUPPORTED
+        }
     };
-    out.push(ack(cmd, result));
+    out.push(c.ack(result));
 }

@@ -151,10 +151,12 @@ impl GcsLink {
     pub fn send_reply(&mut self, r: &Reply) {
         match r {
             Reply::Msg(m) => self.send(m),
-            Reply::RawAck(cmd, result) => {
-                let mut payload = [0u8; 3];
-                payload[..2].copy_from_slice(&cmd.to_le_bytes());
-                payload[2] = *result;
+            Reply::Ack {
+                command,
+                result,
+                to,
+            } => {
+                let payload = super::ack_payload(*command, *result, *to);
                 self.send_raw(COMMAND_ACK_DATA::ID, COMMAND_ACK_DATA::EXTRA_CRC, &payload);
             }
             Reply::Raw(id, crc, payload) => self.send_raw(*id, *crc, payload),

@@ -280,10 +280,7 @@ fn item(from: (u8, u8), m: Incoming, mtype: u8, ctx: &mut Ctx, out: &mut Vec<Rep
     }
     let Some(up) = ctx.fsm.mission.upload.as_mut() else {
         if m.current == 2 {
-            let (lat, lon) = (m.wire.x as f64 * 1e-7, m.wire.y as f64 * 1e-7);
-            setpoint::guided_item(m.wire.frame, lat, lon, m.wire.z, ctx, out, |r| {
-                ack(from, r, 0)
-            });
+            setpoint::guided_item(&m.wire, ctx, out, |r| ack(from, r, 0));
         } else {
             say(
                 out,
@@ -336,24 +333,65 @@ fn item(from: (u8, u8), m: Incoming, mtype: u8, ctx: &mut Ctx, out: &mut Vec<Rep
     }
 }
 
-/// A mission item whose command the dialect cannot name: the upload ends, refused.
+/// A mission item the dialect cannot decode (a command, frame or mission_type common.xml does not
+/// define): in an upload, the upload ends refused with the field named; a guided waypoint
+/// (current = 2) is refused with its MISSION_ACK; any other gets the notice a stray item gets.
 pub fn undecodable_item(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
-    let from = (f.header.system_id as u8, f.header.component_id);
-    let Some(up) = &ctx.fsm.mission.upload else {
-        return;
-    };
-    if up.partner != from || f.payload.len() < 32 || mission_type(f, 37) != 0 {
+    use super::undecodable::{byte, u16_at, unknown_command, unknown_frame};
+    use MavMissionResult::*;
+    if !for_us(byte(f, 32), byte(f, 33)) {
         return;
     }
-    let seq = u16::from_le_bytes([f.payload[28], f.payload[29]]);
-    let cmd = u16::from_le_bytes([f.payload[30], f.payload[31]]);
-    ctx.fsm.mission.upload = None;
-    say(
-        out,
-        Severity::Warning,
-        format!("mission refused: item {seq} command {cmd} unknown"),
-    );
-    out.push(ack(from, MavMissionResult::MAV_MISSION_UNSUPPORTED, 0));
+    let from = (f.header.system_id as u8, f.header.component_id);
+    let (seq, cmd, frame, mtype) = (u16_at(f, 28), u16_at(f, 30), byte(f, 34), byte(f, 37));
+    let (result, why) = if mtype > 2 && mtype != 255 {
+        (
+            MAV_MISSION_UNSUPPORTED,
+            format!("mission type {mtype} unknown"),
+        )
+    } else if unknown_frame(frame) {
+        (
+            MAV_MISSION_UNSUPPORTED_FRAME,
+            format!("frame {frame} unknown"),
+        )
+    } else if unknown_command(cmd) {
+        (MAV_MISSION_UNSUPPORTED, format!("command {cmd} unknown"))
+    } else {
+        (MAV_MISSION_ERROR, "a field out of range".to_string())
+    };
+    match &ctx.fsm.mission.upload {
+        Some(up) if up.partner == from => {
+            ctx.fsm.mission.upload = None;
+            say(
+                out,
+                Severity::Warning,
+                format!("mission refused: item {seq} {why}"),
+            );
+        }
+        Some(_) => {
+            say(
+                out,
+                Severity::Notice,
+                "mission upload refused: another is under way",
+            );
+            out.push(ack(from, MAV_MISSION_DENIED, mtype));
+            return;
+        }
+        None if byte(f, 35) == 2 => say(
+            out,
+            Severity::Warning,
+            format!("guided goal refused: {why}"),
+        ),
+        None => {
+            say(
+                out,
+                Severity::Notice,
+                format!("mission item {seq} ignored: no upload under way ({why})"),
+            );
+            return;
+        }
+    }
+    out.push(ack(from, result, mtype));
 }
 
 fn send_item(to: (u8, u8), seq: u16, float: bool, mtype: u8, ctx: &mut Ctx, out: &mut Vec<Reply>) {

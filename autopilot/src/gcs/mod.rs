@@ -5,9 +5,11 @@
 //!
 //! Conventions (reference/mavlink.md §3): system 1 / component 1, MAVLink 2 out, MAVLink 1 in
 //! accepted unless signing is on; `target_component` 0 accepted; COMMAND_ACK for every command
-//! addressed to us (UNSUPPORTED for the unknown, even ids the dialect cannot name); commands for
-//! another system are not ours to answer, so they get a STATUSTEXT and change nothing. Any message
-//! from a ground station counts as a sign of life for the GCS-loss failsafe, not only heartbeats.
+//! addressed to us, addressed to its sender (UNSUPPORTED for the unknown, even ids the dialect
+//! cannot name); a message whose fields the dialect cannot decode is answered from its raw bytes
+//! (`undecodable`); commands for another system are not ours to answer, so they get a STATUSTEXT
+//! and change nothing. Any message from a ground station counts as a sign of life for the
+//! GCS-loss failsafe, not only heartbeats.
 
 // SET_MODE, REQUEST_DATA_STREAM, MISSION_ITEM/MISSION_REQUEST and the old capability/home requests
 // are superseded in common.xml but QGroundControl, MAVProxy and pymavlink still send them.
@@ -20,11 +22,12 @@ mod link;
 pub mod mission;
 mod setpoint;
 mod telemetry;
+mod undecodable;
 
 pub use flight::home::{local_to_global, HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG};
 pub use link::{resolve_endpoints, Endpoint, GcsLink};
 pub use mission::mission_events;
-pub use setpoint::POSITION_ONLY_MASK;
+pub use setpoint::{POSITION_ONLY_MASK, POSITION_YAW_MASK};
 pub use telemetry::{
     autopilot_version, build, heartbeat, statustext, statustext_payloads, telemetry, Rates,
     Snapshot, DEFAULT_RATES,
@@ -35,15 +38,20 @@ use crate::link::Frame;
 use flight::fsm::{Fsm, Severity};
 use flight::params::Params;
 use mavlink::dialects::common::*;
-use mavlink::MessageData;
 
 /// A reply to send (a handful per frame, so the size of a whole message inline does not matter).
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Reply {
     Msg(MavMessage),
-    /// COMMAND_ACK for a command id the dialect cannot name (raw u16 id, MAV_RESULT).
-    RawAck(u16, u8),
+    /// COMMAND_ACK with its extension fields, which the dialect's struct drops: the command id
+    /// (raw, so an id the dialect cannot name is answered too), the result, and the sender it is
+    /// addressed to (target_system, target_component).
+    Ack {
+        command: u16,
+        result: MavResult,
+        to: (u8, u8),
+    },
     /// A message the dialect's structs cannot express (extension fields): id, CRC extra, payload.
     Raw(u32, u8, Vec<u8>),
     /// A STATUSTEXT of any length: the link splits it into chunks when it exceeds 50 bytes.
@@ -72,6 +80,11 @@ impl Ctx<'_> {
 
 pub(crate) fn for_us(sys: u8, comp: u8) -> bool {
     (sys == 0 || sys == AUTOPILOT_SYSID) && (comp == 0 || comp == AUTOPILOT_COMPID)
+}
+
+/// Who sent a frame (system, component): where an answer is addressed.
+pub(crate) fn sender(f: &Frame) -> (u8, u8) {
+    (f.header.system_id as u8, f.header.component_id)
 }
 
 /// A sender that is not the vehicle itself: a ground station, a companion computer, a script.
@@ -107,7 +120,7 @@ fn param_name(id: &mavlink::types::CharArray<16>) -> String {
 /// caller's to send).
 pub fn handle(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
     let Some(msg) = &f.message else {
-        undecodable(f, ctx, out);
+        undecodable::answer(f, ctx, out);
         return;
     };
     let heartbeat = matches!(msg, MavMessage::HEARTBEAT(_));
@@ -132,11 +145,11 @@ pub fn handle(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
             let p = [
                 c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
             ];
-            let cmd = command::Cmd::long(c.command, p);
+            let cmd = command::Cmd::long(c.command, p, sender(f));
             command::addressed(c.target_system, c.target_component, &cmd, ctx, out);
         }
         MavMessage::COMMAND_INT(c) => {
-            let cmd = command::Cmd::int(c);
+            let cmd = command::Cmd::int(c, sender(f));
             command::addressed(c.target_system, c.target_component, &cmd, ctx, out);
         }
         MavMessage::SET_MODE(m) => {
@@ -170,6 +183,10 @@ pub fn handle(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
                 return;
             }
             let name = param_name(&s.param_id);
+            if s.param_type != MavParamType::MAV_PARAM_TYPE_REAL32 {
+                undecodable::param_type_refused(&name, s.param_type as u8, ctx, out);
+                return;
+            }
             match ctx.params.set_saved(&name, s.param_value) {
                 Ok((i, _)) => out.extend(param_value(ctx.params, i)),
                 Err(e) => {
@@ -206,21 +223,14 @@ fn addressed_to_us(msg: &MavMessage) -> bool {
     for_us(target.0, target.1)
 }
 
-/// A CRC-valid frame the dialect cannot decode: answer a COMMAND_LONG whose command id we cannot
-/// name, and refuse a mission item whose command we cannot name.
-fn undecodable(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
-    if f.msgid == COMMAND_LONG_DATA::ID && f.payload.len() >= 30 {
-        let target = f.payload.get(30).copied().unwrap_or(0);
-        let comp = f.payload.get(31).copied().unwrap_or(0);
-        if for_us(target, comp) {
-            out.push(Reply::RawAck(
-                u16::from_le_bytes([f.payload[28], f.payload[29]]),
-                MavResult::MAV_RESULT_UNSUPPORTED as u8,
-            ));
-        }
-    } else if f.msgid == MISSION_ITEM_INT_DATA::ID || f.msgid == MISSION_ITEM_DATA::ID {
-        mission::undecodable_item(f, ctx, out);
-    }
+/// The COMMAND_ACK payload with its extensions: command, result, progress 0, result_param2 0,
+/// and the sender it answers (target_system, target_component).
+pub(crate) fn ack_payload(command: u16, result: MavResult, to: (u8, u8)) -> [u8; 10] {
+    let mut p = [0u8; 10];
+    p[..2].copy_from_slice(&command.to_le_bytes());
+    p[2] = result as u8;
+    (p[8], p[9]) = to;
+    p
 }
 
 #[cfg(test)]

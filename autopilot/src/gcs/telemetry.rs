@@ -6,6 +6,7 @@
 
 #![allow(deprecated)]
 
+use super::setpoint::POSITION_YAW_MASK;
 use super::Reply;
 use crate::frames;
 use crate::link::Counters;
@@ -15,9 +16,6 @@ use flight::plant::Estimate;
 use mavlink::dialects::common::*;
 use mavlink::MessageData;
 use nalgebra::Vector3;
-
-/// Position type mask "position only" (yaw and yaw rate ignored) = 3576.
-pub const POSITION_ONLY_MASK: u16 = 3576;
 
 /// Telemetry messages we stream, with default rates [Hz] (PX4's "normal" link, a little faster for
 /// position so a map moves smoothly).
@@ -143,8 +141,9 @@ pub struct Snapshot {
     pub critical: bool,
     pub landed: bool,
     pub landing: bool,
-    /// Where the vehicle is being taken (ENU).
+    /// Where the vehicle is being taken (ENU), and the heading it is to face [rad, ENU].
     pub target: Option<Vector3<f64>>,
+    pub yaw: f64,
     pub gcs: Counters,
     pub hil: Counters,
     pub sim_ok: bool,
@@ -170,6 +169,7 @@ impl Snapshot {
                 flight::fsm::Activity::Hold(h) => Some(h),
                 _ => None,
             },
+            yaw: fsm.yaw,
             sim_ok: fsm.sim_ok,
             booting: !fsm.sim_seen,
             mission_seq: fsm.mission.current,
@@ -309,9 +309,9 @@ fn position_target_local_ned(s: &Snapshot) -> Option<MavMessage> {
             afx: 0.0,
             afy: 0.0,
             afz: 0.0,
-            yaw: 0.0,
+            yaw: frames::yaw_enu_to_ned(s.yaw) as f32,
             yaw_rate: 0.0,
-            type_mask: PositionTargetTypemask::from_bits_truncate(POSITION_ONLY_MASK),
+            type_mask: PositionTargetTypemask::from_bits_truncate(POSITION_YAW_MASK),
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
         },
     ))

@@ -4,6 +4,7 @@ use super::*;
 use crate::link::{Decoder, Encoder};
 use flight::fsm::FlightMode;
 use flight::plant::Estimate;
+use mavlink::MessageData;
 use nalgebra::Vector3;
 
 fn frame(msg: MavMessage) -> Frame {
@@ -69,12 +70,42 @@ impl World {
 }
 
 fn acks(r: &[Reply]) -> Vec<(MavCmd, MavResult)> {
+    use num_traits::FromPrimitive;
+    raw_acks(r)
+        .into_iter()
+        .filter_map(|(c, result, _)| MavCmd::from_u16(c).map(|c| (c, result)))
+        .collect()
+}
+
+/// Every COMMAND_ACK: command id, result, and whom it is addressed to.
+fn raw_acks(r: &[Reply]) -> Vec<(u16, MavResult, (u8, u8))> {
     r.iter()
         .filter_map(|x| match x {
-            Reply::Msg(MavMessage::COMMAND_ACK(a)) => Some((a.command, a.result)),
+            Reply::Ack {
+                command,
+                result,
+                to,
+            } => Some((*command, *result, *to)),
             _ => None,
         })
         .collect()
+}
+
+/// `msg` as it would arrive with the payload bytes at `patch` replaced: a CRC-valid frame with
+/// field values the dialect may not define.
+fn patched(msg: MavMessage, patch: &[(usize, u8)]) -> Frame {
+    let f = frame(msg);
+    let mut payload = f.payload.clone();
+    for &(i, b) in patch {
+        if payload.len() <= i {
+            payload.resize(i + 1, 0);
+        }
+        payload[i] = b;
+    }
+    let mut bytes = Vec::new();
+    let crc = <MavMessage as mavlink::Message>::extra_crc(f.msgid);
+    Encoder::new(255, 190, None).encode_payload(f.msgid, crc, &payload, &mut bytes);
+    Decoder::new(true, None).decode(&bytes).unwrap().remove(0)
 }
 
 #[test]
@@ -156,7 +187,183 @@ fn unknown_command_ids_are_unsupported() {
     );
     let f = Decoder::new(true, None).decode(&bytes).unwrap().remove(0);
     let mut w = World::new();
-    assert_eq!(w.send(f), [Reply::RawAck(31999, 3)]);
+    let r = w.send(f);
+    assert_eq!(
+        raw_acks(&r),
+        [(31999, MavResult::MAV_RESULT_UNSUPPORTED, (255, 190))]
+    );
+    assert_eq!(texts(&r), ["command 31999 not supported"]);
+}
+
+/// Every ack is addressed to the station that sent the command, so two stations on one link can
+/// each tell theirs.
+#[test]
+fn acks_are_addressed_to_their_sender() {
+    let mut w = World::new();
+    let arm = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: 1.0,
+        command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        target_system: 1,
+        ..Default::default()
+    });
+    for (sys, comp) in [(255u8, 190u8), (245, 0), (1, 240)] {
+        let mut bytes = Vec::new();
+        Encoder::new(sys, comp, None).encode(&arm, &mut bytes);
+        let f = Decoder::new(true, None).decode(&bytes).unwrap().remove(0);
+        let r = w.send(f);
+        assert_eq!(
+            raw_acks(&r),
+            [(400, MavResult::MAV_RESULT_ACCEPTED, (sys, comp))]
+        );
+    }
+    assert_eq!(
+        ack_payload(400, MavResult::MAV_RESULT_DENIED, (245, 7)),
+        [0x90, 0x01, 2, 0, 0, 0, 0, 0, 245, 7],
+        "command, result, progress, result_param2, target_system, target_component"
+    );
+}
+
+/// Values the dialect cannot name (a frame 200, a command 31337, a param_type 99, a mission_type
+/// 7) are answered, with the field named, as the decodable refusals are.
+#[test]
+fn frames_the_dialect_cannot_decode_are_answered_with_the_reason() {
+    let mut w = World::new();
+    let air = Vector3::new(1.0, 0.0, 1.0);
+    w.flying_guided(air);
+    w.send(local_sp(0.0, 0.0, -1.0, POSITION_ONLY_MASK));
+    let int = |command: MavCmd, frame: MavFrame| {
+        MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+            command,
+            frame,
+            target_system: 1,
+            target_component: 1,
+            param1: f32::NAN,
+            param4: f32::NAN,
+            ..Default::default()
+        })
+    };
+    // COMMAND_INT: an unknown frame with a known command is DENIED, an unknown command UNSUPPORTED.
+    let repo = int(
+        MavCmd::MAV_CMD_DO_REPOSITION,
+        MavFrame::MAV_FRAME_GLOBAL_INT,
+    );
+    for frame_byte in [200u8, 255] {
+        let r = w.send(patched(repo.clone(), &[(32, frame_byte)]));
+        assert_eq!(
+            raw_acks(&r),
+            [(192, MavResult::MAV_RESULT_DENIED, (255, 190))]
+        );
+        assert_eq!(
+            texts(&r),
+            [format!("command 192 refused: frame {frame_byte} unknown")]
+        );
+    }
+    for cmd in [31337u16, 65535] {
+        let [lo, hi] = cmd.to_le_bytes();
+        let r = w.send(patched(repo.clone(), &[(28, lo), (29, hi)]));
+        assert_eq!(
+            raw_acks(&r),
+            [(cmd, MavResult::MAV_RESULT_UNSUPPORTED, (255, 190))]
+        );
+    }
+    // Setpoints with a frame the dialect has no name for: refused with the frame, the vehicle
+    // holding where it is.
+    let sp = local_sp(0.0, 0.0, -2.0, POSITION_ONLY_MASK);
+    let global = frame(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(
+        SET_POSITION_TARGET_GLOBAL_INT_DATA {
+            type_mask: PositionTargetTypemask::from_bits_truncate(POSITION_ONLY_MASK),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            ..Default::default()
+        },
+    ))
+    .message
+    .unwrap();
+    for (msg, frame_byte) in [
+        (sp.message.clone().unwrap(), 200u8),
+        (sp.message.unwrap(), 255),
+        (global, 200),
+    ] {
+        let r = w.send(patched(msg, &[(52, frame_byte)]));
+        assert_eq!(
+            texts(&r),
+            [format!(
+                "setpoint refused: frame {frame_byte} unknown: holding here"
+            )]
+        );
+    }
+    assert_eq!(w.fsm.goal, Some(air), "holds where it is");
+    // PARAM_SET with a param_type 0 or 99: the unchanged value is echoed, with the reason.
+    let set = MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: 0.9,
+        target_system: 1,
+        target_component: 1,
+        param_id: "SER_W".into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    for t in [0u8, 99] {
+        let r = w.send(patched(set.clone(), &[(22, t)]));
+        let echo = r.iter().find_map(|x| match x {
+            Reply::Msg(MavMessage::PARAM_VALUE(v)) => Some(v.param_value),
+            _ => None,
+        });
+        assert_eq!(echo, Some(0.5), "{r:?}");
+        assert!(
+            texts(&r)[0].contains(&format!("param_type {t} unknown")),
+            "{r:?}"
+        );
+    }
+    // A decodable type that is not REAL32 is refused the same way.
+    let int32 = patched(set, &[(22, MavParamType::MAV_PARAM_TYPE_INT32 as u8)]);
+    assert!(texts(&w.send(int32))[0].contains("MAV_PARAM_TYPE_INT32"));
+    assert_eq!(w.params.get(flight::params::SER_W), 0.5);
+    // A mission item with frame 250 ends the upload as an unsupported frame, not a command.
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 2,
+        target_system: 1,
+        target_component: 1,
+    });
+    w.send(frame(count.clone()));
+    let item = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+        seq: 0,
+        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+        frame: MavFrame::MAV_FRAME_GLOBAL,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    let r = w.send(patched(item, &[(34, 250)]));
+    assert!(
+        r.contains(&Reply::Msg(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: 255,
+            target_component: 190,
+            mavtype: MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME,
+        }))),
+        "{r:?}"
+    );
+    assert_eq!(texts(&r), ["mission refused: item 0 frame 250 unknown"]);
+    assert!(w.fsm.mission.upload.is_none());
+    // A mission_type common.xml does not define: MISSION_ACK UNSUPPORTED with that type.
+    let r = w.send(patched(count, &[(4, 7)]));
+    assert!(
+        r.contains(&Reply::Raw(
+            MISSION_ACK_DATA::ID,
+            MISSION_ACK_DATA::EXTRA_CRC,
+            vec![255, 190, MavMissionResult::MAV_MISSION_UNSUPPORTED as u8, 7]
+        )),
+        "{r:?}"
+    );
+    // For another system: a notice, no answer, no change.
+    let r = w.send(patched(
+        int(
+            MavCmd::MAV_CMD_DO_REPOSITION,
+            MavFrame::MAV_FRAME_GLOBAL_INT,
+        ),
+        &[(30, 7), (32, 200)],
+    ));
+    assert!(raw_acks(&r).is_empty());
+    assert!(texts(&r)[0].contains("for system 7"), "{r:?}");
 }
 
 #[test]
@@ -386,15 +593,70 @@ fn a_goal_the_fence_refuses_leaves_the_vehicle_holding_and_says_so() {
 }
 
 #[test]
-fn setpoints_asking_for_velocity_or_yaw_are_refused_not_half_flown() {
+fn setpoints_asking_for_velocity_or_a_yaw_rate_are_refused_not_half_flown() {
     let mut w = World::new();
     let air = Vector3::new(1.0, 0.0, 1.0);
     w.flying_guided(air);
-    for mask in [0u16, 2552, 3576 & !(1 << 4)] {
+    for mask in [0u16, 3576 & !(1 << 11), 3576 & !(1 << 4)] {
         let r = w.send(local_sp(0.0, 0.0, -1.0, mask));
-        assert!(texts(&r)[0].contains("is flown"), "{mask}: {r:?}");
+        assert!(texts(&r)[0].contains("are flown"), "{mask}: {r:?}");
         assert_eq!(w.fsm.goal, Some(air), "{mask}");
     }
+}
+
+/// A setpoint with its yaw (type_mask 2552, yaw in radians clockwise from north) turns the
+/// heading to fly; one that ignores the yaw keeps it; the echo carries both.
+#[test]
+fn a_setpoint_with_a_yaw_sets_the_heading() {
+    let mut w = World::new();
+    w.flying_guided(Vector3::new(1.0, 0.0, 1.0));
+    let mut sp = local_sp(0.0, 0.0, -1.0, POSITION_YAW_MASK);
+    if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(t)) = &mut sp.message {
+        t.yaw = std::f32::consts::PI; // south
+    }
+    let r = w.send(sp);
+    assert_eq!(w.fsm.goal, Some(Vector3::new(0.0, 0.0, 1.0)));
+    assert!(
+        (w.fsm.yaw + std::f64::consts::FRAC_PI_2).abs() < 1e-6,
+        "{}",
+        w.fsm.yaw
+    );
+    assert!(texts(&r).contains(&"heading 180°".to_string()), "{r:?}");
+    let echo = r.iter().find_map(|x| match x {
+        Reply::Msg(MavMessage::POSITION_TARGET_LOCAL_NED(t)) => Some(t.clone()),
+        _ => None,
+    });
+    let echo = echo.expect("the goal echoed");
+    assert_eq!(echo.type_mask.bits(), POSITION_YAW_MASK);
+    assert!(
+        (echo.yaw.abs() - std::f32::consts::PI).abs() < 1e-5,
+        "south: {}",
+        echo.yaw
+    );
+    w.send(local_sp(0.5, 0.0, -1.0, POSITION_ONLY_MASK));
+    assert!(
+        (w.fsm.yaw + std::f64::consts::FRAC_PI_2).abs() < 1e-6,
+        "kept"
+    );
+    // A yaw that is not a number is refused, the goal with it.
+    let mut bad = local_sp(0.0, 0.5, -1.0, POSITION_YAW_MASK);
+    if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(t)) = &mut bad.message {
+        t.yaw = f32::NAN;
+    }
+    assert!(texts(&w.send(bad))[0].contains("yaw is not a number"));
+    // CONDITION_YAW, absolute and relative.
+    let r = w.send(cmd(MavCmd::MAV_CMD_CONDITION_YAW, 90.0, 0.0, 0.0, 1));
+    assert_eq!(acks(&r)[0].1, MavResult::MAV_RESULT_ACCEPTED);
+    assert!(w.fsm.yaw.abs() < 1e-9, "east");
+    let mut rel = cmd(MavCmd::MAV_CMD_CONDITION_YAW, 45.0, 0.0, 0.0, 1);
+    if let Some(MavMessage::COMMAND_LONG(c)) = &mut rel.message {
+        (c.param3, c.param4) = (-1.0, 1.0);
+    }
+    w.send(rel);
+    assert!(
+        (w.fsm.yaw - std::f64::consts::FRAC_PI_4).abs() < 1e-9,
+        "north-east"
+    );
 }
 
 #[test]
@@ -439,9 +701,16 @@ fn global_setpoints_and_do_reposition_become_local_goals() {
     let r = w.send(repo(f32::NAN, MavFrame::MAV_FRAME_GLOBAL));
     assert_eq!(acks(&r)[0].1, MavResult::MAV_RESULT_ACCEPTED, "{r:?}");
     assert!((w.fsm.goal.unwrap() - Vector3::new(0.5, 0.5, 2.0)).norm() < 0.02);
-    let r = w.send(repo(0.3, MavFrame::MAV_FRAME_GLOBAL));
+    assert_eq!(w.fsm.yaw, 0.0, "NaN keeps the heading");
+    // MAVSDK always sends a yaw: 0 is north, 90 east (marq's yaw π/2 and 0).
+    for (deg, yaw) in [(0.0, std::f64::consts::FRAC_PI_2), (90.0, 0.0)] {
+        let r = w.send(repo(deg, MavFrame::MAV_FRAME_GLOBAL));
+        assert_eq!(acks(&r)[0].1, MavResult::MAV_RESULT_ACCEPTED, "{r:?}");
+        assert!((w.fsm.yaw - yaw).abs() < 1e-9, "{deg}: {}", w.fsm.yaw);
+    }
+    let r = w.send(repo(f32::INFINITY, MavFrame::MAV_FRAME_GLOBAL));
     assert_eq!(acks(&r)[0].1, MavResult::MAV_RESULT_DENIED);
-    assert!(texts(&r)[0].contains("yaw"));
+    assert!(texts(&r)[0].contains("heading"));
     let r = w.send(repo(f32::NAN, MavFrame::MAV_FRAME_LOCAL_NED));
     assert_eq!(acks(&r)[0].1, MavResult::MAV_RESULT_DENIED);
 }
