@@ -138,19 +138,7 @@ impl HilLink {
             return;
         }
         self.last_heartbeat = Some(Instant::now());
-        let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-        if self.armed {
-            base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-        }
-        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: self.custom_mode,
-            mavtype: MavType::MAV_TYPE_QUADROTOR,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
-            base_mode: base,
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        });
-        self.send(&hb);
+        self.send(&hilmsg::heartbeat(self.armed, self.custom_mode));
     }
 
     fn set_timeout(&mut self, d: Duration) {

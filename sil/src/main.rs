@@ -70,6 +70,10 @@ pub(crate) struct Cli {
     /// Without --demo: the sim's own MAVLink endpoint for the wind parameters (SIM_WIND_X/Y/Z).
     #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:14590")]
     sim_gcs_listen: SocketAddr,
+    /// Exit when standard input closes (set by the tests, so no `sil` outlives its parent; its
+    /// children follow it).
+    #[arg(long, hide = true)]
+    die_with_parent: bool,
 }
 
 fn parse_speed(s: &str) -> Result<f64, String> {
@@ -97,6 +101,16 @@ fn main() -> ExitCode {
         Ok(c) => c,
         Err(e) => return marq_cli::exit(e, "sil"),
     };
+    if cli.die_with_parent {
+        std::thread::spawn(|| {
+            use std::io::Read;
+            let mut sink = [0u8; 64];
+            let mut stdin = std::io::stdin();
+            while matches!(stdin.read(&mut sink), Ok(n) if n > 0) {}
+            // The children's stdin pipes close with this process: they stop too.
+            std::process::exit(0);
+        });
+    }
     if let Some(w) = &cli.wind {
         if let Err(e) = w.parse::<sim_wind::Spec>() {
             eprintln!("error: {e} (see `sil --help`)");

@@ -615,14 +615,7 @@ mod tests {
     }
 
     fn heartbeat() -> MavMessage {
-        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_QUADROTOR,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        })
+        hilmsg::heartbeat(false, 0)
     }
 
     /// A socket that speaks as the autopilot (system 1, component 1) to `server`.

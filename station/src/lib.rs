@@ -311,13 +311,19 @@ impl Station {
         ));
     }
 
-    /// PARAM_SET, returning the echoed value.
+    /// PARAM_SET to the autopilot, returning the echoed value.
     pub fn param_set(&mut self, name: &str, value: f32) -> Option<f32> {
+        self.param_set_to(name, value, (1, 1))
+    }
+
+    /// PARAM_SET to `target` (system, component; the sim's wind endpoint is 1/200), returning
+    /// the echoed value.
+    pub fn param_set_to(&mut self, name: &str, value: f32, target: (u8, u8)) -> Option<f32> {
         for _ in 0..3 {
             self.send(&MavMessage::PARAM_SET(PARAM_SET_DATA {
                 param_value: value,
-                target_system: 1,
-                target_component: 1,
+                target_system: target.0,
+                target_component: target.1,
                 param_id: name.into(),
                 param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
             }));

@@ -115,9 +115,13 @@ def test_mavsdk_decodes_the_mode_sets_a_parameter_flies_a_mission_and_the_action
         await first(drone.telemetry.position(),
                     lambda p: abs(p.latitude_deg - lat) < 1e-6 and abs(p.longitude_deg - lon) < 1.5e-6
                     and abs(p.relative_altitude_m - 1.2) < 0.1)
-        # A yaw it cannot fly is refused, not ignored.
-        with pytest.raises(mavsdk.action.ActionError):
-            await drone.action.goto_location(lat, lon, HOME[2] + 1.0, 90.0)
+        # MAVSDK always sends a yaw: north (0) and east (90) are accepted and flown.
+        for (x, y, yaw) in ((0.0, 0.5, 0.0), (-0.5, 0.0, 90.0)):
+            lat, lon = enu_to_latlon(x, y)
+            await drone.action.goto_location(lat, lon, HOME[2] + 1.0, yaw)
+            await first(drone.telemetry.position(),
+                        lambda p: abs(p.latitude_deg - lat) < 1e-6 and abs(p.longitude_deg - lon) < 1.5e-6
+                        and abs(p.relative_altitude_m - 1.0) < 0.1)
         await drone.action.land()
         await first(drone.telemetry.armed(), lambda a: not a, 60)
 

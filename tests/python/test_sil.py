@@ -255,9 +255,12 @@ def test_a_second_script_after_the_first_left_flies_instead_of_sitting_in_the_fa
     assert r.returncode == 0, r.stderr + sil.procs.logs()
     wait_until(lambda: "landed, disarmed" in procs.log("autopilot"), 30,
                "the failsafe to land the abandoned vehicle")
-    before = procs.log("autopilot").count("GCS heartbeat lost: holding")
     r = run_script("goto.py", "--enu", "0", "0", "1", "--tolerance", "0.1", "-v", "--connect", sil.url(0),
                    "--timeout", "20", "--arrival-timeout", "30", timeout=60)
     assert r.returncode == 0, r.stderr + sil.procs.logs()
     assert reached_errors_cm(r.stdout)[0] <= 10.0
-    assert procs.log("autopilot").count("GCS heartbeat lost: holding") == before, procs.log("autopilot")
+    # -v prints every STATUSTEXT the vehicle sent while the script was connected: none of them is
+    # the failsafe. (After the script exits the failsafe rightly fires again, 1 s later by the
+    # vehicle's clock; counting the autopilot's log after the exit raced that on a busy machine.)
+    assert "vehicle: " in r.stderr, r.stderr
+    assert "GCS heartbeat lost" not in r.stderr, r.stderr

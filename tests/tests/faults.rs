@@ -344,3 +344,205 @@ fn sigterm_stops_cleanly_and_the_tlog_keeps_the_last_exchange() {
         records.len()
     );
 }
+
+/// `msg` encoded by the station's identity with the payload bytes at `patch` replaced: a
+/// CRC-valid frame carrying values the dialect does not define.
+fn patched(msg: &MavMessage, patch: &[(usize, u8)]) -> Vec<u8> {
+    let mut bytes = Vec::new();
+    let mut enc = autopilot::link::Encoder::new(255, 190, None);
+    enc.encode(msg, &mut bytes);
+    let frame = autopilot::link::Decoder::new(true, None)
+        .decode(&bytes)
+        .unwrap()
+        .remove(0);
+    let mut payload = frame.payload.clone();
+    for &(i, b) in patch {
+        if payload.len() <= i {
+            payload.resize(i + 1, 0);
+        }
+        payload[i] = b;
+    }
+    let crc = <MavMessage as mavlink::Message>::extra_crc(frame.msgid);
+    let mut out = Vec::new();
+    enc.encode_payload(frame.msgid, crc, &payload, &mut out);
+    out
+}
+
+/// The hostile values a fuzzer sends, each a field the dialect cannot name: every one addressed
+/// to the vehicle is answered with the right reason, and the time each answer took is printed.
+#[test]
+fn values_the_dialect_cannot_name_are_each_answered_with_the_reason() {
+    let mut sil = start("hostile");
+    let g = &mut sil.gcs;
+    assert_eq!(g.arm(), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(g.set_mode(4), Some(MavResult::MAV_RESULT_ACCEPTED));
+    let setpoint = MavMessage::SET_POSITION_TARGET_LOCAL_NED(SET_POSITION_TARGET_LOCAL_NED_DATA {
+        z: -1.0,
+        type_mask: PositionTargetTypemask::from_bits_truncate(3576),
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        ..Default::default()
+    });
+    let command_int = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+        command: MavCmd::MAV_CMD_DO_REPOSITION,
+        frame: MavFrame::MAV_FRAME_GLOBAL,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    let param = MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: 0.9,
+        target_system: 1,
+        target_component: 1,
+        param_id: "SER_W".into(),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    });
+    let item = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+        frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 2,
+        target_system: 1,
+        target_component: 1,
+    });
+    let [c1, c2] = 31337u16.to_le_bytes();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        (
+            "setpoint frame 200",
+            patched(&setpoint, &[(52, 200)]),
+            "frame 200 unknown",
+        ),
+        (
+            "setpoint frame 255",
+            patched(&setpoint, &[(52, 255)]),
+            "frame 255 unknown",
+        ),
+        (
+            "COMMAND_INT frame 200",
+            patched(&command_int, &[(32, 200)]),
+            "command 192 refused: frame 200 unknown",
+        ),
+        (
+            "COMMAND_INT command 31337",
+            patched(&command_int, &[(28, c1), (29, c2)]),
+            "command 31337 not supported",
+        ),
+        (
+            "COMMAND_INT command 65535",
+            patched(&command_int, &[(28, 255), (29, 255)]),
+            "command 65535 not supported",
+        ),
+        (
+            "PARAM_SET param_type 0",
+            patched(&param, &[(22, 0)]),
+            "param_type 0 unknown",
+        ),
+        (
+            "PARAM_SET param_type 99",
+            patched(&param, &[(22, 99)]),
+            "param_type 99 unknown",
+        ),
+    ];
+    for (what, bytes, reason) in cases {
+        g.statustexts.clear();
+        g.inbox.clear();
+        let t0 = Instant::now();
+        g.send_bytes(&bytes);
+        let said = g.wait_text(T, reason);
+        println!(
+            "{what}: answered in {:.0} ms",
+            t0.elapsed().as_secs_f64() * 1000.0
+        );
+        assert!(
+            said.is_some(),
+            "{what}: no \"{reason}\" in {:?}",
+            g.statustexts
+        );
+        if what.starts_with("COMMAND_INT") {
+            let ack = g.wait_for(T, |m| matches!(m, MavMessage::COMMAND_ACK(_)));
+            let ack = g.raw_acks.last().copied().or(match ack {
+                Some(MavMessage::COMMAND_ACK(a)) => Some((a.command as u16, a.result as u8)),
+                _ => None,
+            });
+            let want = if what.contains("frame") { 2 } else { 3 };
+            assert_eq!(ack.map(|a| a.1), Some(want), "{what}: {ack:?}");
+        }
+        if what.starts_with("PARAM_SET") {
+            let echo = g.wait_for(T, |m| matches!(m, MavMessage::PARAM_VALUE(_)));
+            assert!(
+                matches!(&echo, Some(MavMessage::PARAM_VALUE(v)) if v.param_value == 0.5),
+                "{what}: the unchanged value echoed, got {echo:?}"
+            );
+        }
+    }
+    // A mission item with frame 250 ends its upload as an unsupported frame.
+    g.send(&count);
+    assert!(g
+        .wait_for(T, |m| matches!(m, MavMessage::MISSION_REQUEST_INT(_)))
+        .is_some());
+    g.send_bytes(&patched(&item, &[(34, 250)]));
+    let ack = g.wait_for(T, |m| matches!(m, MavMessage::MISSION_ACK(_)));
+    assert!(
+        matches!(&ack, Some(MavMessage::MISSION_ACK(a))
+            if a.mavtype == MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME && a.target_system == 255),
+        "{ack:?}"
+    );
+    assert!(g.wait_text(T, "item 0 frame 250 unknown").is_some());
+    assert!(sil.alive());
+}
+
+/// Two ground stations on the link (a script beside QGroundControl): each gets the acks of its
+/// own commands, addressed to it, and can tell the other's apart.
+#[test]
+fn two_stations_each_get_their_own_acks() {
+    let second = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let second_addr = second.local_addr().unwrap();
+    let mut sil = Sil::start(
+        "two-stations",
+        SilOpts {
+            start: Some("2,0,0".into()),
+            autopilot_args: vec!["--gcs".into(), format!("udpout:{second_addr}")],
+            ..Default::default()
+        },
+    );
+    sil.gcs.connect(T);
+    let mut qgc = Gcs::with_id(second, None, (254, 191));
+    qgc.connect(T);
+    assert_eq!(sil.gcs.arm(), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(qgc.set_mode(4), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(
+        sil.gcs.command(
+            MavCmd::MAV_CMD_REQUEST_MESSAGE,
+            [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            1
+        ),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
+    qgc.idle(Duration::from_millis(300));
+    sil.gcs.idle(Duration::from_millis(300));
+    // Each saw the other's acks on the shared link, addressed to the other.
+    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM as u16;
+    let mode = MavCmd::MAV_CMD_DO_SET_MODE as u16;
+    assert!(
+        qgc.foreign_acks
+            .iter()
+            .any(|a| a.0 == arm && a.2 == (255, 190)),
+        "{:?}",
+        qgc.foreign_acks
+    );
+    assert!(
+        sil.gcs
+            .foreign_acks
+            .iter()
+            .any(|a| a.0 == mode && a.2 == (254, 191)),
+        "{:?}",
+        sil.gcs.foreign_acks
+    );
+    assert!(!qgc.foreign_acks.iter().any(|a| a.2 == (254, 191)));
+    assert!(!sil.gcs.foreign_acks.iter().any(|a| a.2 == (255, 190)));
+}

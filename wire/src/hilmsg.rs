@@ -161,6 +161,22 @@ pub fn is_force_free(c: &[f32; 16]) -> bool {
     c[FORCE_FREE_CHANNEL] == 1.0
 }
 
+/// The autopilot's HEARTBEAT to the sim (the sim's peer is the live sender of these, as 1/1).
+pub fn heartbeat(armed: bool, custom_mode: u32) -> MavMessage {
+    let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    if armed {
+        base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+        base_mode: base,
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
 /// The motor command answering sample `time_usec`.
 pub fn actuator_message(
     time_usec: u64,
