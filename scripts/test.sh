@@ -1,9 +1,28 @@
 #!/usr/bin/env bash
 # The whole test suite from a fresh clone: formatting, lints, Rust unit and end-to-end tests, and the
 # Python tests (pymavlink, MAVSDK, MAVProxy, the marq package's Gymnasium envs and sweeps, Ray) in a
-# venv built from pinned packages. Usage: bash scripts/test.sh
+# venv built from pinned packages. Usage: bash scripts/test.sh [--busy]
+#   --busy  the whole run beside two processes spinning on the cores (at this script's priority),
+#           as on a loaded CI machine: every test must pass so. Run it for any change that touches
+#           timing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+busy=0
+for arg in "$@"; do
+  case "$arg" in
+    --busy) busy=1 ;;
+    -h|--help) sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "test.sh: unknown option $arg (the one option is --busy)" >&2; exit 2 ;;
+  esac
+done
+if [ "$busy" = 1 ]; then
+  spin() { while :; do :; done; }
+  spin & spinner1=$!
+  spin & spinner2=$!
+  trap 'kill "$spinner1" "$spinner2" 2>/dev/null || true' EXIT
+  echo "== busy: two spinning processes ($spinner1, $spinner2) for the whole run"
+fi
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check

@@ -1,7 +1,8 @@
 //! `sil` in real time keeps the wall clock's time: over a minute of wall clock the vehicle's clock
 //! (telemetry's `time_boot_ms`, the sim's clock) advances a minute, within 1 %, hovering, on its
 //! own and with two processes spinning beside it on the cores. Its own test binary, so no other
-//! test of this suite runs beside it and the minute without the spinners is that.
+//! end-to-end test runs beside it (only the idle lockstep pair below, which sleeps most of the
+//! time); and the lockstep pair, disarmed, paces itself to real time too.
 
 use marq_e2e::*;
 use mavlink::dialects::common::*;
@@ -49,20 +50,22 @@ fn clocks(gcs: &mut Gcs, window: Duration) -> (f64, f64) {
     (wall, vehicle)
 }
 
-#[test]
-fn sil_in_real_time_keeps_the_wall_clock_with_and_without_two_busy_processes() {
-    let dir = scratch("realtime");
-    let gcs_socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-    let gcs_addr = gcs_socket.local_addr().unwrap();
+/// `sil` started with `args` on free ports, its stderr collected, flown by `gcs`'s socket.
+fn start_sil(
+    args: &[&str],
+    gcs: std::net::SocketAddr,
+    dir: &std::path::Path,
+) -> (Kids, Arc<Mutex<String>>) {
     let mut sil = Command::new(bin("sil"));
-    sil.args(["--policy", "p-controller", "--gcs"])
-        .arg(format!("udpout:{gcs_addr}"))
+    sil.args(args)
+        .args(["--policy", "p-controller", "--gcs"])
+        .arg(format!("udpout:{gcs}"))
         .args(["--gcs-listen", "127.0.0.1:0", "--sim"])
         .arg(format!("127.0.0.1:{}", free_port()))
         .arg("--sim-gcs-listen")
         .arg(format!("127.0.0.1:{}", free_port()))
         .arg("--runs")
-        .arg(&dir)
+        .arg(dir)
         .arg("--die-with-parent")
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
@@ -79,9 +82,39 @@ fn sil_in_real_time_keeps_the_wall_clock_with_and_without_two_busy_processes() {
             }
         }
     });
-    let mut kids = Kids(vec![child]);
+    (Kids(vec![child]), said)
+}
+
+fn logs(said: &Arc<Mutex<String>>) -> String {
+    said.lock().map(|s| s.clone()).unwrap_or_default()
+}
+
+/// The lockstep pair, disarmed, follows the wall clock (so an idle SIL burns no cores and the
+/// ground station's timers agree with the vehicle's).
+#[test]
+fn an_idle_lockstep_sil_paces_itself_to_real_time() {
+    let dir = scratch("idle-lockstep");
+    let gcs_socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (kids, said) = start_sil(&["--lockstep"], gcs_socket.local_addr().unwrap(), &dir);
     let mut gcs = Gcs::new(gcs_socket, None);
-    let logs = |said: &Arc<Mutex<String>>| said.lock().map(|s| s.clone()).unwrap_or_default();
+    gcs.ready(Duration::from_secs(30))
+        .unwrap_or_else(|e| panic!("{e}\n{}", logs(&said)));
+    let (wall, vehicle) = clocks(&mut gcs, Duration::from_secs(20));
+    println!("idle lockstep: {vehicle:.3} s of vehicle time in {wall:.3} s of wall time");
+    assert!(
+        (vehicle - wall).abs() <= 0.02 * wall,
+        "{vehicle:.3} s of vehicle time in {wall:.3} s of wall time"
+    );
+    drop(kids);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sil_in_real_time_keeps_the_wall_clock_with_and_without_two_busy_processes() {
+    let dir = scratch("realtime");
+    let gcs_socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (mut kids, said) = start_sil(&[], gcs_socket.local_addr().unwrap(), &dir);
+    let mut gcs = Gcs::new(gcs_socket, None);
     gcs.ready(Duration::from_secs(30))
         .unwrap_or_else(|e| panic!("{e}\n{}", logs(&said)));
     // Hovering: every period an exchange both ways, as in flight.

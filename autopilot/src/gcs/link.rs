@@ -24,7 +24,6 @@ pub struct GcsLink {
     pub tlog: Option<TlogWriter>,
     buf: Vec<u8>,
     out: Vec<u8>,
-    blocking: bool,
     /// Id of the last chunked STATUSTEXT.
     text_id: u16,
 }
@@ -91,6 +90,9 @@ pub fn resolve_endpoints(
     ))
 }
 
+/// The longest sleep of a wait for the ground station (its answer latency while waiting).
+const POLL_STEP: Duration = Duration::from_millis(1);
+
 /// Peers silent this long stop getting telemetry.
 const PEER_EXPIRY: Duration = Duration::from_secs(30);
 const MAX_PEERS: usize = 16;
@@ -113,7 +115,6 @@ impl GcsLink {
             tlog,
             buf: vec![0u8; MAX_DATAGRAM + 1],
             out: Vec::with_capacity(300),
-            blocking: false,
             text_id: 0,
         })
     }
@@ -176,48 +177,36 @@ impl GcsLink {
         self.send_reply(&Reply::Text(n.severity, n.text.clone()));
     }
 
-    fn set_blocking(&mut self, wait: Option<Duration>) {
-        match wait {
-            Some(d) => {
-                if !self.blocking {
-                    let _ = self.socket.set_nonblocking(false);
-                    self.blocking = true;
-                }
-                let _ = self
-                    .socket
-                    .set_read_timeout(Some(d.max(Duration::from_micros(100))));
+    /// Every valid frame waiting; with `wait`, wait up to that long for the first one. The wait is
+    /// slept in steps of at most a millisecond, not a socket timeout: those round up to the
+    /// scheduler's tick (some 10 ms here), which made every wait of the flight loop's pacing
+    /// (the idle SIL, `--speed`) two to ten times too long.
+    pub fn poll(&mut self, wait: Option<Duration>) -> Vec<Frame> {
+        let mut frames = self.drain();
+        let Some(wait) = wait else { return frames };
+        let end = Instant::now() + wait;
+        while frames.is_empty() {
+            let left = end.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
             }
-            None => {
-                if self.blocking {
-                    let _ = self.socket.set_nonblocking(true);
-                    self.blocking = false;
-                }
-            }
+            std::thread::sleep(left.min(POLL_STEP));
+            frames = self.drain();
         }
+        frames
     }
 
-    /// Every valid frame waiting; with `wait`, block up to that long for the first datagram.
-    pub fn poll(&mut self, wait: Option<Duration>) -> Vec<Frame> {
+    /// Every valid frame waiting now (the socket is non-blocking).
+    fn drain(&mut self) -> Vec<Frame> {
         let mut frames = Vec::new();
-        self.set_blocking(wait);
         // Bounded so a flood cannot starve the flight loop.
         for _ in 0..256 {
             let (n, src) = match self.socket.recv_from(&mut self.buf) {
                 Ok(x) => x,
-                Err(e) if e.kind() == ErrorKind::WouldBlock || e.kind() == ErrorKind::TimedOut => {
-                    break
-                }
-                Err(_) => {
-                    // ECONNREFUSED from an endpoint nobody listens on: not data.
-                    if wait.is_some() {
-                        self.set_blocking(None);
-                    }
-                    continue;
-                }
+                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                // ECONNREFUSED from an endpoint nobody listens on: not data.
+                Err(_) => continue,
             };
-            if wait.is_some() {
-                self.set_blocking(None);
-            }
             let Ok(fs) = self.decoder.decode(&self.buf[..n]) else {
                 continue;
             };
@@ -236,7 +225,6 @@ impl GcsLink {
             }
             frames.extend(fs);
         }
-        self.set_blocking(None);
         frames
     }
 
