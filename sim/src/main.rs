@@ -31,7 +31,9 @@ struct Cli {
     /// UDP address the HIL server binds (loopback unless told otherwise).
     #[arg(long, default_value = "127.0.0.1:4560")]
     listen: SocketAddr,
-    /// Pace the simulation to the wall clock instead of lockstep.
+    /// Pace the simulation to the wall clock instead of lockstep: by absolute deadlines (a late
+    /// wake-up flies the periods it missed), with the real-time factor on stderr every 10 s, and
+    /// the motors stopped 0.3 s of vehicle time after the autopilot's last command.
     #[arg(long)]
     realtime: bool,
     /// Start position X,Y,Z in metres (paper frame, z up).

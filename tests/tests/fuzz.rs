@@ -195,9 +195,9 @@ fn a_hundred_thousand_bad_datagrams_per_port_and_the_drone_still_reaches_its_goa
         sil.logs()
     );
     assert!(sil.alive());
-    // The exact counts, as the processes last reported them (at most every two seconds).
-    sil.gcs.statustexts.clear();
-    sil.gcs.inbox.clear();
+    // The exact counts, as the processes last reported them (at most every two seconds, and only
+    // while they change: the storm's last report may have come before the goal, so look at every
+    // report, not only at one still to come).
     let _ = sil.gcs.wait_text(Duration::from_secs(5), "GCS drop");
     let gcs_report = sil
         .gcs
