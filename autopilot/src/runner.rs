@@ -565,7 +565,12 @@ impl Autopilot {
                     }
                     plant.io.service(plant.hil, Some(left));
                 }
-                self.next_idle = (self.next_idle + period).max(Instant::now());
+                // Absolute deadlines: a wait that overslept is made good by the next periods; a
+                // backlog over half a second (after a flight, a stall) is dropped instead.
+                self.next_idle += period;
+                if Instant::now() > self.next_idle + Duration::from_millis(500) {
+                    self.next_idle = Instant::now();
+                }
                 plant.io.pace_anchor = None;
                 let _ = plant.period(&[0.0; 4]);
                 plant.io.pace_anchor = None;

@@ -1,8 +1,8 @@
 //! `sil` in real time keeps the wall clock's time: over a minute of wall clock the vehicle's clock
 //! (telemetry's `time_boot_ms`, the sim's clock) advances a minute, within 1 %, hovering, on its
-//! own and with two processes spinning beside it on the cores. Its own test binary, so no other
-//! end-to-end test runs beside it (only the idle lockstep pair below, which sleeps most of the
-//! time); and the lockstep pair, disarmed, paces itself to real time too.
+//! own and with two processes spinning beside it on the cores; and the lockstep pair, disarmed,
+//! paces itself to real time too. Its own test binary, and its two tests one after the other
+//! (`ONE_AT_A_TIME`), so no other end-to-end test runs beside either.
 
 use marq_e2e::*;
 use mavlink::dialects::common::*;
@@ -10,6 +10,9 @@ use std::io::BufRead;
 use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+/// Held by each test for its whole run: the cores are the measurement's.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 /// Processes killed (by their own id) when dropped, so a failed assertion leaves none behind.
 struct Kids(Vec<Child>);
@@ -93,6 +96,7 @@ fn logs(said: &Arc<Mutex<String>>) -> String {
 /// ground station's timers agree with the vehicle's).
 #[test]
 fn an_idle_lockstep_sil_paces_itself_to_real_time() {
+    let _alone = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("idle-lockstep");
     let gcs_socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let (kids, said) = start_sil(&["--lockstep"], gcs_socket.local_addr().unwrap(), &dir);
@@ -111,6 +115,7 @@ fn an_idle_lockstep_sil_paces_itself_to_real_time() {
 
 #[test]
 fn sil_in_real_time_keeps_the_wall_clock_with_and_without_two_busy_processes() {
+    let _alone = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let dir = scratch("realtime");
     let gcs_socket = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let (mut kids, said) = start_sil(&[], gcs_socket.local_addr().unwrap(), &dir);
