@@ -131,15 +131,21 @@ fn flown(sil: &Sil) -> Vec<(f64, Vector3<f64>, bool)> {
         .collect()
 }
 
-/// SIM_WIND_X/Y 0.3 N and Z −0.3 N on a hovering vehicle: more than it can fight. It must end
-/// disarmed on the floor within FS_LAND_TMO + 5 s of a breach and never more than a metre past the
-/// fence after it; with the default fence it is on the floor before it gets there, with a 2 m
-/// fence the breach comes in the air.
+/// SIM_WIND_X/Y 0.3 N and Z −0.3 N on a hovering vehicle: more than it can fight. From a hover at
+/// home it must end disarmed on the floor within FS_LAND_TMO + 5 s of a breach and never more than
+/// a metre past the fence after it: with the default fence it is on the floor before it gets there,
+/// with a 2 m fence the breach comes in the air. Hovering 0.76 m inside the fence, the wind carries
+/// it across at 3 m/s, and what the rules can do is bring it down within a metre and a half (the
+/// limit docs/ground-control.md states).
 #[test]
 fn a_wind_no_hold_can_fight_ends_disarmed_on_the_floor_near_the_fence() {
-    for fence in [5.0f32, 2.0] {
+    for (start, fence, most_past) in [
+        ("0,0,0", 5.0f32, 1.0),
+        ("0,0,0", 2.0, 1.0),
+        ("3,3,0", 5.0, 1.5),
+    ] {
         // In real time, so the three components are set within milliseconds of vehicle time.
-        let (mut sil, wind) = hovering(&format!("gale-{fence}"), true, "0,0,0");
+        let (mut sil, wind) = hovering(&format!("gale-{fence}"), true, start);
         let g = &mut sil.gcs;
         assert_eq!(g.param_set("FENCE_RAD", fence), Some(fence));
         let tmo = g.param_set("FS_LAND_TMO", 10.0).unwrap() as f64;
@@ -166,12 +172,12 @@ fn a_wind_no_hold_can_fight_ends_disarmed_on_the_floor_near_the_fence() {
             .map(|r| r.1.xy().norm() - fence)
             .fold(f64::NEG_INFINITY, f64::max);
         println!(
-            "fence {fence} m: breach {:?}, disarmed at {t_end:.2} s at {:.2} m from home, at most {past:.2} m past the fence",
+            "from {start}, fence {fence} m: breach {:?}, disarmed at {t_end:.2} s at {:.2} m from home, at most {past:.2} m past the fence",
             breach.map(|b| b.0),
             end.xy().norm()
         );
         assert!(end.z < 0.05, "disarmed in the air at {end:?}");
-        assert!(past <= 1.0, "{past:.2} m past the fence");
+        assert!(past <= most_past, "{past:.2} m past the fence");
         if let Some(b) = breach {
             assert!(
                 t_end - b.0 <= tmo + 5.0,
@@ -179,8 +185,8 @@ fn a_wind_no_hold_can_fight_ends_disarmed_on_the_floor_near_the_fence() {
                 t_end - b.0
             );
         }
-        if fence < 3.0 {
-            assert!(breach.is_some(), "the 2 m fence is crossed");
+        if fence < 3.0 || start != "0,0,0" {
+            assert!(breach.is_some(), "the fence is crossed");
         }
         assert!(sil.autopilot.stderr().contains("disarmed"));
     }
