@@ -150,14 +150,20 @@ impl FlightLoop {
         let p = &self.params;
         match activity {
             Activity::Off => Control::Motors([0.0; 4]),
-            Activity::Hold(at) => Control::Motors(self.stepper.pid.control(est, &Target::hold(at))),
+            Activity::Hold(at) => {
+                let target = Target {
+                    yaw: self.fsm.yaw,
+                    ..Target::hold(at)
+                };
+                Control::Motors(self.stepper.pid.control(est, &target))
+            }
             Activity::Land => {
                 let speed = p.get(params::LAND_SPEED);
                 self.land_target.z = (self.land_target.z - speed * self.dt).max(-0.2);
                 let target = Target {
                     pos: self.land_target,
                     vel: Vector3::new(0.0, 0.0, -speed),
-                    yaw: 0.0,
+                    yaw: self.fsm.yaw,
                 };
                 Control::Motors(self.stepper.pid.control(est, &target))
             }
@@ -241,7 +247,13 @@ impl FlightLoop {
         match self.phase {
             Phase::Hold => {
                 self.announce_arrival(&est.pos, &goal);
-                Control::Motors(self.stepper.pid.control(est, &Target::hold(goal)))
+                // The planners were trained facing yaw 0 and fly so; the hold at the goal turns to
+                // the heading the ground station asked for.
+                let target = Target {
+                    yaw: self.fsm.yaw,
+                    ..Target::hold(goal)
+                };
+                Control::Motors(self.stepper.pid.control(est, &target))
             }
             Phase::Plan => Control::Decide,
         }
