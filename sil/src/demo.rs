@@ -25,8 +25,10 @@ pub(crate) fn demo(cli: &Cli) -> Result<(), String> {
         "sil demo: wind {wind}, start (2,0,0) on the floor, goal (0,0,1), planner {}",
         planner_line(&cli.policy)
     );
-    // 25× real time: quick, yet slow enough for a ground station to act mid-flight.
-    let mut f = pair(cli, &run, &wind, true, Some(25.0))?;
+    // 5× real time: the planner's part of the flight takes about half a second of wall, so the
+    // ground station's telemetry (wall-clock rates) still sees it halfway and its SER_W change
+    // lands while the planner flies.
+    let mut f = pair(cli, &run, &wind, true, Some(5.0))?;
     f.gcs.ready(Duration::from_secs(20))?;
     let t0 = Instant::now();
     // From the floor: the planner takes off and flies, as the paper's evaluation episode.
@@ -140,7 +142,7 @@ fn switch_jumps(trace: &[(f64, f64, f64, f64)], after: f64) -> (f64, f64) {
 fn write_action_error_png(run: &Path, before: f64, after: f64) {
     let trace = switch_trace(&read_rows(&run.join("actions.csv")));
     let Some(switch) = trace.iter().find(|s| s.3 == after).map(|s| s.0) else {
-        println!("  action-error plot: not written (no step flown with SER_W {after})");
+        println!("  action-error plot: not written (no step flown with SER_W {after:.2})");
         return;
     };
     let err: Vec<(f64, f64)> = trace.iter().map(|s| (s.0, s.1 * 1e3)).collect();
@@ -341,6 +343,15 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
+/// "mean M mm, max X mm" of the action errors of some steps, or what there was instead.
+fn error_figures(v: &[f64]) -> String {
+    if v.is_empty() {
+        "no RL step flown".into()
+    } else {
+        format!("mean {:.1} mm, max {:.1} mm", mean(v) * 1e3, max(v) * 1e3)
+    }
+}
+
 fn max(v: &[f64]) -> f64 {
     v.iter().cloned().fold(f64::NAN, f64::max)
 }
@@ -398,20 +409,22 @@ fn summary(
         last_step[2] - t_start,
     );
     println!(
-        "  action errors |p_t+1 − (p_t + Δ)|: mean {:.1} mm, max {:.1} mm with SER_W {ser_w_before:.2}; mean {:.1} mm, max {:.1} mm with SER_W {ser_w_after:.2}",
-        mean(&before) * 1e3,
-        max(&before) * 1e3,
-        mean(&after) * 1e3,
-        max(&after) * 1e3,
+        "  action errors |p_t+1 − (p_t + Δ)|: {} with SER_W {ser_w_before:.2}; {} with SER_W {ser_w_after:.2}",
+        error_figures(&before),
+        error_figures(&after),
     );
     let (at_switch, elsewhere) = switch_jumps(&switch_trace(&rows), ser_w_after);
     let largest = flight
         .iter()
         .map(|r| Vector3::new(r[13], r[14], r[15]).amax())
         .fold(0.0, f64::max);
+    let at_switch = if at_switch.is_nan() {
+        "none (no step after it)".to_string()
+    } else {
+        format!("{:.1} mm", at_switch * 1e3)
+    };
     println!(
-        "  commanded Δ: largest per-axis change {:.1} mm at the SER_W change, {:.1} mm at any other step (the largest step {:.0} mm per axis)",
-        at_switch * 1e3,
+        "  commanded Δ: largest per-axis change {at_switch} at the SER_W change, {:.1} mm at any other step (the largest step {:.0} mm per axis)",
         elsewhere * 1e3,
         largest * 1e3,
     );
