@@ -444,6 +444,9 @@ pub struct QuadEnv {
 }
 
 /// What flies the env's steps.
+// One per env, never moved in a hot loop: the paper's stepper stays inline (its every step reads
+// it), the flight loop is boxed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 enum Pilot {
     /// The paper's episodes: the RL step alone, one action per env step.

@@ -148,7 +148,7 @@ pub fn gusty_cases(n: usize, seed: u64) -> Vec<Case> {
 /// its thrust or the estimate one or two control periods late (half each).
 pub fn model_cases(n: usize, seed: u64) -> Vec<Case> {
     let task = FlightTask::default();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(0x6d6f_6465_6c));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(0x006d_6f64_656c));
     random_cases(n, seed.wrapping_add(1))
         .into_iter()
         .enumerate()
