@@ -1,6 +1,10 @@
 //! marq's figures as PNG files: line/scatter charts, histograms, 2-D set masks, 3-D point clouds
 //! and quivers, drawn with plotters and a bundled DejaVu Sans (so nothing depends on the machine's
-//! fonts). Data in, file out; callers decide what to plot.
+//! fonts). Data in, file out; callers decide what to plot. `render` draws one frame of a flight in
+//! software and `animation` makes a flight an animated GIF.
+
+pub mod animation;
+pub mod render;
 
 use plotters::prelude::*;
 use std::path::Path;

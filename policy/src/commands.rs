@@ -264,7 +264,7 @@ pub(crate) fn train(a: TrainArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-pub(crate) fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> {
+pub(crate) fn eval(models: &Path, out: &Path, json: bool, gif: bool) -> Result<(), String> {
     let agents = policy::reproduce::evaluate(models)?;
     if agents.is_empty() {
         return Err(format!(
@@ -273,6 +273,18 @@ pub(crate) fn eval(models: &Path, out: &Path, json: bool) -> Result<(), String> 
         ));
     }
     policy::reproduce::write_eval(&agents, out)?;
+    if gif {
+        let films = policy::experiments::film::write_agent_gifs(models, &out.join("gifs"))?;
+        // On stderr with --json, so stdout stays one JSON document.
+        for (path, frames) in films {
+            let line = format!("animation: {} ({frames} frames)", path.display());
+            if json {
+                eprintln!("{line}");
+            } else {
+                println!("{line}");
+            }
+        }
+    }
     if json {
         println!(
             "{}",

@@ -53,6 +53,10 @@ enum Command {
         /// Print the per-case metrics as JSON.
         #[arg(long)]
         json: bool,
+        /// Also write gifs/<profile>-<agent>.gif in the output directory: each agent's seed 0 on
+        /// the 0.075 N xyz episode, one frame per action.
+        #[arg(long)]
+        gif: bool,
     },
     /// Regenerate docs/results.md, docs/data/ and docs/figures/ from the shipped models.
     Report {
@@ -297,10 +301,16 @@ fn main() -> ExitCode {
             json,
             against.as_deref(),
         )),
-        Command::Eval { models, out, json } => report_result(eval(
+        Command::Eval {
+            models,
+            out,
+            json,
+            gif,
+        } => report_result(eval(
             &models,
             &out.unwrap_or_else(|| policy::output::run_dir("eval")),
             json,
+            gif,
         )),
         Command::InnerLoop { winds, seed, json } => inner_loop(winds, seed, json),
         Command::Arrival(args) => report_result(arrival(&args)),

@@ -9,7 +9,7 @@
 //! works. The Gymnasium classes around these are `marq/env.py`.
 
 mod model;
-mod render;
+use marq_plot::render;
 
 use learn::env::facts::StepFacts;
 use learn::env::{Agent, Env as _, QuadEnv};

@@ -84,6 +84,7 @@ pub(crate) fn demo(cli: &Cli) -> Result<(), String> {
     let outcome = summary(&run, wall, w0 as f64, w1 as f64, t_land)?;
     write_trajectory_png(&run);
     write_action_error_png(&run, w0 as f64, w1 as f64);
+    write_flight_gif(&run, &wind);
     match outcome {
         Arrival::Held { .. } => Ok(()),
         Arrival::NotHeld { error_m } => Err(format!(
@@ -190,6 +191,80 @@ fn write_trajectory_png(run: &Path) {
     match marq_plot::chart_in(&path, &labels, &series, Some(((-0.5, 2.5), (-0.5, 1.6)))) {
         Ok(()) => println!("  trajectory plot: {}", path.display()),
         Err(e) => println!("  trajectory plot: not written ({e})"),
+    }
+}
+
+/// `flight.gif`: the flight as the camera of the Python package's `render()` sees it, in real
+/// time from takeoff to 3 s after it first comes within 5 cm of the goal (the 20 s hold and the
+/// landing left out), from `trajectory.csv` (position and attitude at the control rate while
+/// armed). A flight that never arrives is shown whole, sped up to at most 30 s of playback.
+fn write_flight_gif(run: &Path, wind: &str) {
+    use marq_plot::animation::{self, Film, Sample, Settings};
+    let samples: Vec<Sample> = read_rows(&run.join("trajectory.csv"))
+        .iter()
+        .map(|r| Sample {
+            t: r[0],
+            pos: Vector3::new(r[1], r[2], r[3]),
+            att: nalgebra::UnitQuaternion::from_euler_angles(r[7], r[8], r[9]),
+        })
+        .filter(|s| {
+            s.t.is_finite()
+                && s.pos
+                    .iter()
+                    .chain(s.att.coords.iter())
+                    .all(|x| x.is_finite())
+        })
+        .collect();
+    let t0 = samples.first().map_or(0.0, |s| s.t);
+    let arrived = samples
+        .iter()
+        .find(|s| (s.pos - GOAL).norm() < 0.05)
+        .copied();
+    let (samples, speed) = match arrived {
+        Some(a) => {
+            let end = a.t + 3.0;
+            (
+                samples.iter().filter(|s| s.t <= end).copied().collect(),
+                1.0,
+            )
+        }
+        None => {
+            let span = samples.last().map_or(0.0, |s| s.t) - t0;
+            (samples, (span / 30.0).max(1.0))
+        }
+    };
+    let params = flight::params::Params::default();
+    let film = Film {
+        samples: &samples,
+        goal: GOAL,
+        // A wind model by name has no one vector to draw.
+        wind: wind
+            .parse::<sim::wind::WindSpec>()
+            .map_or(Vector3::zeros(), |w| w.force()),
+        fence: Some((
+            params.get(flight::params::FENCE_RAD),
+            params.get(flight::params::FENCE_ALT),
+        )),
+    };
+    let set = Settings {
+        speed,
+        fps: 12.5,
+        ..Settings::default()
+    };
+    let path = run.join("flight.gif");
+    match animation::write_gif(&path, &film, &set) {
+        Ok(n) => println!(
+            "  flight animation: {} ({n} frames, {}, {:.1} s of flight at {}× speed)",
+            path.display(),
+            if arrived.is_some() {
+                "to 3 s after arrival"
+            } else {
+                "the whole flight"
+            },
+            film.samples.last().map_or(0.0, |s| s.t) - t0,
+            set.speed
+        ),
+        Err(e) => println!("  flight animation: not written ({e})"),
     }
 }
 

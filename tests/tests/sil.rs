@@ -102,6 +102,13 @@ fn the_demo_flies_the_shipped_default_policy() {
         .find(|p| p.is_dir())
         .expect("a demo run directory");
     assert!(run.join("action_error.png").exists(), "{out}");
+    // The animation: a GIF (its signature) of the flight up to 3 s after arrival.
+    let gif = std::fs::read(run.join("flight.gif")).expect("flight.gif");
+    assert!(gif.starts_with(b"GIF89a"), "{out}");
+    assert!(
+        out.contains("flight animation:") && out.contains("to 3 s after arrival"),
+        "{out}"
+    );
     let actions = read_csv(&run.join("actions.csv"));
     let first_new = actions
         .iter()
@@ -111,10 +118,11 @@ fn the_demo_flies_the_shipped_default_policy() {
     assert!(actions[first_new..]
         .iter()
         .all(|r| (r[26] - 0.9).abs() < 1e-6));
-    // Every commanded Δ within the 5 cm per-axis bound.
+    // Every commanded Δ within the flight profile's per-axis bound (the shipped default's).
+    let bound = flight::Profile::Flight.autopilot().executor.delta_m;
     assert!(actions
         .iter()
-        .all(|r| r[13..16].iter().all(|d| d.abs() <= 0.05 + 1e-9)));
+        .all(|r| r[13..16].iter().all(|d| d.abs() <= bound + 1e-9)));
 }
 
 /// The shipped default over MAVLink under a handful of the evaluation grid's winds and the

@@ -2,6 +2,7 @@
 
 pub mod arrival;
 pub mod eval;
+pub mod film;
 pub mod inner_loop;
 pub mod metrics;
 pub mod random_walk;

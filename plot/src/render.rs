@@ -1,4 +1,5 @@
-//! One frame of a flight, drawn in software for Gymnasium's `render()`: a camera that follows the
+//! One frame of a flight, drawn in software (Gymnasium's `render()` in the Python package, the
+//! animations of `animation`): a camera that follows the
 //! vehicle from behind and above, a checkered floor (0.5 m squares) fading into the sky, the
 //! fence's ring when there is one, the path flown so far, the goal (a green ball on a post), the
 //! vehicle (its four arms, front ones red, and rotor discs, tilted as it flies; drawn at
