@@ -57,11 +57,12 @@ def parm(tmp_path) -> Path:
 
 @pytest.fixture
 def sil(procs, tmp_path, parm):
-    """The SIL with a parameter file and the sim's wind endpoint on a free port, lockstep at 20×
-    real time: a mission takes a few seconds, slow enough for 1 Hz mode and progress reports."""
+    """The SIL with a parameter file and the sim's wind endpoint on a free port, lockstep at 2×
+    real time: the flight profile flies the mission's 1 m legs at up to 2 m/s, so it takes a few
+    seconds of wall even so, slow enough for 1 Hz mode and progress reports."""
     wind = free_udp_port()
     s = _sil(procs, tmp_path, sim_args=("--gcs-listen", f"127.0.0.1:{wind}"),
-             autopilot_args=("--params", str(parm), "--speed", "20"))
+             autopilot_args=("--params", str(parm), "--speed", "2"))
     s.wind_port = wind
     return s
 

@@ -132,7 +132,7 @@ def test_the_vector_env_steps_exactly_as_sync_vector_env(mode):
 
 
 def test_a_short_vectorised_rollout_of_every_profile():
-    for agent, profile, dim in [("dist-err", "physical", 15), ("ser", "flight", 20)]:
+    for agent, profile, dim in [("dist-err", "physical", 15), ("ser", "flight", 30)]:
         v = marq.make_vec(agent, num_envs=16, profile=profile)
         obs, info = v.reset(seed=0)
         assert obs.shape == (16, dim) and obs.dtype == np.float32

@@ -77,7 +77,7 @@ fn the_lstm_agent_retrains_as_shipped() {
 
 #[test]
 fn the_flight_planner_retrains_as_shipped() {
-    // Its learning rate anneals over the run's 3M steps: the short run keeps that schedule.
+    // Its learning rate anneals over the run's 6M steps (train-flight.sh): the short run keeps that schedule.
     let args = [
         "--agent",
         "ser",
@@ -86,7 +86,7 @@ fn the_flight_planner_retrains_as_shipped() {
         "--seed",
         "0",
         "--set",
-        "ppo.anneal_lr_steps=3000000",
+        "ppo.anneal_lr_steps=6000000",
     ];
     retrains("flight", &args, 3 * 2048, 3);
 }
