@@ -79,7 +79,7 @@ POSITION_ONLY_MASK = 3576
 # MAV_COMP_ID_MISSIONPLANNER: the component id GCSs conventionally use (never the vehicle's 1/1).
 GCS_SYSTEM, GCS_COMPONENT = 255, 190
 # ArduCopter custom-mode numbers, as the marq autopilot advertises them.
-MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "LAND": 9}
+MODES = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9, "BRAKE": 17}
 MODE_NAMES = {v: k for k, v in MODES.items()}
 # MAV_RESULT names (pymavlink 2.4.50's bundled enum lacks some values, so keep our own table).
 RESULTS = {

@@ -2,7 +2,8 @@
 //! state estimate, in the order a flight stack runs it —
 //!
 //! 1. supervise: the land detector (`Fsm::update`, fed the last period's motor command), the
-//!    geofence (`Fsm::check_fence`), AUTO's progress through the mission (`Fsm::auto_step`);
+//!    geofence (`Fsm::check_fence`), AUTO's progress through the mission (`Fsm::auto_step`),
+//!    RTL's legs (`Fsm::rtl_step`);
 //! 2. what the mode asks (`Fsm::activity`): motors off, hold a point, land, or fly to a goal —
 //!    the planner one RL action at a time through the shared RL step (`rl_step::Stepper`), handed
 //!    to the PID hold near the goal and back when pushed out (`handover`);
@@ -134,6 +135,7 @@ impl FlightLoop {
         self.fsm.update(&est.pos, &est.vel, self.dt);
         self.fsm.check_fence(est.time, &est.pos, &self.params);
         self.fsm.auto_step(&est.pos, est.time, &mut self.params);
+        self.fsm.rtl_step(&est.pos, &self.params);
     }
 
     fn control(&mut self, est: &Estimate) -> Control {

@@ -27,6 +27,7 @@ pub mod plant;
 pub mod profile;
 pub mod reward;
 pub mod rl_step;
+pub mod rtl;
 
 pub use config::Config;
 pub use executor::{Action, Executor, Mode, Outcome};

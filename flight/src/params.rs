@@ -56,6 +56,11 @@ pub const FS_SIM_TMO: &str = "FS_SIM_TMO";
 pub const LAND_SPEED: &str = "LAND_SPEED";
 pub const PLN_CARROT: &str = "PLN_CARROT";
 pub const PLN_HOLD_RAD: &str = "PLN_HOLD_RAD";
+/// ArduCopter's name and unit (cm), so ground stations that read it (QGroundControl's takeoff
+/// slider starts at it) find it where they look.
+pub const PILOT_TKOFF_ALT: &str = "PILOT_TKOFF_ALT";
+/// ArduCopter's name and unit (cm) too.
+pub const RTL_ALT: &str = "RTL_ALT";
 
 /// V_MAX's default [m/s]: the flight profile's per-axis limit (the paper's planners ask for at most
 /// 0.5 m/s, so it never binds them).
@@ -145,6 +150,20 @@ impl Default for Params {
                     0.0,
                     1.0,
                     "within this of the goal the PID holds it; 0: planner only [m]",
+                ),
+                p(
+                    PILOT_TKOFF_ALT,
+                    100.0,
+                    10.0,
+                    5000.0,
+                    "takeoff altitude when NAV_TAKEOFF gives none (0 or NaN) [cm]",
+                ),
+                p(
+                    RTL_ALT,
+                    100.0,
+                    0.0,
+                    5000.0,
+                    "RTL flies home at least this high; 0: at the altitude flown [cm]",
                 ),
             ],
             dirty: false,

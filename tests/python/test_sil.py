@@ -10,6 +10,7 @@ these tests fail, not skip. MARQ_BIN_DIR points them at binaries elsewhere (defa
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import subprocess
@@ -22,6 +23,7 @@ import pytest
 import marqlink
 from conftest import RELEASE, SCRIPTS, Procs, free_udp_port, one_line_error, run_script, wait_until
 
+mavlink = marqlink.mavlink
 BIN = Path(os.environ.get("MARQ_BIN_DIR", RELEASE))
 # These tests are about the ground-control path, not the policy's accuracy: fly the deterministic
 # go-to planner unless told otherwise (MARQ_POLICY=models/NAME flies a trained one).
@@ -32,7 +34,8 @@ class Sil:
     """sim + autopilot, wired on free loopback ports, stopped by the `procs` finaliser."""
 
     def __init__(self, procs: Procs, tmp: Path, start: str = "0,0,0", endpoints: int = 3,
-                 realtime: bool = False, sim_args: tuple = (), autopilot_args: tuple = ()):
+                 realtime: bool = False, sim_args: tuple = (), autopilot_args: tuple = (),
+                 policy: str = POLICY):
         for b in ("sim", "autopilot"):
             if not (BIN / b).is_file():
                 pytest.fail(f"{BIN / b} is missing: build it with `cargo build --release --bins`")
@@ -48,7 +51,7 @@ class Sil:
         argv = [str(BIN / "autopilot"), "--sim", f"127.0.0.1:{self.hil}",
                 # Its own GCS socket on an ephemeral port: two SILs on one machine must not collide.
                 "--gcs-listen", "127.0.0.1:0", "--tlog", str(self.tlog_dir),
-                "--policy", POLICY, "--die-with-parent", *autopilot_args]
+                "--policy", policy, "--die-with-parent", *autopilot_args]
         for p in self.ports:
             argv += ["--gcs", f"udpout:127.0.0.1:{p}"]
         self.autopilot = procs.start("autopilot", argv)
@@ -121,20 +124,22 @@ def test_goto_reaches_the_goal_within_10_cm(sil):
     assert reached_errors_cm(r.stdout)[0] <= 10.0
 
 
-def test_ser_w_changed_mid_flight_and_echoed(sil_realtime, tmp_path):
+def test_ser_w_changed_mid_flight_and_echoed(procs, tmp_path):
     # In lockstep a whole flight takes a fraction of a second of wall time: to change the weight
     # *during* one, fly in real time.
-    sil = sil_realtime
+    # The flight profile's planners cross the arena in a second or two; a follower cruising at
+    # 0.2 m/s makes the flight outlast the setter's start-up (a Python and pymavlink to load).
+    sil = _sil(procs, tmp_path, realtime=True, policy="follower:cruise=0.2,accel=1,jerk=5")
     monitor = marqlink.connect(sil.url(2), timeout=20)
     try:
         start_w = monitor.get_param("SER_W")
         flight = subprocess.Popen(
-            [sys.executable, str(SCRIPTS / "goto.py"), "--enu", "0", "0", "0.3", "--tolerance", "0.1",
+            [sys.executable, str(SCRIPTS / "goto.py"), "--enu", "1", "0", "0.5", "--tolerance", "0.1",
              "--connect", sil.url(0), "--timeout", "20"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
         sil.procs.adopt("goto", flight)
         # Mid-flight: the vehicle is armed, off the floor and still far from the goal.
-        goal = marqlink.enu_to_ned(0, 0, 0.3)
+        goal = marqlink.enu_to_ned(1, 0, 0.5)
         monitor.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED" and -m.z > 0.04,
                          60, "the vehicle airborne")
         setter = subprocess.Popen(
@@ -264,3 +269,81 @@ def test_a_second_script_after_the_first_left_flies_instead_of_sitting_in_the_fa
     # vehicle's clock; counting the autopilot's log after the exit raced that on a busy machine.)
     assert "vehicle: " in r.stderr, r.stderr
     assert "GCS heartbeat lost" not in r.stderr, r.stderr
+
+
+def test_what_a_ground_station_reads_standby_on_the_floor_the_hud_the_gps_and_an_ftp_nak(sil_realtime):
+    """QGroundControl's view of an ArduCopter: STANDBY while landed (armed or not), ACTIVE only in
+    the air; VFR_HUD and GPS_RAW_INT streamed unasked; MAVLink FTP's parameter-file request
+    answered at once with a NAK (FileNotFound), so a station falls back to PARAM_REQUEST_LIST
+    instead of waiting out its timeout."""
+    with marqlink.Vehicle(sil_realtime.url(0), timeout=20) as v:
+        v.wait_vehicle()
+        ts, tc = v.target_system, v.target_component
+        hud = v.wait_for(lambda m: m.get_type() == "VFR_HUD", 5, "VFR_HUD")
+        assert hud.groundspeed < 0.1 and hud.climb == pytest.approx(0.0, abs=0.1)
+        gps = v.wait_for(lambda m: m.get_type() == "GPS_RAW_INT", 5, "GPS_RAW_INT")
+        assert gps.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX and gps.satellites_visible > 0
+        assert gps.lat != 0 and gps.lon != 0
+
+        path = b"@PARAM/param.pck"
+        payload = bytearray(251)
+        payload[0:2] = (41).to_bytes(2, "little")
+        payload[3], payload[4] = 4, len(path)  # OpenFileRO
+        payload[12:12 + len(path)] = path
+        t0 = time.monotonic()
+        v.conn.mav.file_transfer_protocol_send(0, ts, tc, list(payload))
+        nak = v.wait_for(lambda m: m.get_type() == "FILE_TRANSFER_PROTOCOL", 2, "the FTP answer")
+        assert time.monotonic() - t0 < 1.0
+        p = bytes(nak.payload)
+        assert int.from_bytes(p[0:2], "little") == 42, "seq + 1"
+        assert (p[3], p[4], p[5], p[12]) == (129, 1, 4, 10), "NAK of OpenFileRO: FileNotFound"
+
+        v.set_mode("GUIDED")
+        v.arm()
+        hb = v.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+                        5, "an armed heartbeat")
+        assert hb.system_status == mavlink.MAV_STATE_STANDBY, "armed on the floor is not flying"
+        assert v.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 1.0) == \
+            mavlink.MAV_RESULT_ACCEPTED
+        hb = v.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.system_status == mavlink.MAV_STATE_ACTIVE,
+                        15, "ACTIVE once in the air")
+        hud = v.wait_for(lambda m: m.get_type() == "VFR_HUD" and m.alt > gps.alt / 1000 + 0.3, 15,
+                         "the HUD's altitude climbing")
+        v.land()
+        v.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+                   30, "disarmed after landing")
+
+
+def test_pause_and_return_as_qgroundcontrol_sends_them(procs, tmp_path):
+    """QGroundControl's Pause is BRAKE (17): the vehicle stops where it is. Its Return is RTL (6):
+    climb to RTL_ALT, fly home, land there and disarm. A takeoff from QGC's slider above the fence
+    is lowered under it, not refused after the arm."""
+    s = _sil(procs, tmp_path, realtime=True, start="1.5,1,0")
+    with marqlink.Vehicle(s.url(0), timeout=20) as v:
+        v.wait_vehicle()
+        v.set_mode("GUIDED")
+        v.arm()
+        seen = v.statustext_count
+        # 10 m: QGroundControl's slider minimum without PILOT_TKOFF_ALT; FENCE_ALT is 3 m.
+        assert v.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, 10.0) == \
+            mavlink.MAV_RESULT_ACCEPTED
+        v.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.z < -0.8, 20, "climbing")
+        assert any("above the fence" in t for t in v.texts_since(seen)), list(v.statustext)
+        # Pause on the way up: it stops climbing and holds.
+        v.set_mode("BRAKE")
+        v.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == 17, 5, "BRAKE")
+        paused = v.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED" and abs(m.vz) < 0.1, 5,
+                            "the climb stopped")
+        assert paused.z > -2.4, "held below where the takeoff was going"
+        v.pump(1.0)
+        assert abs(v.position.z - paused.z) < 0.15, (paused.z, v.position.z)
+        seen = v.statustext_count
+        v.set_mode("RTL")
+        # The texts may come with the mode's ACK: read them from the vehicle's text history.
+        for text, within in (("RTL: flying home", 15), ("RTL: home, landing", 20)):
+            wait_until(lambda: (v.pump(0.1), any(text in t for t in v.texts_since(seen)))[1],
+                       within, f"{text!r} (texts so far: {v.texts_since(seen)})", poll=0.0)
+        v.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+                   30, "disarmed at home")
+        x, y, z = v.position_ned()
+        assert math.hypot(x, y) < 0.15 and z > -0.05, (x, y, z)

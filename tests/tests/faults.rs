@@ -114,12 +114,12 @@ fn bad_setpoints_params_and_foreign_commands_are_refused_and_change_nothing() {
         );
         g.pump();
     }
-    // Bad modes and NaN takeoff altitudes are denied.
+    // Bad modes and negative takeoff altitudes are denied (NaN or 0 means PILOT_TKOFF_ALT).
     assert_eq!(g.set_mode(77), Some(MavResult::MAV_RESULT_DENIED));
     assert_eq!(
         g.command(
             MavCmd::MAV_CMD_NAV_TAKEOFF,
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f32::NAN],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0],
             1
         ),
         Some(MavResult::MAV_RESULT_DENIED)

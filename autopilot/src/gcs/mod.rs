@@ -1,6 +1,6 @@
 //! The ground-control MAVLink endpoint. `handle` turns one received frame into state changes and
 //! replies: commands (`command`), parameters (here), goals from setpoints (`setpoint`), the mission
-//! protocol (`mission`). `telemetry` builds what is streamed; `link` is the socket. Everything but
+//! protocol (`mission`), MAVLink FTP's refusal (`ftp`). `telemetry` builds what is streamed; `link` is the socket. Everything but
 //! `link` is pure.
 //!
 //! Conventions (reference/mavlink.md §3): system 1 / component 1, MAVLink 2 out, MAVLink 1 in
@@ -18,6 +18,7 @@
 #![allow(clippy::collapsible_match)]
 
 mod command;
+mod ftp;
 mod link;
 pub mod mission;
 mod setpoint;
@@ -196,6 +197,7 @@ pub fn handle(f: &Frame, ctx: &mut Ctx, out: &mut Vec<Reply>) {
                 }
             }
         }
+        MavMessage::FILE_TRANSFER_PROTOCOL(m) => ftp::answer(m, sender(f), out),
         MavMessage::REQUEST_DATA_STREAM(r) => {
             if for_us(r.target_system, r.target_component) {
                 ctx.rates

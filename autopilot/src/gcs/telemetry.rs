@@ -1,6 +1,7 @@
 //! What the autopilot tells ground stations unasked: the telemetry scheduler (`Rates`, wall-clock
 //! rates settable by SET_MESSAGE_INTERVAL and REQUEST_DATA_STREAM), the messages built from a
-//! `Snapshot` (heartbeat, attitude, positions, mission progress), the identity ground stations decode
+//! `Snapshot` (heartbeat, attitude, positions, the HUD's speeds, a simulated GPS fix, mission
+//! progress), the identity ground stations decode
 //! (HEARTBEAT as an ArduPilot quadrotor, AUTOPILOT_VERSION's capabilities) and STATUSTEXT, split
 //! into MAVLink 2 chunks when a text is longer than one message holds. Pure.
 
@@ -19,7 +20,7 @@ use nalgebra::Vector3;
 
 /// Telemetry messages we stream, with default rates [Hz] (PX4's "normal" link, a little faster for
 /// position so a map moves smoothly).
-pub const DEFAULT_RATES: [(u32, f64); 9] = [
+pub const DEFAULT_RATES: [(u32, f64); 11] = [
     (HEARTBEAT_DATA::ID, 1.0),
     (SYS_STATUS_DATA::ID, 1.0),
     (ATTITUDE_DATA::ID, 10.0),
@@ -29,6 +30,10 @@ pub const DEFAULT_RATES: [(u32, f64); 9] = [
     (GLOBAL_POSITION_INT_DATA::ID, 5.0),
     (HOME_POSITION_DATA::ID, 0.5),
     (MISSION_CURRENT_DATA::ID, 1.0),
+    // ArduCopter's defaults for its EXTRA2 (VFR_HUD) and EXTENDED_STATUS (GPS_RAW_INT) groups on
+    // a telemetry link: QGroundControl's ground speed, climb and GPS gauges read these.
+    (VFR_HUD_DATA::ID, 4.0),
+    (GPS_RAW_INT_DATA::ID, 2.0),
 ];
 
 /// Per-message intervals on the wall clock.
@@ -97,14 +102,18 @@ impl Rates {
                 LOCAL_POSITION_NED_DATA::ID,
                 GLOBAL_POSITION_INT_DATA::ID,
                 ATTITUDE_DATA::ID,
+                VFR_HUD_DATA::ID,
+                GPS_RAW_INT_DATA::ID,
             ],
             2 => &[
                 SYS_STATUS_DATA::ID,
                 EXTENDED_SYS_STATE_DATA::ID,
                 POSITION_TARGET_LOCAL_NED_DATA::ID,
+                GPS_RAW_INT_DATA::ID,
             ],
             6 => &[LOCAL_POSITION_NED_DATA::ID, GLOBAL_POSITION_INT_DATA::ID],
             10 => &[ATTITUDE_DATA::ID],
+            11 => &[VFR_HUD_DATA::ID],
             _ => &[],
         };
         for e in &mut self.entries {
@@ -201,7 +210,9 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
         MavState::MAV_STATE_BOOT
     } else if s.critical {
         MavState::MAV_STATE_CRITICAL
-    } else if s.armed {
+    } else if s.armed && !s.landed {
+        // Armed on the floor is STANDBY, as ArduCopter reports it: ground stations take ACTIVE for
+        // flying (QGroundControl's flight timer and its Takeoff/Land buttons follow it).
         MavState::MAV_STATE_ACTIVE
     } else {
         MavState::MAV_STATE_STANDBY
@@ -228,6 +239,8 @@ pub fn build(id: u32, s: &Snapshot) -> Option<MavMessage> {
         GLOBAL_POSITION_INT_DATA::ID => global_position_int(s),
         HOME_POSITION_DATA::ID => Some(home_position()),
         AUTOPILOT_VERSION_DATA::ID => Some(MavMessage::AUTOPILOT_VERSION(autopilot_version())),
+        VFR_HUD_DATA::ID => vfr_hud(s),
+        GPS_RAW_INT_DATA::ID => gps_raw_int(s),
         MISSION_CURRENT_DATA::ID => Some(MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
             seq: s.mission_seq,
         })),
@@ -239,9 +252,16 @@ fn sys_status(s: &Snapshot) -> MavMessage {
     let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
         | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_EXTERNAL_GROUND_TRUTH
-        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
+        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        // The pre-arm check: healthy when arming would be accepted (the sim link is up; arming
+        // checks nothing else), and always when armed, as common.xml asks. QGroundControl shows
+        // "Ready to fly" from it.
+        | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
     let health = if s.sim_ok {
         sensors
+    } else if s.armed {
+        MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK
     } else {
         MavSysStatusSensor::empty()
     };
@@ -315,6 +335,51 @@ fn position_target_local_ned(s: &Snapshot) -> Option<MavMessage> {
             coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
         },
     ))
+}
+
+/// The HUD: speed over the ground, heading [deg, 0 = north], climb rate (up), altitude above mean
+/// sea level. marq measures no air: airspeed is the ground speed, as ArduCopter reports it without
+/// an airspeed sensor; the throttle is not known here and reads 0.
+fn vfr_hud(s: &Snapshot) -> Option<MavMessage> {
+    let e = s.est?;
+    let ground = e.vel.xy().norm();
+    let heading = frames::yaw_enu_to_ned(e.rpy().z)
+        .to_degrees()
+        .rem_euclid(360.0);
+    Some(MavMessage::VFR_HUD(VFR_HUD_DATA {
+        airspeed: ground as f32,
+        groundspeed: ground as f32,
+        heading: (heading.round() as i16).rem_euclid(360),
+        throttle: 0,
+        alt: (HOME_ALT_M + e.pos.z) as f32,
+        climb: e.vel.z as f32,
+    }))
+}
+
+/// A simulated GPS: a 3-D fix at the estimate (the sim's ground truth, so HDOP/VDOP 0.8 and 12
+/// satellites), velocity and course over the ground.
+fn gps_raw_int(s: &Snapshot) -> Option<MavMessage> {
+    let e = s.est?;
+    let (lat, lon) = local_to_global(&e.pos);
+    let ground = e.vel.xy().norm();
+    // Course over the ground: north = 0, east = 90 [cdeg]; unknown (u16::MAX) when not moving.
+    let cog = if ground > 0.05 {
+        (e.vel.x.atan2(e.vel.y).to_degrees().rem_euclid(360.0) * 100.0).round() as u16 % 36000
+    } else {
+        u16::MAX
+    };
+    Some(MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+        time_usec: s.boot_ms as u64 * 1000,
+        lat: (lat * 1e7).round() as i32,
+        lon: (lon * 1e7).round() as i32,
+        alt: ((HOME_ALT_M + e.pos.z) * 1000.0).round() as i32,
+        eph: 80,
+        epv: 80,
+        vel: (ground * 100.0).round() as u16,
+        cog,
+        fix_type: GpsFixType::GPS_FIX_TYPE_3D_FIX,
+        satellites_visible: 12,
+    }))
 }
 
 fn extended_sys_state(s: &Snapshot) -> MavMessage {

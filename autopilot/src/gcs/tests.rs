@@ -406,7 +406,8 @@ fn params_list_read_set_and_refusals_echo_the_current_value() {
             param_id: "V_MAX".into(),
         },
     )));
-    assert_eq!(value(&r), Some(0.5));
+    // The flight profile's default cruise limit (docs/ground-control.md).
+    assert_eq!(value(&r), Some(3.0));
 }
 
 #[test]
@@ -503,6 +504,81 @@ fn telemetry_is_in_ned_and_the_heartbeat_never_lies_about_arming() {
     };
     assert_eq!(g.relative_alt, 500);
     assert!(g.lat > (HOME_LAT_DEG * 1e7) as i32 && g.lon > (HOME_LON_DEG * 1e7) as i32);
+}
+
+#[test]
+fn the_pre_arm_check_is_healthy_when_arming_would_be_accepted() {
+    let prearm = MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+    let health = |s: &Snapshot| match build(SYS_STATUS_DATA::ID, s) {
+        Some(MavMessage::SYS_STATUS(m)) => {
+            assert!(m.onboard_control_sensors_present.contains(prearm));
+            m.onboard_control_sensors_health.contains(prearm)
+        }
+        _ => unreachable!(),
+    };
+    let mut s = Snapshot::default();
+    assert!(!health(&s), "no sim link: arming is refused");
+    s.sim_ok = true;
+    assert!(health(&s));
+    s.sim_ok = false;
+    s.armed = true;
+    assert!(health(&s), "always healthy when armed");
+}
+
+#[test]
+fn armed_on_the_floor_is_standby_and_only_flying_is_active() {
+    let mut s = Snapshot {
+        armed: true,
+        landed: true,
+        ..Default::default()
+    };
+    let status = |s: &Snapshot| match heartbeat(s) {
+        MavMessage::HEARTBEAT(h) => h.system_status,
+        _ => unreachable!(),
+    };
+    assert_eq!(status(&s), MavState::MAV_STATE_STANDBY);
+    s.landed = false;
+    assert_eq!(status(&s), MavState::MAV_STATE_ACTIVE);
+    s.armed = false;
+    s.landed = true;
+    assert_eq!(status(&s), MavState::MAV_STATE_STANDBY);
+}
+
+#[test]
+fn the_hud_and_the_gps_read_the_estimate() {
+    // East 1 m/s, north 1 m/s, climbing 0.5 m/s, facing east (ENU yaw 0 = NED heading 90°).
+    let s = Snapshot {
+        boot_ms: 2500,
+        est: Some(Estimate {
+            pos: Vector3::new(3.0, 4.0, 1.0),
+            att: Default::default(),
+            vel: Vector3::new(1.0, 1.0, 0.5),
+            body_rates: Vector3::zeros(),
+            time: 2.5,
+        }),
+        ..Default::default()
+    };
+    let Some(MavMessage::VFR_HUD(h)) = build(VFR_HUD_DATA::ID, &s) else {
+        panic!()
+    };
+    assert!((h.groundspeed - 2f32.sqrt()).abs() < 1e-6);
+    assert_eq!(h.airspeed, h.groundspeed);
+    assert_eq!((h.heading, h.climb), (90, 0.5));
+    assert!((h.alt - (HOME_ALT_M + 1.0) as f32).abs() < 1e-3);
+    let Some(MavMessage::GPS_RAW_INT(g)) = build(GPS_RAW_INT_DATA::ID, &s) else {
+        panic!()
+    };
+    let Some(MavMessage::GLOBAL_POSITION_INT(p)) = build(GLOBAL_POSITION_INT_DATA::ID, &s) else {
+        panic!()
+    };
+    assert_eq!((g.lat, g.lon, g.alt), (p.lat, p.lon, p.alt));
+    assert_eq!(g.fix_type, GpsFixType::GPS_FIX_TYPE_3D_FIX);
+    assert_eq!((g.vel, g.cog, g.time_usec), (141, 4500, 2_500_000));
+    // No estimate yet: nothing to report.
+    assert!(build(GPS_RAW_INT_DATA::ID, &Snapshot::default()).is_none());
+    let mut r = Rates::default();
+    r.set_stream(11, 2, true);
+    assert_eq!(r.interval(VFR_HUD_DATA::ID), Some(0.5));
 }
 
 fn gcs_heartbeat() -> Frame {

@@ -26,6 +26,10 @@ pub enum FlightMode {
     Guided,
     Loiter,
     Land,
+    /// ArduCopter's RTL: climb to RTL_ALT, fly home, land there (`rtl`).
+    Rtl,
+    /// ArduCopter's BRAKE: hold where it is, at once (QGroundControl's Pause).
+    Brake,
 }
 
 impl FlightMode {
@@ -36,6 +40,8 @@ impl FlightMode {
             FlightMode::Guided => 4,
             FlightMode::Loiter => 5,
             FlightMode::Land => 9,
+            FlightMode::Rtl => 6,
+            FlightMode::Brake => 17,
         }
     }
 
@@ -46,6 +52,8 @@ impl FlightMode {
             4 => Some(FlightMode::Guided),
             5 => Some(FlightMode::Loiter),
             9 => Some(FlightMode::Land),
+            6 => Some(FlightMode::Rtl),
+            17 => Some(FlightMode::Brake),
             _ => None,
         }
     }
@@ -57,6 +65,8 @@ impl FlightMode {
             FlightMode::Guided => "GUIDED",
             FlightMode::Loiter => "LOITER",
             FlightMode::Land => "LAND",
+            FlightMode::Rtl => "RTL",
+            FlightMode::Brake => "BRAKE",
         }
     }
 }
@@ -160,6 +170,8 @@ pub struct Fsm {
     /// Where a landing the fence failsafe hurried goes: inside the fence, on the floor, flown by
     /// the PID's hold at full authority rather than at LAND_SPEED.
     descend_to: Option<Vector3<f64>>,
+    /// RTL's leg (climb, then home), while in RTL.
+    pub(crate) rtl: Option<crate::rtl::Leg>,
 }
 
 impl Default for Fsm {
@@ -188,6 +200,7 @@ impl Default for Fsm {
             resume: None,
             yaw: 0.0,
             descend_to: None,
+            rtl: None,
         }
     }
 }
@@ -244,11 +257,14 @@ impl Fsm {
         }
         match self.mode {
             FlightMode::Stabilize => Activity::Off,
-            // AUTO's goal is the current mission leg, flown exactly as a GUIDED goal.
-            FlightMode::Guided | FlightMode::Auto => {
+            // AUTO's goal is the current mission leg and RTL's its climb or the way home, each
+            // flown exactly as a GUIDED goal.
+            FlightMode::Guided | FlightMode::Auto | FlightMode::Rtl => {
                 self.goal.map_or(Activity::Off, Activity::Guided)
             }
-            FlightMode::Loiter => self.hold.map_or(Activity::Off, Activity::Hold),
+            FlightMode::Loiter | FlightMode::Brake => {
+                self.hold.map_or(Activity::Off, Activity::Hold)
+            }
             FlightMode::Land if self.landed => Activity::Off,
             FlightMode::Land => self.descend_to.map_or(Activity::Land, Activity::Hold),
         }
@@ -294,15 +310,39 @@ impl Fsm {
         Verdict::Accepted
     }
 
-    /// NAV_TAKEOFF to `alt` metres above home, straight up from `pos`.
+    /// NAV_TAKEOFF to `alt` metres above home, straight up from `pos`. No altitude (0 or NaN)
+    /// takes PILOT_TKOFF_ALT; one above the fence's ceiling is brought down to half a metre under
+    /// it, with a warning: ground stations offer takeoff altitudes from their own minimum
+    /// (QGroundControl's slider: 10 m without PILOT_TKOFF_ALT), and refusing after the arm would
+    /// leave the vehicle armed on the floor.
     pub fn takeoff(&mut self, alt: f64, pos: &Vector3<f64>, p: &Params) -> Verdict {
         let ceiling = p.get(params::FENCE_ALT);
-        if !alt.is_finite() || alt < 0.1 || alt > ceiling {
+        let alt = if alt.is_nan() || alt == 0.0 {
+            p.get(params::PILOT_TKOFF_ALT) / 100.0
+        } else {
+            alt
+        };
+        if !alt.is_finite() || alt < 0.1 {
             self.say(
                 Severity::Warning,
-                format!("takeoff refused: altitude must be in [0.1, {ceiling}] m"),
+                format!(
+                    "takeoff refused: altitude {alt} m: give 0.1 m or more (0 or NaN: PILOT_TKOFF_ALT)"
+                ),
             );
             return Verdict::Denied;
+        }
+        let mut alt = alt;
+        if alt > ceiling {
+            let low = (ceiling - FENCE_HOLD_MARGIN_M).max(0.1).min(ceiling);
+            if self.armed && self.landed {
+                self.say(
+                    Severity::Warning,
+                    format!(
+                        "takeoff to {alt:.2} m is above the fence (FENCE_ALT {ceiling} m): taking off to {low:.2} m"
+                    ),
+                );
+            }
+            alt = low;
         }
         if !self.armed {
             self.say(Severity::Warning, "takeoff refused: not armed");
@@ -345,7 +385,7 @@ impl Fsm {
         let Some(mode) = FlightMode::from_custom_mode(custom) else {
             self.say(
                 Severity::Warning,
-                format!("mode {custom} not supported (0, 3, 4, 5, 9)"),
+                format!("mode {custom} not supported (0, 3, 4, 5, 6, 9, 17)"),
             );
             return Verdict::Denied;
         };
@@ -365,13 +405,14 @@ impl Fsm {
             }
             FlightMode::Land => return self.land_or_set(),
             FlightMode::Auto => return self.enter_auto(pos),
+            FlightMode::Rtl => return self.enter_rtl(pos),
             FlightMode::Guided => {
                 // In the air GUIDED starts by holding where it is until a goal arrives.
                 self.goal = self.flying().then_some(*pos);
                 self.new_goal = true;
                 self.goal_reached = false;
             }
-            FlightMode::Loiter => self.hold = self.flying().then_some(*pos),
+            FlightMode::Loiter | FlightMode::Brake => self.hold = self.flying().then_some(*pos),
             FlightMode::Stabilize => {}
         }
         self.mode = mode;
@@ -475,7 +516,7 @@ impl Fsm {
     }
 
     /// A failsafe's landing: LAND from now, the running action stopped, the reason said.
-    fn land_now(&mut self, why: &str) {
+    pub(crate) fn land_now(&mut self, why: &str) {
         self.mode = FlightMode::Land;
         self.interrupt();
         self.say(Severity::Critical, why);

@@ -58,6 +58,28 @@ fn arm_takeoff_guided_goal_land_disarm() {
 }
 
 #[test]
+fn a_takeoff_without_an_altitude_takes_pilot_tkoff_alt_and_one_above_the_fence_is_lowered() {
+    let mut p = Params::default();
+    for (asked, flown) in [(f64::NAN, 1.0), (0.0, 1.0), (10.0, 2.5), (3.0, 3.0)] {
+        let mut f = ready();
+        f.arm();
+        assert_eq!(f.takeoff(asked, &GROUND, &p), Verdict::Accepted, "{asked}");
+        assert_eq!(
+            f.activity(),
+            Activity::Hold(Vector3::new(2.0, 0.0, flown)),
+            "{asked}"
+        );
+        let lowered = f.notices.iter().any(|n| n.text.contains("above the fence"));
+        assert_eq!(lowered, asked == 10.0, "{:?}", f.notices);
+    }
+    p.set(params::PILOT_TKOFF_ALT, 150.0).unwrap();
+    let mut f = ready();
+    f.arm();
+    f.takeoff(f64::NAN, &GROUND, &p);
+    assert_eq!(f.activity(), Activity::Hold(Vector3::new(2.0, 0.0, 1.5)));
+}
+
+#[test]
 fn goals_are_refused_with_reasons_and_change_nothing() {
     let p = Params::default();
     let mut f = ready();
@@ -97,8 +119,9 @@ fn modes_and_commands_refuse_what_they_cannot_do() {
     assert_eq!(f.land(), Verdict::Denied);
     assert_eq!(f.set_mode(3, &GROUND), Verdict::Denied);
     f.arm();
-    assert_eq!(f.takeoff(f64::NAN, &GROUND, &p), Verdict::Denied);
-    assert_eq!(f.takeoff(99.0, &GROUND, &p), Verdict::Denied);
+    assert_eq!(f.takeoff(-1.0, &GROUND, &p), Verdict::Denied);
+    assert_eq!(f.takeoff(0.05, &GROUND, &p), Verdict::Denied);
+    assert_eq!(f.takeoff(f64::INFINITY, &GROUND, &p), Verdict::Denied);
     assert!(f.armed && f.landed && f.mode == FlightMode::Stabilize);
     // Takeoff in GUIDED is flown by the planner.
     f.set_mode(4, &GROUND);
