@@ -243,8 +243,11 @@ except KeyboardInterrupt as e:
 
 def test_ctrl_c_stops_training_at_the_next_update_with_the_model_saved(tmp_path):
     out = tmp_path / "run"
+    # As in a terminal, SIGINT starts at its default disposition: a test run started in the
+    # background inherits it ignored, and Python then installs no KeyboardInterrupt handler.
     p = subprocess.Popen([sys.executable, "-c", TRAIN_SCRIPT, str(out)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+                         stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         progress = Path(str(out) + ".partial") / "progress.csv"
         wait_until(lambda: progress.exists() and len(progress.read_text().splitlines()) >= 3, 120,
