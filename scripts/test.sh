@@ -35,7 +35,7 @@ if [ -f gcs-scripts/requirements.txt ] && [ -d tests/python ]; then
   echo "== python venv (pinned) and pytest"
   [ -x .venv/bin/python ] || python3 -m venv .venv
   .venv/bin/pip install --quiet --disable-pip-version-check -r gcs-scripts/requirements.txt -r tests/python/requirements.txt -r tests/python/requirements-marq.txt
-  # MAVProxy without its GUI dependencies (opencv, vtk: ~1 GB), as reference/mavlink.md §6 found.
+  # MAVProxy without its GUI dependencies (opencv, vtk: ~1 GB), as docs/sources.md, "MAVLink": MAVProxy in tests found.
   .venv/bin/pip install --quiet --disable-pip-version-check --no-deps -r tests/python/requirements-nodeps.txt
   cargo build --release --bins
   echo "== the marq Python package (pip install ./python; maturin, the pinned backend, from the venv)"

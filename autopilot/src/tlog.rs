@@ -138,7 +138,7 @@ mod tests {
 
     #[test]
     fn records_round_trip_and_a_torn_tail_is_dropped() {
-        // The two frames of reference/mavlink.md §4's hex dump: a HEARTBEAT and a COMMAND_ACK.
+        // The two frames of the `.tlog` dump of docs/sources.md, "MAVLink": a HEARTBEAT and a COMMAND_ACK.
         let hb = [
             0xfd, 0x09, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 2, 0, 1, 3, 3, 0x38, 0x5a,
         ];

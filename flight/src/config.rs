@@ -34,7 +34,7 @@ impl Default for Vehicle {
     }
 }
 
-/// Gains and limits of the DSL cascaded PID (reference/physics.md §3.1).
+/// Gains and limits of the DSL cascaded PID (docs/sources.md, "Physics": the DSL PID).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PidGains {
@@ -178,7 +178,7 @@ pub enum ErrorState {
     /// Zero at every episode start; e_raw = clip(p_{t+1}) − (clip(p_t) + Δ).
     #[default]
     Zeroed,
-    /// As the paper's code kept it (reference/rl.md §3.5): e_raw = clip(p_{t+1}) − (p_t + Δ) with
+    /// As the paper's code kept it (docs/sources.md, "The paper's code": quirks): e_raw = clip(p_{t+1}) − (p_t + Δ) with
     /// the unclipped start, and the state is updated again by every reset's observation against
     /// the remembered last start and Δ, which are zeroed (with e) only when an episode ends — so the
     /// first observation of an episode carries e = clip(p₀) (2 m on x from the evaluation start),

@@ -6,7 +6,7 @@
 //! `[ex, ey, ez]` (15, extended), then `[w]` (16, with preference). Positions are goal-relative:
 //! p − goal + (0, 0, 1), so the trained goal (0, 0, 1) sees exactly the paper's absolute positions and
 //! any other goal looks like it. The values are clipped as the paper's code clipped them
-//! (reference/rl.md §3.1): x, y to ±6 m, z to [0, 2] m, roll and pitch to ±π, vx, vy to ±3 m/s,
+//! (docs/sources.md, "The paper's code": environments): x, y to ±6 m, z to [0, 2] m, roll and pitch to ±π, vx, vy to ±3 m/s,
 //! vz to ±1 m/s.
 //!
 //! The flight profile's planner takes `Layout::Flight`: `[x, y, z]` = p − goal (no offset, no

@@ -1,4 +1,4 @@
-//! The DSL cascaded PID of gym-pybullet-drones (`DSLPIDControl`, reference/physics.md §3): position
+//! The DSL cascaded PID of gym-pybullet-drones (`DSLPIDControl`, docs/sources.md, "Physics": the DSL PID): position
 //! loop → desired thrust and attitude → attitude loop → torques in PWM units → CF2X mixer → RPM.
 //!
 //! One deliberate change from the reference by default: the attitude loop's derivative uses the

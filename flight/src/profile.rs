@@ -1,7 +1,7 @@
-//! The named configurations of marq's one flight code path (`../shared/DESIGN.md`, "Profiles"),
+//! The named configurations of marq's one flight code path (docs/sources.md, "Design: profiles"),
 //! recorded on every model card so the autopilot flies exactly what was trained:
 //!
-//! - `paper-code`: the paper's experiment as its public code ran it (reference/rl.md §3): PyBullet's
+//! - `paper-code`: the paper's experiment as its public code ran it (docs/sources.md, "The paper's code"): PyBullet's
 //!   rigid body at 50 Hz with the DSL PID at every step (100 per 2 s action), the force-free step
 //!   after each action, body-frame wind, the published integral clips and Euler-difference rate
 //!   term, integrators kept across episodes, no time-limit bootstrap, and the action-error state as

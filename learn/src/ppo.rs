@@ -96,7 +96,7 @@ impl Objectives {
     }
 }
 
-/// PPO's settings; the defaults are stable-baselines3's (reference/rl.md §1.1), with 8 envs × 256
+/// PPO's settings; the defaults are stable-baselines3's (docs/sources.md, "Stable-Baselines3's PPO defaults"), with 8 envs × 256
 /// steps standing in for SB3's 1 env × 2048.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]

@@ -5,7 +5,7 @@
 //! dist-err and LSTM training through the scalar envs and through the batch engine
 //! ([`train_speed`], `policy bench --train`).
 //!
-//! Why no autodiff crate: the project's notes (shared/reference/rl.md §5.1) measured one
+//! Why no autodiff crate: the project's notes (docs/sources.md, "Why no autodiff crate") measured one
 //! 15→64→64→4 MLP step (forward, backward, Adam) at ≈ 150 µs hand-written on nalgebra against
 //! ≈ 280 µs for candle 0.11 (1 thread); the kernels here do actor and critic together in
 //! ≈ 70–90 µs on a lightly loaded box, with every gradient checked against finite differences.

@@ -159,12 +159,12 @@ pub const ERR_DIST_ERR_COV: [[f64; 3]; 3] = [
 ];
 pub const ERR_DIST_ERR_MEAN: [f64; 3] = [-0.02000, 0.03506, 0.010255];
 
-/// The paper's training throughput (reference/rl.md §3.3): RL steps per second and hours per 10⁶ steps.
+/// The paper's training throughput (docs/sources.md, "The paper's code": saved artefacts): RL steps per second and hours per 10⁶ steps.
 pub const PAPER_STEPS_PER_S_MLP: f64 = 70.0;
 pub const PAPER_HOURS_PER_MILLION_MLP: f64 = 3.8;
 pub const PAPER_HOURS_PER_MILLION_LSTM: f64 = 5.7;
 
-/// The agents of the saved-model runs of the paper's public code (reference/rl.md §3.3):
+/// The agents of the saved-model runs of the paper's public code (docs/sources.md, "The paper's code": saved artefacts):
 /// `results-nav-v-21` (baseline), `-b_dist-v-31` (dist), `-b_dist-err-rew-w_i-v-51` (dist-err),
 /// `-b_dist-lstm-v-61` (lstm).
 pub const SAVED_AGENTS: [&str; 4] = ["baseline", "dist", "dist-err", "lstm"];

@@ -50,7 +50,7 @@ type SeedResult = (
     Vec<SavedCase>,
 );
 
-/// The grid of the paper's saved-model runs (reference/rl.md §3.3): zero wind and ±half, ±full of
+/// The grid of the paper's saved-model runs (docs/sources.md, "The paper's code": saved artefacts): zero wind and ±half, ±full of
 /// 0.1 N on x and z and of 0.05 N on xyz, from (1, 0, 0), one deterministic episode each.
 pub fn saved_model_cases() -> Vec<(Direction, f64)> {
     let mut c = vec![(Direction::X, 0.0)];

@@ -1,4 +1,4 @@
-//! The CF2X airframe as gym-pybullet-drones models it (`cf2x.urdf`, reference/physics.md §1), plus the
+//! The CF2X airframe as gym-pybullet-drones models it (`cf2x.urdf`, docs/sources.md, "Physics": the CF2X), plus the
 //! switches for the optional physical effects. SI units; motor speeds in RPM, so `kf` and `km` are per RPM².
 
 use serde::{Deserialize, Serialize};
@@ -35,7 +35,7 @@ pub struct Params {
     /// First-order motor time constant [s]; `None` = commanded RPM acts at once (gym-pybullet-drones).
     pub motor_tau: Option<f64>,
     /// Bullet's default body damping k (PyBullet's multibody, which gym-pybullet-drones' PYB mode
-    /// leaves on): a force −m·v·(k + k‖v‖) and a body torque −I·ω·(k + k‖ω‖) (reference/physics.md
+    /// leaves on): a force −m·v·(k + k‖v‖) and a body torque −I·ω·(k + k‖ω‖) (docs/sources.md, "Physics"
     /// §2.2). `None`: not modelled (the DYN model has none).
     #[serde(default)]
     pub bullet_damping: Option<f64>,
@@ -135,7 +135,7 @@ impl Params {
 }
 
 /// Body-frame rotor positions and reaction-torque signs, in the official Crazyflie motor order
-/// (M1 front-right, M2 back-right, M3 back-left, M4 front-left; reference/physics.md §0).
+/// (M1 front-right, M2 back-right, M3 back-left, M4 front-left; docs/sources.md, "Physics": conventions).
 pub const ROTOR_LAYOUT: [(f64, f64, f64); 4] = [
     (1.0, -1.0, -1.0),
     (-1.0, -1.0, 1.0),

@@ -1,5 +1,5 @@
 //! CF2X rigid-body dynamics: rotor thrusts and torques from four RPMs, Euler's rotational equation,
-//! rotor drag, ground effect, a floor, and one semi-implicit Euler step (reference/physics.md §2.3–2.5).
+//! rotor drag, ground effect, a floor, and one semi-implicit Euler step (docs/sources.md, "Physics": one physics step).
 //!
 //! Frames: world x, y horizontal and z up (the paper's frame); body x forward, y left, z up.
 

@@ -3,7 +3,7 @@
 //! protocol (`mission`), MAVLink FTP's refusal (`ftp`). `telemetry` builds what is streamed; `link` is the socket. Everything but
 //! `link` is pure.
 //!
-//! Conventions (reference/mavlink.md §3): system 1 / component 1, MAVLink 2 out, MAVLink 1 in
+//! Conventions (docs/sources.md, "MAVLink": ground-control conventions): system 1 / component 1, MAVLink 2 out, MAVLink 1 in
 //! accepted unless signing is on; `target_component` 0 accepted; COMMAND_ACK for every command
 //! addressed to us, addressed to its sender (UNSUPPORTED for the unknown, even ids the dialect
 //! cannot name); a message whose fields the dialect cannot decode is answered from its raw bytes

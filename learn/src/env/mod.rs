@@ -305,7 +305,7 @@ impl EnvConfig {
         }
     }
 
-    /// The paper-code profile's training setting for `agent` (reference/rl.md §3.1, §3.5): the
+    /// The paper-code profile's training setting for `agent` (docs/sources.md, "The paper's code": environments, quirks): the
     /// paper's episode (start (0,0,0), goal (0,0,1), 102 RL steps) on PyBullet's rigid body at 50 Hz
     /// (`Params::cf2x_pybullet`), the paper-code autopilot (`Config::paper_code`), the training
     /// disturbances as a body-frame force indexed as the paper's code did, and the integrators

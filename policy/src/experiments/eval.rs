@@ -5,7 +5,7 @@
 //! under the 0.075 N xyz wind (tables err1_base, err2_dist_err) that the reachability analysis reads.
 //!
 //! The paper's table came from a second rollout its test script flew on the same env after the
-//! deterministic `evaluate_policy` episode (reference/rl.md §3.2, `test_nav_*.py`): two resets
+//! deterministic `evaluate_policy` episode (docs/sources.md, "The paper's code": training and test scripts, `test_nav_*.py`): two resets
 //! (the vectorised env's automatic one and the script's), then 100 RL steps with *sampled* actions
 //! (`model.predict` without `deterministic`; the LSTM's state not passed, so zero at every step),
 //! logging the observed positions; its notebook computed the metrics from those 100 positions
@@ -153,7 +153,7 @@ pub const PAPER_START: Vector3<f64> = Vector3::new(2.0, 0.0, 0.0);
 
 /// Where the test script of the paper's saved models started (`INIT_XYZS = (1, 0, 0)` in
 /// `test_nav.py` and `test_nav_err.py` when they were committed; their trajectory files begin at
-/// x = 1): the start of the returns in reference/rl.md §3.3.
+/// x = 1): the start of the returns in docs/sources.md, "The paper's code": saved artefacts.
 pub const SAVED_MODELS_START: Vector3<f64> = Vector3::new(1.0, 0.0, 0.0);
 
 impl Evaluation {

@@ -372,10 +372,10 @@ fn saved_models(out: &mut String, inp: &Inputs) {
     let ps = profiles(inp);
     let _ = writeln!(
         out,
-        "\n## Against the paper's saved models (reference/rl.md §3.3)\n\n\
+        "\n## Against the paper's saved models (docs/sources.md, the paper's code: saved artefacts)\n\n\
          The paper's public code ships four trained models with their deterministic test returns (`ext_dists_res_df.csv`, `policy/src/paper.rs`). \
          Its test script at that commit started them at (1, 0, 0), not at the paper's (2, 0, 0): `INIT_XYZS = (1, 0, 0)` in `test_nav.py` and `test_nav_err.py`, \
-         and every logged trajectory of those runs begins at x = 1 (reference/rl.md §3.3 says (2, 0, 0); the files say otherwise). \
+         and every logged trajectory of those runs begins at x = 1 (the paper says (2, 0, 0); the files say otherwise). \
          So ours are flown from (1, 0, 0) on the same 13 cases for the comparison, and from (2, 0, 0) beside. Zero wind, Σ R_nav over 102 deterministic steps, mean ± sd over seeds:\n"
     );
     let mut head = String::from("| agent | saved model (paper's code, from (1, 0, 0)) |");
@@ -519,7 +519,7 @@ fn missing_seeds(agents: &[AgentResults]) -> String {
 
 /// What else separates the paper-code profile's returns from the saved models', and why.
 const SAVED_MODELS_GAP: &str = "Left out of the paper-code profile are PyBullet's contact solver (marq's floor is a sticky plane; PyBullet's drone starts 12.5 mm into its plane and is pushed out), its multibody integrator (marq integrates the same rigid body by semi-implicit Euler with an exact quaternion exponential), SB3's implementation details and unseeded runs, and what the saved runs themselves did differently from the published scripts: \
-their test start (1, 0, 0), their baseline and dist observing the 15-d state with the error, and the dist-err run of 2023-06-30 predating the change of its error weight from 1.0 to 0.5 (reference/rl.md §3.1). \
+their test start (1, 0, 0), their baseline and dist observing the 15-d state with the error, and the dist-err run of 2023-06-30 predating the change of its error weight from 1.0 to 0.5 (docs/sources.md, the paper's code: saved artefacts). \
 The paper's own table came from later runs of the published scripts, from (2, 0, 0), whose models are not shipped.";
 
 /// The markdown of `docs/results.md`.
