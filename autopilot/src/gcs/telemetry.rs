@@ -343,9 +343,7 @@ fn position_target_local_ned(s: &Snapshot) -> Option<MavMessage> {
 fn vfr_hud(s: &Snapshot) -> Option<MavMessage> {
     let e = s.est?;
     let ground = e.vel.xy().norm();
-    let heading = frames::yaw_enu_to_ned(e.rpy().z)
-        .to_degrees()
-        .rem_euclid(360.0);
+    let heading = heading_deg(&e);
     Some(MavMessage::VFR_HUD(VFR_HUD_DATA {
         airspeed: ground as f32,
         groundspeed: ground as f32,
@@ -360,7 +358,7 @@ fn vfr_hud(s: &Snapshot) -> Option<MavMessage> {
 /// satellites), velocity and course over the ground.
 fn gps_raw_int(s: &Snapshot) -> Option<MavMessage> {
     let e = s.est?;
-    let (lat, lon) = local_to_global(&e.pos);
+    let (lat, lon, alt) = global_e7(&e);
     let ground = e.vel.xy().norm();
     // Course over the ground: north = 0, east = 90 [cdeg]; unknown (u16::MAX) when not moving.
     let cog = if ground > 0.05 {
@@ -370,9 +368,9 @@ fn gps_raw_int(s: &Snapshot) -> Option<MavMessage> {
     };
     Some(MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
         time_usec: s.boot_ms as u64 * 1000,
-        lat: (lat * 1e7).round() as i32,
-        lon: (lon * 1e7).round() as i32,
-        alt: ((HOME_ALT_M + e.pos.z) * 1000.0).round() as i32,
+        lat,
+        lon,
+        alt,
         eph: 80,
         epv: 80,
         vel: (ground * 100.0).round() as u16,
@@ -395,18 +393,34 @@ fn extended_sys_state(s: &Snapshot) -> MavMessage {
     })
 }
 
+/// The estimate's heading [deg, 0 = north, clockwise, in [0, 360)].
+fn heading_deg(e: &Estimate) -> f64 {
+    frames::yaw_enu_to_ned(e.rpy().z)
+        .to_degrees()
+        .rem_euclid(360.0)
+}
+
+/// The estimate on the globe as MAVLink's integers: latitude and longitude [1e-7 deg], altitude
+/// above sea level [mm].
+fn global_e7(e: &Estimate) -> (i32, i32, i32) {
+    let (lat, lon) = local_to_global(&e.pos);
+    (
+        (lat * 1e7).round() as i32,
+        (lon * 1e7).round() as i32,
+        ((HOME_ALT_M + e.pos.z) * 1000.0).round() as i32,
+    )
+}
+
 fn global_position_int(s: &Snapshot) -> Option<MavMessage> {
     let e = s.est?;
-    let (lat, lon) = local_to_global(&e.pos);
+    let (lat, lon, alt) = global_e7(&e);
     let v = frames::enu_to_ned(&e.vel);
-    let yaw = frames::yaw_enu_to_ned(e.rpy().z)
-        .to_degrees()
-        .rem_euclid(360.0);
+    let yaw = heading_deg(&e);
     Some(MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
         time_boot_ms: s.boot_ms,
-        lat: (lat * 1e7).round() as i32,
-        lon: (lon * 1e7).round() as i32,
-        alt: ((HOME_ALT_M + e.pos.z) * 1000.0).round() as i32,
+        lat,
+        lon,
+        alt,
         relative_alt: (e.pos.z * 1000.0).round() as i32,
         vx: (v.x * 100.0).round() as i16,
         vy: (v.y * 100.0).round() as i16,

@@ -331,19 +331,16 @@ impl Fsm {
             );
             return Verdict::Denied;
         }
-        let mut alt = alt;
-        if alt > ceiling {
-            let low = (ceiling - FENCE_HOLD_MARGIN_M).max(0.1).min(ceiling);
-            if self.armed && self.landed {
-                self.say(
-                    Severity::Warning,
-                    format!(
-                        "takeoff to {alt:.2} m is above the fence (FENCE_ALT {ceiling} m): taking off to {low:.2} m"
-                    ),
-                );
-            }
-            alt = low;
+        let low = (ceiling - FENCE_HOLD_MARGIN_M).max(0.1).min(ceiling);
+        if alt > ceiling && self.armed && self.landed {
+            self.say(
+                Severity::Warning,
+                format!(
+                    "takeoff to {alt:.2} m is above the fence (FENCE_ALT {ceiling} m): taking off to {low:.2} m"
+                ),
+            );
         }
+        let alt = if alt > ceiling { low } else { alt };
         if !self.armed {
             self.say(Severity::Warning, "takeoff refused: not armed");
             return Verdict::Denied;
